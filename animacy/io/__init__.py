@@ -1,0 +1,1 @@
+"""Readers and writers: meshes, RigNet rig txt, TGF, BVH, glTF, tracking JSON."""

@@ -1,0 +1,94 @@
+"""PoseTrack: per-frame 2D keypoints (and optionally 3D joints) of one person in a video."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from animacy import human
+from animacy.errors import InputError
+
+
+@dataclass
+class PoseTrack:
+    """A tracked person.
+
+    Parameters
+    ----------
+    fps : float
+        Nominal frame rate of the video.
+    width, height : int
+        Image size in pixels (after applying rotation metadata).
+    joints : list of str, length J
+        Joint names; :data:`animacy.human.JOINTS` for the tracking schema.
+    times : (F,) float
+        Timestamp of each frame in seconds (non-decreasing; variable frame rate kept).
+    detected : (F,) bool
+        Whether the person was found in each frame.
+    keypoints2d : (F, J, 3) float
+        ``(x_px, y_px, confidence)`` per joint; NaN where not detected.
+    joints3d : (F, J, 3) float, optional
+        3D joints in camera coordinates (metres; x right, y down, z forward), NaN where
+        unknown; ``None`` before lifting.
+    interpolated : (F,) bool
+        Frames whose keypoints were filled in across a short gap.
+    meta : dict
+        Free-form extras written to JSON (camera intrinsics, source file, …).
+    """
+
+    fps: float
+    width: int
+    height: int
+    joints: list[str]
+    times: np.ndarray
+    detected: np.ndarray
+    keypoints2d: np.ndarray
+    joints3d: np.ndarray | None = None
+    interpolated: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.joints = [str(j) for j in self.joints]
+        self.times = np.asarray(self.times, dtype=np.float64).reshape(-1)
+        self.detected = np.asarray(self.detected, dtype=bool).reshape(-1)
+        self.keypoints2d = np.asarray(self.keypoints2d, dtype=np.float64)
+        if self.joints3d is not None:
+            self.joints3d = np.asarray(self.joints3d, dtype=np.float64)
+        if self.interpolated is None:
+            self.interpolated = np.zeros(len(self.times), dtype=bool)
+        self.interpolated = np.asarray(self.interpolated, dtype=bool).reshape(-1)
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise InputError when shapes disagree or times go backwards."""
+        f, j = len(self.times), len(self.joints)
+        if self.keypoints2d.shape != (f, j, 3):
+            raise InputError("pose track", f"keypoints2d have shape {self.keypoints2d.shape}, expected ({f}, {j}, 3)")
+        if self.detected.shape != (f,) or self.interpolated.shape != (f,):
+            raise InputError("pose track", "detected/interpolated flags do not match the frame count")
+        if self.joints3d is not None and self.joints3d.shape != (f, j, 3):
+            raise InputError("pose track", f"joints3d have shape {self.joints3d.shape}, expected ({f}, {j}, 3)")
+        if f > 1 and np.any(np.diff(self.times) < 0):
+            raise InputError("pose track", "frame times go backwards")
+        if not (self.fps > 0 and self.width > 0 and self.height > 0):
+            raise InputError("pose track", "fps, width and height must be positive")
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.times)
+
+    def joint_index(self, name: str) -> int:
+        try:
+            return self.joints.index(name)
+        except ValueError:
+            raise InputError("pose track", f"has no joint named {name!r}") from None
+
+    @classmethod
+    def empty(cls, fps: float, width: int, height: int, frames: int, joints: list[str] | None = None) -> "PoseTrack":
+        """A track of ``frames`` undetected frames at a constant rate."""
+        names = list(human.JOINTS if joints is None else joints)
+        return cls(
+            fps=fps, width=width, height=height, joints=names,
+            times=np.arange(frames) / fps, detected=np.zeros(frames, bool),
+            keypoints2d=np.full((frames, len(names), 3), np.nan),
+        )

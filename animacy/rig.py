@@ -1,0 +1,123 @@
+"""Rig: a mesh bound to a skeleton by skin weights, and linear blend skinning."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from animacy.errors import InputError
+from animacy.skeleton import Skeleton
+
+
+@dataclass
+class Rig:
+    """A skinned mesh.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+        Rest-pose vertex positions, in the same space as the skeleton's rest positions.
+    faces : (T, 3) int
+        Triangle vertex indices.
+    skeleton : Skeleton
+    weights : (V, J) scipy.sparse matrix
+        Skin weights, non-negative, each row summing to 1. Stored as CSR.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    skeleton: Skeleton
+    weights: sp.csr_matrix
+
+    def __post_init__(self) -> None:
+        self.vertices = np.asarray(self.vertices, dtype=np.float64)
+        self.faces = np.asarray(self.faces, dtype=np.int64).reshape(-1, 3)
+        self.weights = sp.csr_matrix(self.weights, dtype=np.float64)
+        self.validate()
+
+    def validate(self, tolerance: float = 1e-4) -> None:
+        """Raise InputError when shapes disagree or weights are negative or do not sum to 1."""
+        v = len(self.vertices)
+        if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
+            raise InputError("rig", f"vertices have shape {self.vertices.shape}, expected (V, 3)")
+        if len(self.faces) and (self.faces.min() < 0 or self.faces.max() >= v):
+            raise InputError("rig", "a face index is out of range")
+        if self.weights.shape != (v, self.skeleton.num_joints):
+            raise InputError("rig", f"weights have shape {self.weights.shape}, expected ({v}, {self.skeleton.num_joints})")
+        if self.weights.nnz and self.weights.data.min() < 0:
+            raise InputError("rig", "skin weights are negative")
+        sums = np.asarray(self.weights.sum(axis=1)).ravel()
+        bad = np.flatnonzero(np.abs(sums - 1.0) > tolerance)
+        if len(bad):
+            raise InputError("rig", f"skin weights of {len(bad)} vertices do not sum to 1 (first: vertex {bad[0]}, sum {sums[bad[0]]:.4g})")
+
+    @property
+    def num_vertices(self) -> int:
+        return len(self.vertices)
+
+    def inverse_bind_matrices(self) -> np.ndarray:
+        """``(J, 4, 4)``: world-to-joint transforms of the rest pose (translations only,
+        since rest frames are world-aligned)."""
+        ibm = np.tile(np.eye(4), (self.skeleton.num_joints, 1, 1))
+        ibm[:, :3, 3] = -self.skeleton.rest_positions
+        return ibm
+
+    def limit_influences(self, max_influences: int = 4) -> "Rig":
+        """A copy keeping each vertex's ``max_influences`` largest weights, renormalised."""
+        return Rig(self.vertices, self.faces, self.skeleton, limit_influences(self.weights, max_influences))
+
+
+def limit_influences(weights: sp.spmatrix, max_influences: int = 4, min_weight: float = 0.0) -> sp.csr_matrix:
+    """Keep the ``max_influences`` largest weights per row that exceed ``min_weight``,
+    then renormalise rows to sum to 1.
+
+    A non-empty row that would lose all its weights keeps its largest one. Rows with no
+    weights stay empty (the caller decides how to fill them).
+    """
+    w = sp.coo_matrix(weights, dtype=np.float64)
+    w.sum_duplicates()
+    order = np.lexsort((-w.data, w.row))  # by row, largest weight first
+    row, col, val = w.row[order], w.col[order], w.data[order]
+    first = np.r_[True, row[1:] != row[:-1]]
+    start = np.flatnonzero(first)
+    rank = np.arange(len(row)) - np.repeat(start, np.diff(np.r_[start, len(row)]))
+    keep = (rank < max_influences) & ((val > min_weight) | (rank == 0))
+    row, col, val = row[keep], col[keep], val[keep]
+    sums = np.bincount(row, weights=val, minlength=w.shape[0])
+    val = val / np.where(sums[row] > 0, sums[row], 1.0)
+    out = sp.csr_matrix((val, (row, col)), shape=w.shape)
+    out.sort_indices()
+    return out
+
+
+def deform(rig: Rig, joint_world_transforms: np.ndarray) -> np.ndarray:
+    """Linear blend skinning.
+
+    Parameters
+    ----------
+    rig : Rig
+    joint_world_transforms : (J, 4, 4) or (F, J, 4, 4) float
+        Posed world transform of every joint (e.g. :meth:`Motion.world_transforms`).
+
+    Returns
+    -------
+    (V, 3) or (F, V, 3) float
+        Deformed vertices: ``v' = Σ_j w_vj · T_j · B_j⁻¹ · v``.
+
+    Any number of influences per vertex works: the per-joint skinning matrices are
+    blended by one sparse product ``W (V×J) @ M (J×12F)``.
+    """
+    t = np.asarray(joint_world_transforms, dtype=np.float64)
+    single = t.ndim == 3
+    if single:
+        t = t[None]
+    frames, joints = t.shape[:2]
+    if t.shape[1:] != (rig.skeleton.num_joints, 4, 4):
+        raise InputError("deform", f"transforms have shape {t.shape}, expected (F, {rig.skeleton.num_joints}, 4, 4)")
+    skin = t @ rig.inverse_bind_matrices()[None]  # (F, J, 4, 4)
+    flat = skin[:, :, :3, :].transpose(1, 0, 2, 3).reshape(joints, frames * 12)
+    blended = (rig.weights @ flat).reshape(rig.num_vertices, frames, 3, 4).transpose(1, 0, 2, 3)
+    v = rig.vertices
+    out = np.einsum("fvij,vj->fvi", blended[..., :3], v) + blended[..., 3]
+    return out[0] if single else out
