@@ -15,7 +15,10 @@ IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
 def _flat(a: np.ndarray, width: int) -> tuple[np.ndarray, tuple[int, ...]]:
     a = np.asarray(a, dtype=np.float64)
-    return a.reshape(-1, width), a.shape[:-1]
+    flat = a.reshape(-1, width)
+    if not flat.flags.writeable:  # broadcast views; scipy needs a writable buffer
+        flat = flat.copy()
+    return flat, a.shape[:-1]
 
 
 def identity(shape: tuple[int, ...] = ()) -> np.ndarray:
