@@ -32,6 +32,10 @@ class PoseTrack:
         unknown; ``None`` before lifting.
     interpolated : (F,) bool
         Frames whose keypoints were filled in across a short gap.
+    detector3d : (F, J, 3) float, optional
+        The detector's own 3D estimate (MediaPipe world landmarks mapped to ``joints``:
+        metres, pelvis-centred, camera-aligned axes x right, y down, z forward), NaN
+        where undetected; the lifting stage's initialisation and weak prior.
     meta : dict
         Free-form extras written to JSON (camera intrinsics, source file, …).
     """
@@ -45,6 +49,7 @@ class PoseTrack:
     keypoints2d: np.ndarray
     joints3d: np.ndarray | None = None
     interpolated: np.ndarray | None = None
+    detector3d: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -54,6 +59,8 @@ class PoseTrack:
         self.keypoints2d = np.asarray(self.keypoints2d, dtype=np.float64)
         if self.joints3d is not None:
             self.joints3d = np.asarray(self.joints3d, dtype=np.float64)
+        if self.detector3d is not None:
+            self.detector3d = np.asarray(self.detector3d, dtype=np.float64)
         if self.interpolated is None:
             self.interpolated = np.zeros(len(self.times), dtype=bool)
         self.interpolated = np.asarray(self.interpolated, dtype=bool).reshape(-1)
@@ -66,8 +73,9 @@ class PoseTrack:
             raise InputError("pose track", f"keypoints2d have shape {self.keypoints2d.shape}, expected ({f}, {j}, 3)")
         if self.detected.shape != (f,) or self.interpolated.shape != (f,):
             raise InputError("pose track", "detected/interpolated flags do not match the frame count")
-        if self.joints3d is not None and self.joints3d.shape != (f, j, 3):
-            raise InputError("pose track", f"joints3d have shape {self.joints3d.shape}, expected ({f}, {j}, 3)")
+        for label, arr in (("joints3d", self.joints3d), ("detector3d", self.detector3d)):
+            if arr is not None and arr.shape != (f, j, 3):
+                raise InputError("pose track", f"{label} have shape {arr.shape}, expected ({f}, {j}, 3)")
         if f > 1 and np.any(np.diff(self.times) < 0):
             raise InputError("pose track", "frame times go backwards")
         if not (self.fps > 0 and self.width > 0 and self.height > 0):

@@ -1,0 +1,165 @@
+"""Video files through PyAV: a streaming reader and an H.264 writer.
+
+Frames are ``(H, W, 3) uint8`` RGB arrays. Reading is streamed (one frame in memory at a
+time), so a long video costs constant memory.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from animacy.errors import InputError
+from animacy.io.atomic import atomic_output
+
+
+@dataclass(frozen=True)
+class VideoInfo:
+    """What a video file says about itself.
+
+    ``width``/``height`` are the displayed size (after rotation metadata); ``frames`` is
+    the container's count, which may be 0 (unknown) or approximate.
+    """
+
+    width: int
+    height: int
+    fps: float
+    frames: int
+    duration: float
+    rotation: int
+
+
+def _open(path: Path):
+    import av
+
+    if not path.exists():
+        raise InputError(path, "file not found")
+    if path.stat().st_size == 0:
+        raise InputError(path, "the file is empty")
+    try:
+        container = av.open(str(path))
+    except (av.error.FFmpegError, UnicodeDecodeError, ValueError) as err:
+        raise InputError(path, f"not a readable video ({err.__class__.__name__})") from None
+    if not container.streams.video:
+        container.close()
+        raise InputError(path, "contains no video stream")
+    return container
+
+
+def _rotation(stream) -> int:
+    """Clockwise display rotation in degrees (0, 90, 180, 270) from the stream's metadata."""
+    meta = getattr(stream, "metadata", {}) or {}
+    try:
+        angle = int(float(meta.get("rotate", 0)))
+    except ValueError:
+        angle = 0
+    return angle % 360
+
+
+def probe(path: str | os.PathLike) -> VideoInfo:
+    """Size, rate, frame count and rotation of a video, without decoding it."""
+    path = Path(path)
+    container = _open(path)
+    try:
+        stream = container.streams.video[0]
+        rot = _rotation(stream)
+        w, h = stream.codec_context.width, stream.codec_context.height
+        if rot in (90, 270):
+            w, h = h, w
+        rate = stream.average_rate or stream.guessed_rate or Fraction(30)
+        duration = float(stream.duration * stream.time_base) if stream.duration else (
+            container.duration / 1e6 if container.duration else 0.0)
+        return VideoInfo(int(w), int(h), float(rate), int(stream.frames or 0), duration, rot)
+    finally:
+        container.close()
+
+
+def read_frames(path: str | os.PathLike) -> Iterator[tuple[float, np.ndarray]]:
+    """Yield ``(time_seconds, rgb)`` for every frame, rotation metadata applied.
+
+    Raises InputError for a missing, empty, truncated-at-start or non-video file; a file
+    truncated in the middle yields the frames before the damage.
+    """
+    import av
+
+    path = Path(path)
+    container = _open(path)
+    try:
+        stream = container.streams.video[0]
+        stream.thread_type = "AUTO"
+        rot = _rotation(stream)
+        count = 0
+        try:
+            for frame in container.decode(stream):
+                rgb = frame.to_ndarray(format="rgb24")
+                if rot:
+                    rgb = np.ascontiguousarray(np.rot90(rgb, k=-rot // 90))
+                t = float(frame.time) if frame.time is not None else count / float(stream.average_rate or 30)
+                count += 1
+                yield t, rgb
+        except av.error.FFmpegError as err:
+            if count == 0:
+                raise InputError(path, f"no decodable frames ({err.__class__.__name__})") from None
+        if count == 0:
+            raise InputError(path, "contains no decodable frames")
+    finally:
+        container.close()
+
+
+class VideoWriter:
+    """H.264 MP4 writer; the file appears at ``path`` only when :meth:`close` succeeds.
+
+    Use as a context manager::
+
+        with VideoWriter("out.mp4", fps=30) as out:
+            out.write(rgb)
+    """
+
+    def __init__(self, path: str | os.PathLike, fps: float, crf: int = 23):
+        self.path = Path(path)
+        self.fps = fps
+        self.crf = crf
+        self._atomic = None
+        self._container = None
+        self._stream = None
+
+    def __enter__(self) -> "VideoWriter":
+        import av
+
+        self._atomic = atomic_output(self.path)
+        tmp = self._atomic.__enter__()
+        self._container = av.open(str(tmp), mode="w", format="mp4")
+        return self
+
+    def write(self, rgb: np.ndarray) -> None:
+        """Append one ``(H, W, 3) uint8`` frame (H and W must be even)."""
+        import av
+
+        if self._stream is None:
+            h, w = rgb.shape[:2]
+            rate = Fraction(self.fps).limit_denominator(1001)
+            self._stream = self._container.add_stream("libx264", rate=rate)
+            self._stream.width, self._stream.height = w - w % 2, h - h % 2
+            self._stream.pix_fmt = "yuv420p"
+            self._stream.options = {"crf": str(self.crf), "preset": "veryfast"}
+        h, w = self._stream.height, self._stream.width
+        frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb[:h, :w]), format="rgb24")
+        for packet in self._stream.encode(frame):
+            self._container.mux(packet)
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None and self._stream is not None:
+                for packet in self._stream.encode():
+                    self._container.mux(packet)
+        finally:
+            self._container.close()
+        if exc_type is None and self._stream is None:
+            exc_type, exc = InputError, InputError(self.path, "no frames were written")
+            self._atomic.__exit__(exc_type, exc, tb)
+            raise exc
+        self._atomic.__exit__(exc_type, exc, tb)

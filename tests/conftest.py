@@ -1,0 +1,16 @@
+"""Shared fixtures: the read-only real data beside the repository."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+#: ../shared/data from the repository root (never copied into the repository).
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+@pytest.fixture(scope="session")
+def data_dir() -> Path:
+    if not DATA.is_dir():
+        pytest.fail(f"real test data not found at {DATA}")
+    return DATA
