@@ -49,7 +49,7 @@ def _schema_matrix() -> np.ndarray:
         "right_foot": {MP["right_foot_index"]: 1.0},
     }
     for j, name in enumerate(JOINTS):
-        for k, v in recipe.get(name, {MP[name]: 1.0}).items():
+        for k, v in (recipe[name] if name in recipe else {MP[name]: 1.0}).items():
             m[j, k] = v
     return m
 
