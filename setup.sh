@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Sets up animacy on a fresh Debian/Ubuntu machine: system packages, the Python
+# environment in .venv/ (pinned by constraints.txt), and the npm tools.
+# Usage: bash setup.sh            (idempotent; safe to re-run)
+set -euo pipefail
+cd "$(dirname "$0")"
+
+SYSTEM_PACKAGES=(
+  libegl1 libgl1-mesa-dri libegl-mesa0   # offscreen OpenGL (EGL on Mesa llvmpipe) for rendering
+  libsuitesparse-dev                      # CHOLMOD for scikit-sparse (fast sparse solves in skinning)
+  blender python3-numpy                   # headless Blender: glTF/BVH import checks, baseline weights
+  nodejs npm                              # Khronos glTF-Validator and the web front end
+)
+
+if command -v apt-get >/dev/null 2>&1; then
+  sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  missing=()
+  for p in "${SYSTEM_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  if [ "${#missing[@]}" -gt 0 ]; then
+    echo "==> installing system packages: ${missing[*]}"
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
+  fi
+else
+  echo "warning: apt-get not found; install these yourself: ${SYSTEM_PACKAGES[*]}" >&2
+fi
+
+PYTHON="${PYTHON:-python3}"
+if ! "$PYTHON" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
+  echo "error: animacy needs Python 3.11 (mediapipe 0.10.21 wheels); set PYTHON=/path/to/python3.11" >&2
+  exit 2
+fi
+
+if [ ! -x .venv/bin/python ]; then
+  echo "==> creating .venv"
+  "$PYTHON" -m venv .venv
+fi
+echo "==> installing Python packages (pinned by constraints.txt)"
+.venv/bin/python -m pip install -q --upgrade pip setuptools wheel cython
+.venv/bin/python -m pip install -q -c constraints.txt -e ".[test,cholmod]"
+
+echo "==> installing npm tools (glTF validator)"
+(cd tools && npm ci --silent --no-audit --no-fund)
+
+if [ -f animacy/web/frontend/package.json ]; then
+  echo "==> building the web front end"
+  (cd animacy/web/frontend && npm ci --silent --no-audit --no-fund && npm run build --silent)
+fi
+echo "==> ready: .venv/bin/animacy --help"
