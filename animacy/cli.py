@@ -53,18 +53,30 @@ def not_yet(command: str) -> None:
 def convert(
     source: Path = typer.Argument(..., help="Input mesh, rig or motion file."),
     target: Path = typer.Argument(..., help="Output file; its suffix picks the format."),
+    mesh: Optional[Path] = typer.Option(None, "--mesh", help="Mesh skinned by a RigNet .txt SOURCE, to write a skinned .glb."),
 ) -> None:
     """Convert a mesh, rig or motion between formats (obj ply stl off glb gltf, rig txt tgf json, bvh)."""
-    not_yet("convert")
+    from animacy.io.convert import convert_file
+
+    for line in convert_file(source, target, mesh):
+        console.print(line, highlight=False, soft_wrap=True)
 
 
 @app.command()
 def rig(
     mesh: Path = typer.Argument(..., help="Character mesh (obj, ply, stl, off, glb, gltf)."),
-    output: Path = typer.Option(..., "-o", "--output", help="Output .txt (RigNet), .json or .glb."),
+    output: Path = typer.Option(..., "-o", "--output", help="Output .txt (RigNet, with skin lines), .glb (skinned), .json or .tgf (skeleton only)."),
+    method: str = typer.Option("default", "--method", help="'default' (volumetric curve skeleton) or 'paper' (surface decomposition and node merging, ICIG 2015)."),
 ) -> None:
     """Extract a skeleton from an unrigged mesh and bind the mesh to it."""
-    not_yet("rig")
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from animacy.rigging.skeleton_extraction import rig_mesh_file
+
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=console, transient=True) as bar:
+        task = bar.add_task("rig", total=None)
+        skeleton = rig_mesh_file(mesh, output, method=method, progress=lambda name: bar.update(task, description=name))
+    console.print(f"wrote {output}: {skeleton.num_joints} joints", highlight=False, soft_wrap=True)
 
 
 @app.command()
@@ -72,27 +84,64 @@ def skin(
     mesh: Path = typer.Argument(..., help="Character mesh."),
     skeleton: Path = typer.Option(..., "--skeleton", help="Skeleton: RigNet .txt, .tgf or .json."),
     output: Path = typer.Option(..., "-o", "--output", help="Output .txt (RigNet) or .glb."),
+    max_influences: int = typer.Option(4, "--max-influences", help="Most joints per vertex (4 is glTF's limit)."),
 ) -> None:
     """Compute skin weights for a mesh and a given skeleton (bone heat)."""
-    not_yet("skin")
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from animacy.rigging.skinning import skin_mesh_file
+
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=console, transient=True) as bar:
+        task = bar.add_task("skin", total=None)
+        weights = skin_mesh_file(mesh, skeleton, output, max_influences=max_influences,
+                                 progress=lambda name: bar.update(task, description=name))
+    console.print(f"wrote {output}: {weights.shape[0]} vertices, {weights.shape[1]} joints", highlight=False, soft_wrap=True)
 
 
 @app.command()
 def track(
     source: Optional[Path] = typer.Argument(None, help="Video file or image."),
     output: Path = typer.Option(..., "-o", "--output", help="Output .json (tracking schema) or .bvh."),
+    camera: Optional[int] = typer.Option(None, "--camera", help="Track live from webcam N instead of a file."),
+    person: Optional[str] = typer.Option(None, "--person", help="Follow the person nearest x,y (pixels) at the start."),
+    two_d_only: bool = typer.Option(False, "--2d-only", help="Skip 3D lifting (JSON output only)."),
+    height: float = typer.Option(1.70, "--height", help="Performer's height in metres (3D scale)."),
+    max_frames: Optional[int] = typer.Option(None, "--frames", help="With --camera: stop after this many frames."),
 ) -> None:
     """Track one person's pose in a video, image or webcam stream."""
-    not_yet("track")
+    from animacy.capture.cli_track import run_track
+
+    run_track(source, output, camera=camera, person=person, two_d_only=two_d_only, height=height,
+              max_frames=max_frames, console=console)
 
 
 @app.command()
 def synth(
-    motion: Path = typer.Argument(..., help="Motion capture .bvh."),
+    motion: Path = typer.Argument(..., help="Motion capture .bvh, or a generated motion: walk, turn, wave, jump, crouch."),
     output: Path = typer.Option(..., "-o", "--output", help="Output folder for video.mp4 and truth.json."),
+    seed: int = typer.Option(0, "--seed", help="Scene, outfit and (without --camera) camera."),
+    camera: Optional[str] = typer.Option(None, "--camera", help="azimuth,elevation,distance,fov (degrees, metres; distance 'auto' frames the body)."),
+    size: str = typer.Option("640x480", "--size", help="WIDTHxHEIGHT (even numbers)."),
+    fps: float = typer.Option(30.0, "--fps", help="Output frame rate; the motion is resampled."),
+    frames: Optional[str] = typer.Option(None, "--frames", help="START:STOP source frames of the motion."),
+    background: str = typer.Option("gradient", "--background", help="plain, gradient, noise, or an image file."),
+    seconds: float = typer.Option(6.0, "--seconds", help="Length of a generated motion."),
 ) -> None:
     """Render a mocap clip to a video with exact 2D/3D truth."""
-    not_yet("synth")
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    from animacy.synth.clip import synthesize
+
+    with Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as bar:
+        task = bar.add_task("rendering", total=None)
+        clip = synthesize(motion, output, seed=seed, camera=camera, size=size, fps=fps, frames=frames,
+                          background=background, seconds=seconds,
+                          progress=lambda done, total: bar.update(task, completed=done, total=total))
+    spec = clip.scene.spec
+    console.print(f"wrote {output / 'video.mp4'} and {output / 'truth.json'}: {clip.truth.num_frames} frames, "
+                  f"camera azimuth {spec.azimuth:.0f}°, elevation {spec.elevation:.0f}°, distance {spec.distance:.2f} m, "
+                  f"fov {spec.fov:.0f}°; {clip.frames_out_of_view} frames with a joint out of view", highlight=False)
 
 
 @app.command()
@@ -100,25 +149,51 @@ def retarget(
     motion: Path = typer.Argument(..., help="Human motion: .bvh or tracking .json."),
     character: Path = typer.Argument(..., help="Rigged .glb, or a mesh with --rig."),
     output: Path = typer.Option(..., "-o", "--output", help="Output .glb."),
+    rig_file: Optional[Path] = typer.Option(None, "--rig", help="RigNet rig .txt for a plain mesh."),
+    map_file: Optional[Path] = typer.Option(None, "--map", help="MAP.json correspondences (proposed if omitted)."),
+    write_map_file: Optional[Path] = typer.Option(None, "--write-map", help="Write the map used to this file."),
+    keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else 0)."),
+    bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
 ) -> None:
     """Transfer a human motion to a rigged character."""
-    not_yet("retarget")
+    from animacy.pipeline import retarget_file
+
+    log = retarget_file(motion, character, output, rig_file, map_file, write_map_file, keyframe, bvh, console=console)
+    console.print(log.table())
 
 
 @app.command()
 def animate(
-    video: Path = typer.Argument(..., help="Video of a person."),
+    video: Optional[Path] = typer.Argument(None, help="Video of a person (or use --camera)."),
     mesh: Path = typer.Argument(..., help="Unrigged character mesh."),
     output: Path = typer.Option(..., "-o", "--output", help="Output .glb."),
+    map_file: Optional[Path] = typer.Option(None, "--map", help="MAP.json correspondences (proposed if omitted)."),
+    write_map_file: Optional[Path] = typer.Option(None, "--write-map", help="Write the map used to this file."),
+    bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
+    preview: Optional[Path] = typer.Option(None, "--preview", help="Side-by-side preview .mp4."),
+    keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else 0)."),
+    camera: Optional[int] = typer.Option(None, "--camera", help="Webcam index for live capture (not in this build)."),
+    height: float = typer.Option(1.70, "--height", help="Performer height in metres."),
 ) -> None:
     """Video + mesh → animated character, end to end."""
-    not_yet("animate")
+    from animacy.errors import InputError
+    from animacy.pipeline import animate as run_animate
+
+    if camera is not None:
+        raise InputError("--camera", "live camera capture is not available in this build; record a video and pass it")
+    if video is None:
+        raise InputError("video", "give a video file")
+    log, _ = run_animate(video, mesh, output, map_file, bvh, preview, keyframe, write_map_file, height, console=console)
+    console.print(log.table())
 
 
 @app.command()
 def demo(output: Path = typer.Option(Path("demo_out"), "-o", "--output", help="Output folder.")) -> None:
     """Run the whole pipeline on built-in inputs (no files needed)."""
-    not_yet("demo")
+    from animacy.pipeline import demo as run_demo
+
+    log, _ = run_demo(output, console=console)
+    console.print(log.table())
 
 
 @app.command()

@@ -11,10 +11,14 @@ Conventions (those of common BVH players and of the CMU files in ``shared/data``
 * Rotation channels are Euler angles in degrees, intrinsic in channel order: channels
   ``Zrotation Xrotation Yrotation`` give ``R = Rz · Rx · Ry``. Each joint may use its own
   order (CMU: ZYX for legs and spine, ZXY for arms).
-* Position channels translate a joint from its ``OFFSET``: the local translation is
-  ``OFFSET + (Xposition, Yposition, Zposition)``. For the root this makes
-  ``Motion.root_positions = root OFFSET + position channels``; non-root joints with
-  position channels end up in ``Motion.offsets``.
+* Position channels translate a joint from its ``OFFSET`` by default: the local
+  translation is ``OFFSET + (Xposition, Yposition, Zposition)`` (three.js, bvh11). For
+  the root this makes ``Motion.root_positions = root OFFSET + position channels``;
+  non-root joints with position channels end up in ``Motion.offsets``. Some tools
+  (Blender, MotionBuilder exports, LAFAN1) instead read the channels as the whole local
+  translation, ignoring ``OFFSET``: ``read_bvh(..., position_channels="replace")``. The
+  two agree when the OFFSET of every joint with position channels is zero, which is
+  what :func:`write_bvh` writes for the root, so its files read the same either way.
 * Units are whatever the file uses (the CMU files here are metres).
 """
 from __future__ import annotations
@@ -24,7 +28,6 @@ import re
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -32,6 +35,7 @@ from scipy.spatial.transform import Rotation
 from animacy import rotations
 from animacy.errors import InputError
 from animacy.io.atomic import atomic_output
+from animacy.io.textfile import read_text
 from animacy.motion import Motion
 from animacy.skeleton import Skeleton
 
@@ -164,14 +168,18 @@ def _parse_hierarchy(path: str, lines: list[str]) -> list[_Joint]:
         raise tokens.error("a second ROOT: only one skeleton per file is supported")
     if tokens.peek() is not None:
         raise tokens.error(f"unexpected {tokens.peek()!r} after the hierarchy (expected MOTION)")
-    names = [j.name for j in joints]
     seen: set[str] = set()
     for j in joints:
-        if j.name in seen:
-            raise InputError(path, f"joint name {j.name!r} is used twice")
-        seen.add(j.name)
-    if len(names) != len(seen):  # pragma: no cover - guarded above
-        raise InputError(path, "joint names are not unique")
+        if not j.is_end:
+            if j.name in seen:
+                raise InputError(path, f"joint name {j.name!r} is used twice")
+            seen.add(j.name)
+    for j in joints:  # an End Site name may clash with a real joint: number it
+        if j.is_end:
+            base, k = j.name, 2
+            while j.name in seen:
+                j.name, k = f"{base}{k}", k + 1
+            seen.add(j.name)
     return joints
 
 
@@ -234,16 +242,21 @@ def _is_float(text: str) -> bool:
 
 
 def _frame_rate(frame_time: float, text: str) -> float:
-    """``1 / frame_time``, snapped to a whole rate when the printed digits allow it
-    (``0.008333`` is 120 fps written with six decimals)."""
+    """``1 / frame_time``, snapped to a whole rate when the printed digits allow it:
+    ``0.008333`` is 120 fps written with six decimals, ``0.041666`` is 24 fps truncated
+    (within one unit of the last printed digit, and 0.1 % of the rate)."""
     decimals = len(text.split(".")[1]) if "." in text and "e" not in text.lower() else 12
     whole = round(1.0 / frame_time)
-    if whole > 0 and abs(1.0 / whole - frame_time) <= 0.5 * 10.0 ** (-decimals) + 1e-15:
+    if (
+        whole > 0
+        and abs(1.0 / whole - frame_time) <= 10.0 ** (-decimals) + 1e-15
+        and abs(whole * frame_time - 1.0) < 1e-3
+    ):
         return float(whole)
     return 1.0 / frame_time
 
 
-def read_bvh(path: str | os.PathLike, return_rotation_orders: bool = False):
+def read_bvh(path: str | os.PathLike, return_rotation_orders: bool = False, position_channels: str = "add"):
     """Read a BVH file.
 
     Parameters
@@ -261,6 +274,11 @@ def read_bvh(path: str | os.PathLike, return_rotation_orders: bool = False):
     rotation_orders : dict of str to str
         Only with ``return_rotation_orders``: joint name -> order such as ``"ZXY"``
         for each joint with rotation channels.
+    position_channels : {"add", "replace"}, default "add"
+        How position channels combine with the joint's ``OFFSET``: ``"add"``, local
+        translation = OFFSET + channels; ``"replace"``, local translation = channels
+        (Blender's reading; right for files whose position channels repeat the
+        OFFSET, e.g. a root OFFSET at hip height with absolute root positions).
 
     Raises
     ------
@@ -269,12 +287,9 @@ def read_bvh(path: str | os.PathLike, return_rotation_orders: bool = False):
         count that disagrees with ``Frames:``; the message names the line.
     """
     source = os.fspath(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8", errors="replace")
-    except FileNotFoundError:
-        raise InputError(source, "file not found") from None
-    except OSError as err:
-        raise InputError(source, f"cannot read the file ({err.strerror or err})") from None
+    if position_channels not in ("add", "replace"):
+        raise InputError("position_channels", f"must be 'add' or 'replace', got {position_channels!r}")
+    text = read_text(path)
     lines = text.splitlines()
     motion_at = next((k for k, line in enumerate(lines) if line.strip().upper() == "MOTION"), None)
     if not lines or not text.strip():
@@ -286,11 +301,13 @@ def read_bvh(path: str | os.PathLike, return_rotation_orders: bool = False):
     joints = _parse_hierarchy(source, lines[:motion_at])
     width = sum(len(j.channels) for j in joints)
     values, fps = _parse_motion(source, lines[motion_at + 1:], motion_at + 2, width)
-    motion, orders = _motion_from_channels(joints, values, fps)
+    motion, orders = _motion_from_channels(joints, values, fps, position_channels == "replace")
     return (motion, orders) if return_rotation_orders else motion
 
 
-def _motion_from_channels(joints: list[_Joint], values: np.ndarray, fps: float) -> tuple[Motion, dict[str, str]]:
+def _motion_from_channels(
+    joints: list[_Joint], values: np.ndarray, fps: float, replace_offsets: bool
+) -> tuple[Motion, dict[str, str]]:
     count, frames = len(joints), len(values)
     parents = np.array([j.parent for j in joints])
     offsets = np.array([j.offset for j in joints])
@@ -307,7 +324,9 @@ def _motion_from_channels(joints: list[_Joint], values: np.ndarray, fps: float) 
         angle_columns = [column + i for i, c in enumerate(joint.channels) if c in _AXES]
         for i, c in enumerate(joint.channels):
             if c in _POSITIONS:
-                translation[:, k, _POSITIONS[c]] = values[:, column + i]
+                axis = _POSITIONS[c]
+                # ``translation`` is relative to OFFSET; "replace" makes the channel absolute.
+                translation[:, k, axis] = values[:, column + i] - (joint.offset[axis] if replace_offsets else 0.0)
         if order:
             orders[joint.name] = order
             # Upper-case axes are intrinsic in scipy: R = R_axis1 · R_axis2 · R_axis3.
@@ -352,19 +371,26 @@ def write_bvh(
 
     Notes
     -----
-    The root gets six channels. A non-root joint gets position channels only when
+    The root gets six channels and a zero OFFSET, so its position channels are the
+    absolute root position under either reading of position channels (the rest-pose
+    root position is therefore not kept). A non-root joint gets position channels only when
     ``motion.offsets`` moves it away from its rest offset. A leaf called
     ``<Parent>_end`` (as :func:`read_bvh` names End Sites) is written as an End Site;
-    any other leaf is a JOINT followed by a zero-length End Site.
+    any other leaf is a JOINT followed by a zero-length End Site. Joints are written
+    depth-first (BVH nests children inside their parent), so a skeleton listed in
+    another order reads back re-ordered.
     """
     skeleton = motion.skeleton
+    bad = [n for n in skeleton.names if not n.strip() or n != n.strip() or any(c in n for c in "{}\n\r")]
+    if bad:
+        raise InputError(os.fspath(path), f"BVH cannot hold the joint name {bad[0]!r} (empty, padded, or with braces/newlines)")
     count = skeleton.num_joints
     rest_offsets = skeleton.offsets()
     if motion.offsets is None:
         translation = np.zeros((motion.num_frames, count, 3))
     else:
         translation = motion.offsets - rest_offsets[None]
-    translation[:, skeleton.root] = motion.root_positions - skeleton.rest_positions[skeleton.root]
+    translation[:, skeleton.root] = motion.root_positions
     translated = np.any(np.abs(translation) > 1e-12, axis=0).any(axis=1)
     translated[skeleton.root] = True
 
@@ -383,7 +409,8 @@ def write_bvh(
         name = skeleton.names[joint]
         keyword = "ROOT" if joint == skeleton.root else "JOINT"
         lines.extend([f"{pad}{keyword} {name}", f"{pad}{{"])
-        lines.append(f"{pad}\tOFFSET " + " ".join(number % v for v in rest_offsets[joint]))
+        offset = np.zeros(3) if joint == skeleton.root else rest_offsets[joint]
+        lines.append(f"{pad}\tOFFSET " + " ".join(number % v for v in offset))
         order = order_of(name)
         channels = [f"{a}position" for a in "XYZ"] if translated[joint] else []
         channels += [f"{a}rotation" for a in order]

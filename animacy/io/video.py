@@ -60,6 +60,19 @@ def _rotation(stream) -> int:
     return angle % 360
 
 
+def _frame_rotation(frame, fallback: int) -> int:
+    """Clockwise display rotation of a decoded frame, from its display matrix.
+
+    PyAV ≥ 13 no longer lists ``rotate`` in the stream metadata; the display matrix
+    (phone videos) arrives as frame side data, which ``VideoFrame.rotation`` reads as a
+    counter-clockwise angle.
+    """
+    ccw = getattr(frame, "rotation", 0) or 0
+    if not ccw:
+        return fallback
+    return (-int(round(ccw / 90.0)) * 90) % 360
+
+
 def probe(path: str | os.PathLike) -> VideoInfo:
     """Size, rate, frame count and rotation of a video, without decoding it."""
     path = Path(path)
@@ -67,6 +80,13 @@ def probe(path: str | os.PathLike) -> VideoInfo:
     try:
         stream = container.streams.video[0]
         rot = _rotation(stream)
+        if not rot:
+            import av
+
+            try:
+                rot = _frame_rotation(next(container.decode(stream)), rot)
+            except (StopIteration, av.error.FFmpegError):
+                pass
         w, h = stream.codec_context.width, stream.codec_context.height
         if rot in (90, 270):
             w, h = h, w
@@ -96,8 +116,9 @@ def read_frames(path: str | os.PathLike) -> Iterator[tuple[float, np.ndarray]]:
         try:
             for frame in container.decode(stream):
                 rgb = frame.to_ndarray(format="rgb24")
-                if rot:
-                    rgb = np.ascontiguousarray(np.rot90(rgb, k=-rot // 90))
+                frame_rot = _frame_rotation(frame, rot)
+                if frame_rot:
+                    rgb = np.ascontiguousarray(np.rot90(rgb, k=-frame_rot // 90))
                 t = float(frame.time) if frame.time is not None else count / float(stream.average_rate or 30)
                 count += 1
                 yield t, rgb

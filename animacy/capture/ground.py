@@ -1,0 +1,192 @@
+"""Global motion: the ground plane, foot contacts and foot locking.
+
+Camera coordinates are x right, y down, z forward (metres). The world frame built here
+is y-up with its origin on the ground below the first frame's pelvis; its z axis is the
+camera's backward direction projected onto the ground, so a person facing the camera
+faces +z (the rest pose's facing direction).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from animacy.human import JOINTS
+
+_J = {name: k for k, name in enumerate(JOINTS)}
+_TOES = [_J["left_foot"], _J["right_foot"]]
+_ANKLES = [_J["left_ankle"], _J["right_ankle"]]
+
+
+def transform(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply a 4×4 rigid transform to points ``(..., 3)``."""
+    return np.asarray(points) @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def fit_ground_plane(points: np.ndarray, up_hint: np.ndarray, regularisation: float = 0.02) -> tuple[np.ndarray, float]:
+    """Plane ``n · p = d`` through foot points on the ground.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+        Foot positions at contact.
+    up_hint : (3,) float
+        Expected up direction; the normal leans towards it when the points do not span
+        a plane (e.g. a walk along a straight line).
+    regularisation : float, default 0.02
+        Metres; how strongly the normal is kept near ``up_hint`` (a spread of this size
+        across the plane outweighs it).
+
+    Returns
+    -------
+    normal : (3,) unit vector with ``normal · up_hint > 0``
+    offset : float ``d``
+    """
+    up = up_hint / np.linalg.norm(up_hint)
+    centre = points.mean(axis=0)
+    rel = points - centre
+    cov = rel.T @ rel / max(len(points), 1) + regularisation**2 * (np.eye(3) - np.outer(up, up))
+    normal = np.linalg.eigh(cov)[1][:, 0]
+    if normal @ up < 0:
+        normal = -normal
+    return normal, float(normal @ centre)
+
+
+def foot_contacts(world: np.ndarray, fps: float, height_tolerance: float = 0.06,
+                  speed_tolerance: float = 0.5, min_duration: float = 0.06) -> np.ndarray:
+    """Which feet are planted in each frame.
+
+    Parameters
+    ----------
+    world : (F, 19, 3) float
+        Schema joints, y-up, ground at y = 0, metres.
+    fps : float
+    height_tolerance : float, default 0.06
+        A foot is low when its toe tip or ankle is within this of its lowest level
+        (the ankle's lowest level, not zero, so ankle height is allowed for).
+    speed_tolerance : float, default 0.5
+        Horizontal speed (m/s) of the foot (mean of ankle and toe tip) below which a low
+        foot is planted.
+    min_duration : float, default 0.06
+        Contacts and gaps shorter than this (seconds) are removed / filled.
+
+    Returns
+    -------
+    contacts : (F, 2) bool
+        Left foot, right foot.
+    """
+    frames = len(world)
+    out = np.zeros((frames, 2), bool)
+    for side in range(2):
+        toe, ankle = world[:, _TOES[side]], world[:, _ANKLES[side]]
+        ankle_floor = np.percentile(ankle[:, 1], 5)
+        low = (toe[:, 1] < height_tolerance) | (ankle[:, 1] - ankle_floor < height_tolerance)
+        foot = 0.5 * (toe + ankle)
+        speed = np.zeros(frames)
+        if frames > 1:
+            step = np.linalg.norm(np.diff(foot[:, [0, 2]], axis=0), axis=1) * fps
+            speed[1:] = step
+            speed[:-1] = np.minimum(speed[:-1], step) if frames > 2 else step
+            speed[0] = step[0]
+        out[:, side] = _clean(low & (speed < speed_tolerance), max(int(round(min_duration * fps)), 1))
+    return out
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of each run of True."""
+    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def _clean(mask: np.ndarray, shortest: int) -> np.ndarray:
+    out = mask.copy()
+    for start, stop in _runs(~out):  # fill short gaps inside contacts
+        if start > 0 and stop < len(out) and stop - start < shortest:
+            out[start:stop] = True
+    for start, stop in _runs(out):
+        if stop - start < shortest:
+            out[start:stop] = False
+    return out
+
+
+def world_frame(camera_joints: np.ndarray, fps: float) -> np.ndarray:
+    """4×4 transform from camera coordinates to the y-up world on the ground plane.
+
+    Parameters
+    ----------
+    camera_joints : (F, 19, 3) float
+        Schema joints in camera coordinates.
+    fps : float
+
+    Returns
+    -------
+    world_from_camera : (4, 4) float
+        The ground plane is fitted to the toe tips of planted feet (found on a first
+        guess of the ground: the lowest toe tips with the camera held level).
+    """
+    up_hint = np.array([0.0, -1.0, 0.0])  # camera coordinates: y points down
+    normal = up_hint
+    toes = camera_joints[:, _TOES].reshape(-1, 3)
+    heights = toes @ normal
+    offset = float(np.percentile(heights, 5))
+    for _ in range(2):
+        world = transform(_frame_matrix(normal, offset, camera_joints), camera_joints)
+        pts = camera_joints[:, _TOES][foot_contacts(world, fps)]
+        if len(pts) < 3:
+            pts = toes[heights <= np.percentile(heights, 20)]
+        normal, offset = fit_ground_plane(pts, up_hint)
+        heights = toes @ normal
+    return _frame_matrix(normal, offset, camera_joints)
+
+
+def _frame_matrix(normal: np.ndarray, offset: float, camera_joints: np.ndarray) -> np.ndarray:
+    """World (y = ``normal``, z = camera backwards on the ground) from camera coords."""
+    y = normal / np.linalg.norm(normal)
+    back = np.array([0.0, 0.0, -1.0])
+    z = back - (back @ y) * y
+    z /= np.linalg.norm(z)
+    x = np.cross(y, z)
+    rot = np.stack([x, y, z])
+    pelvis = camera_joints[0, _J["pelvis"]]
+    origin = pelvis - (pelvis @ y - offset) * y
+    m = np.eye(4)
+    m[:3, :3] = rot
+    m[:3, 3] = -rot @ origin
+    return m
+
+
+def lock_feet(world: np.ndarray, contacts: np.ndarray) -> np.ndarray:
+    """Translate the whole body so planted feet stay where they were put down.
+
+    For each contact the foot (toe tip) is anchored at its mean horizontal position
+    over the contact and on the ground (y = 0); each frame is shifted by the mean
+    offset of its planted feet to their anchors, and frames with no planted foot by an
+    offset interpolated between their neighbours. The pose itself is unchanged.
+
+    Parameters
+    ----------
+    world : (F, 19, 3) float
+        y-up joints, ground at y = 0.
+    contacts : (F, 2) bool
+
+    Returns
+    -------
+    (F, 19, 3) float
+    """
+    frames = len(world)
+    total = np.zeros((frames, 3))
+    count = np.zeros(frames)
+    for side in range(2):
+        toe = world[:, _TOES[side]]
+        for start, stop in _runs(contacts[:, side]):
+            anchor = toe[start:stop].mean(axis=0)
+            anchor[1] = 0.0
+            total[start:stop] += anchor - toe[start:stop]
+            count[start:stop] += 1
+    if not count.any():
+        return world.copy()
+    have = count > 0
+    shift = np.zeros((frames, 3))
+    shift[have] = total[have] / count[have, None]
+    t = np.arange(frames)
+    for c in range(3):
+        shift[:, c] = np.interp(t, t[have], shift[have, c])
+    return world + shift[:, None]

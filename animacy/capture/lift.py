@@ -1,0 +1,676 @@
+"""2D keypoints → 3D human motion (pipeline stage 1b, paper section 4.3).
+
+:func:`lift_track` estimates, for one tracked person,
+
+* the camera focal length (principal point at the image centre unless the track's
+  ``meta["camera"]`` gives ``fx``/``fy``/``cx``/``cy``),
+* nine bone lengths shared by all frames (:data:`~animacy.capture.rotations_from_joints.BONE_NAMES`),
+  scaled so the person is ``height`` metres tall,
+* the 19 schema joints of every frame in camera coordinates,
+
+by sparse nonlinear least squares (:func:`scipy.optimize.least_squares`, trust-region
+reflective with LSMR on an analytic sparse Jacobian). Residuals, each divided by its
+standard deviation (the ``sigma_*`` parameters):
+
+* reprojection of every joint, weighted by the square root of its 2D confidence;
+* bone lengths (left and right share one length);
+* the hip and shoulder lines perpendicular to the spine (the rigid T-pose skeleton the
+  motion is expressed on cannot represent anything else);
+* joint limits: knees bend backwards only, elbows do not bend the wrong way, elbows,
+  wrists and knees stay out of the torso (a capsule around pelvis → neck);
+* temporal smoothness: the acceleration ``X[t-1] - 2 X[t] + X[t+1]`` of every joint;
+* MediaPipe's world landmarks (``track.detector3d``, rescaled to the estimated bones)
+  as initialisation and a weak prior on the pelvis-relative pose.
+
+It runs in two passes: a *calibration* pass over up to ``calibration_frames`` frames
+spread over the clip (focal length, bone lengths and those frames' poses, no smoothness)
+and a *tracking* pass over overlapping windows of ``window`` frames with the focal
+length and bones fixed (poses only, smoothness on; overlaps cross-faded).
+The joints are then expressed y-up on the ground plane found from foot contacts
+(:mod:`animacy.capture.ground`), planted feet are locked, and
+:func:`~animacy.capture.rotations_from_joints.motion_from_positions` turns them into
+rotations on the T-pose skeleton of the estimated bones. ``joints3d`` is the forward
+kinematics of that motion mapped back to camera coordinates, so the two agree exactly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from animacy import human
+from animacy.capture import ground
+from animacy.capture.rotations_from_joints import (
+    BONE_NAMES, bone_lengths_from_positions, bone_pairs, human_skeleton, motion_from_positions, stature_of,
+)
+from animacy.errors import InputError
+from animacy.motion import Motion
+from animacy.posetrack import PoseTrack
+
+_J = {name: k for k, name in enumerate(human.JOINTS)}
+#: Joints that are free variables; pelvis, neck, spine and chest are derived from them.
+FREE: list[str] = [
+    "head", "left_shoulder", "left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist",
+    "left_hip", "left_knee", "left_ankle", "right_hip", "right_knee", "right_ankle", "left_foot", "right_foot",
+]
+
+
+def _schema_from_free() -> np.ndarray:
+    """``(19, 15)`` linear map from the free joints to all schema joints."""
+    a = np.zeros((len(human.JOINTS), len(FREE)))
+    for k, name in enumerate(FREE):
+        a[_J[name], k] = 1.0
+    lh, rh, ls, rs = (FREE.index(n) for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder"))
+    pelvis = np.zeros(len(FREE))
+    pelvis[[lh, rh]] = 0.5
+    neck = np.zeros(len(FREE))
+    neck[[ls, rs]] = 0.5
+    a[_J["pelvis"]] = pelvis
+    a[_J["neck"]] = neck
+    a[_J["spine"]] = pelvis + (neck - pelvis) / 3
+    a[_J["chest"]] = pelvis + (neck - pelvis) * 2 / 3
+    return a
+
+
+A_FREE = _schema_from_free()
+_FREE_IDX = np.array([_J[n] for n in FREE])
+
+
+@dataclass(frozen=True)
+class LiftParams:
+    """Weights and sizes of the lifting problem (defaults tuned on synthetic CMU clips).
+
+    Parameters
+    ----------
+    sigma_px : float, default 0.012
+        2D keypoint noise as a fraction of the person's height in pixels.
+    sigma_bone : float, default 0.01
+        Bone length tolerance, metres.
+    sigma_perpendicular : float, default 0.05
+        Tolerance of cos(angle) between the hip / shoulder line and the spine.
+    sigma_limit : float, default 0.02
+        Tolerance of the joint-limit penalties (metres for the torso capsule, normalised
+        triple product for the hinges).
+    torso_radius : float, default 0.08
+        Radius (metres, for a 1.70 m person) of the capsule limbs must stay out of.
+    sigma_accel : float, default 4.0
+        Acceleration prior in m/s² (converted to m/frame² with the track's fps).
+    sigma_prior : float, default 0.10
+        Weak prior tying the pelvis-relative pose to MediaPipe's world landmarks, metres.
+    sigma_log_focal : float, default 0.5
+        Prior on log focal length around ``max(width, height)`` (a ~53° field of view).
+    window : int, default 64
+        Frames per tracking window.
+    overlap : int, default 16
+        Frames shared by consecutive windows (cross-faded).
+    calibration_frames : int, default 40
+        Frames used to estimate the focal length and bone lengths.
+    max_nfev : int, default 30
+        Iteration cap of each least-squares solve.
+    """
+
+    sigma_px: float = 0.012
+    sigma_bone: float = 0.01
+    sigma_perpendicular: float = 0.05
+    sigma_limit: float = 0.02
+    torso_radius: float = 0.08
+    sigma_accel: float = 4.0
+    sigma_prior: float = 0.10
+    sigma_log_focal: float = 0.5
+    window: int = 64
+    overlap: int = 16
+    calibration_frames: int = 40
+    max_nfev: int = 30
+
+
+@dataclass
+class _Camera:
+    focal: float
+    cx: float
+    cy: float
+
+
+class _Problem:
+    """Residuals and analytic sparse Jacobian over T frames of free joints.
+
+    Variables: ``[log f, bone lengths (9)]`` when ``free_globals`` else none, followed by
+    the free joints ``(T, 15, 3)`` row-major.
+    """
+
+    def __init__(self, obs: np.ndarray, conf: np.ndarray, prior: np.ndarray | None, camera: _Camera,
+                 lengths: np.ndarray, sigma_px: float, params: LiftParams, fps: float, height: float,
+                 free_globals: bool, smooth: bool, log_focal_prior: float):
+        self.obs, self.prior, self.camera = obs, prior, camera
+        self.weight2d = np.sqrt(np.nan_to_num(conf, nan=0.0).clip(0, 1)) / sigma_px
+        self.weight2d[~np.isfinite(obs).all(-1)] = 0.0
+        self.obs = np.nan_to_num(obs)
+        self.lengths = np.asarray(lengths, float)
+        self.p, self.fps, self.height = params, fps, height
+        self.free_globals, self.smooth = free_globals, smooth
+        self.log_focal_prior = log_focal_prior
+        self.frames = obs.shape[0]
+        self.n_glob = 1 + len(BONE_NAMES) if free_globals else 0
+        self.pairs, self.group = bone_pairs()
+        self.scale = height / 1.70
+        self._build_structure()
+
+    # ------------------------------------------------------------------ layout
+    def _build_structure(self) -> None:
+        j = _J
+        dep = []  # per-frame residual → the schema joints it depends on
+        kinds = []
+        for k in range(19):
+            dep += [[k], [k]]
+            kinds += ["reproj_u", "reproj_v"]
+        for a, b in self.pairs:
+            dep.append([a, b])
+            kinds.append("bone")
+        for a, b in (("left_hip", "right_hip"), ("left_shoulder", "right_shoulder")):
+            dep.append([j[a], j[b], j["pelvis"], j["neck"]])
+            kinds.append("perp")
+        for side in ("left", "right"):
+            dep.append([j[f"{side}_hip"], j[f"{side}_knee"], j[f"{side}_ankle"], j["left_hip"], j["right_hip"]])
+            kinds.append("knee")
+            dep.append([j[f"{side}_shoulder"], j[f"{side}_elbow"], j[f"{side}_wrist"], j["left_hip"], j["right_hip"]])
+            kinds.append("elbow")
+        self.capsule_points = [j[f"{s}_{p}"] for s in ("left", "right") for p in ("elbow", "wrist", "knee")]
+        for q in self.capsule_points:
+            dep.append([q, j["pelvis"], j["neck"]])
+            kinds.append("capsule")
+        self.prior_joints = [k for k in range(19) if k != j["pelvis"]] if self.prior is not None else []
+        for k in self.prior_joints:
+            for _ in range(3):
+                dep.append([k, j["pelvis"]])
+                kinds.append("prior")
+        self.kinds = np.array(kinds)
+        rows = len(dep)
+        dep_mask = np.zeros((rows, 19), bool)
+        for r, joints in enumerate(dep):
+            dep_mask[r, joints] = True
+        self.rows_per_frame = rows
+        self.free_mask = (dep_mask.astype(float) @ (A_FREE != 0).astype(float)) > 0  # (R, 15)
+        r_idx, k_idx = np.nonzero(self.free_mask)
+        t = np.arange(self.frames)[:, None, None]
+        c = np.arange(3)[None, None, :]
+        self.jac_rows = (t * rows + r_idx[None, :, None] + 0 * c).ravel()
+        self.jac_cols = (self.n_glob + (t * 15 + k_idx[None, :, None]) * 3 + c).ravel()
+        self.r_idx, self.k_idx = r_idx, k_idx
+        self.n_frame_rows = self.frames * rows
+        # acceleration rows: constant Jacobian
+        n_acc = max(self.frames - 2, 0) if self.smooth else 0
+        sigma = self.p.sigma_accel / self.fps**2
+        self.acc_rows = n_acc * 45
+        if n_acc:
+            base = np.arange(n_acc)[:, None] * 45 + np.arange(45)[None]
+            cols = self.n_glob + (np.arange(n_acc)[:, None] * 45 + np.arange(45)[None])
+            rr = np.concatenate([base.ravel()] * 3)
+            cc = np.concatenate([cols.ravel(), cols.ravel() + 45, cols.ravel() + 90])
+            vv = np.concatenate([np.ones(cols.size), -2 * np.ones(cols.size), np.ones(cols.size)]) / sigma
+            self.acc_matrix = sp.csr_matrix((vv, (rr, cc)), shape=(self.acc_rows, self.n_vars))
+        self.n_glob_rows = 2 if self.free_globals else 0
+
+    @property
+    def n_vars(self) -> int:
+        return self.n_glob + self.frames * 45
+
+    def unpack(self, z: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        if self.free_globals:
+            return float(np.exp(z[0])), z[1:self.n_glob], z[self.n_glob:].reshape(self.frames, 15, 3)
+        return self.camera.focal, self.lengths, z.reshape(self.frames, 15, 3)
+
+    # ------------------------------------------------------------------ residuals
+    def _frame_terms(self, z: np.ndarray, want_jac: bool):
+        focal, lengths, free = self.unpack(z)
+        x = np.einsum("jk,tkc->tjc", A_FREE, free)  # (T, 19, 3)
+        T = self.frames
+        res = np.zeros((T, self.rows_per_frame))
+        dx = np.zeros((T, self.rows_per_frame, 19, 3)) if want_jac else None
+        d_logf = np.zeros((T, self.rows_per_frame))
+        d_len = np.zeros((T, self.rows_per_frame, len(BONE_NAMES)))
+        row = 0
+        # reprojection
+        zc = np.maximum(x[..., 2], 1e-3)
+        proj = focal * x[..., :2] / zc[..., None] + np.array([self.camera.cx, self.camera.cy])
+        w = self.weight2d
+        err = (proj - self.obs) * w[..., None]  # (T, 19, 2)
+        res[:, 0:38] = err.reshape(T, 38)
+        d_logf[:, 0:38] = ((proj - [self.camera.cx, self.camera.cy]) * w[..., None]).reshape(T, 38)
+        if want_jac:
+            g = (w * focal / zc)  # (T, 19)
+            for k in range(19):
+                dx[:, 2 * k, k, 0] = g[:, k]
+                dx[:, 2 * k, k, 2] = -g[:, k] * x[:, k, 0] / zc[:, k]
+                dx[:, 2 * k + 1, k, 1] = g[:, k]
+                dx[:, 2 * k + 1, k, 2] = -g[:, k] * x[:, k, 1] / zc[:, k]
+        row = 38
+        # bones
+        sb = self.p.sigma_bone * self.scale
+        diff = x[:, self.pairs[:, 0]] - x[:, self.pairs[:, 1]]
+        dist = np.linalg.norm(diff, axis=-1)
+        npairs = len(self.pairs)
+        res[:, row:row + npairs] = (dist - lengths[self.group]) / sb
+        d_len[:, np.arange(row, row + npairs), self.group] = -1.0 / sb
+        if want_jac:
+            u = diff / np.maximum(dist, 1e-9)[..., None] / sb
+            for i, (a, b) in enumerate(self.pairs):
+                dx[:, row + i, a] += u[:, i]
+                dx[:, row + i, b] -= u[:, i]
+        row += npairs
+        # hip / shoulder lines perpendicular to the spine
+        spine = x[:, _J["neck"]] - x[:, _J["pelvis"]]
+        lb = dict(zip(BONE_NAMES, self.lengths))
+        for (a, b), width in ((("left_hip", "right_hip"), lb["hip_width"]),
+                              (("left_shoulder", "right_shoulder"), lb["shoulder_width"])):
+            line = x[:, _J[a]] - x[:, _J[b]]
+            denom = width * lb["torso"] * self.p.sigma_perpendicular
+            res[:, row] = np.sum(line * spine, -1) / denom
+            if want_jac:
+                dx[:, row, _J[a]] += spine / denom
+                dx[:, row, _J[b]] -= spine / denom
+                dx[:, row, _J["neck"]] += line / denom
+                dx[:, row, _J["pelvis"]] -= line / denom
+            row += 1
+        # hinge limits: knees (d1 × d2)·lateral ≥ -slack, elbows (e1 × e2)·lateral ≤ slack
+        lateral = x[:, _J["left_hip"]] - x[:, _J["right_hip"]]
+        for side in ("left", "right"):
+            for limb, (p0, p1, p2), length1, length2, sign, slack in (
+                ("knee", ("hip", "knee", "ankle"), lb["thigh"], lb["shin"], -1.0, 0.05),
+                ("elbow", ("shoulder", "elbow", "wrist"), lb["upper_arm"], lb["forearm"], 1.0, 0.3),
+            ):
+                i0, i1, i2 = (_J[f"{side}_{n}"] for n in (p0, p1, p2))
+                d1 = x[:, i1] - x[:, i0]
+                d2 = x[:, i2] - x[:, i1]
+                denom = length1 * length2 * lb["hip_width"]
+                triple = np.sum(np.cross(d1, d2) * lateral, -1) / denom
+                excess = sign * triple - slack
+                active = excess > 0
+                res[:, row] = np.where(active, excess, 0.0) / self.p.sigma_limit
+                if want_jac:
+                    coef = (sign * active / (denom * self.p.sigma_limit))[:, None]
+                    g1 = np.cross(d2, lateral) * coef
+                    g2 = np.cross(lateral, d1) * coef
+                    gl = np.cross(d1, d2) * coef
+                    dx[:, row, i0] -= g1
+                    dx[:, row, i1] += g1 - g2
+                    dx[:, row, i2] += g2
+                    dx[:, row, _J["left_hip"]] += gl
+                    dx[:, row, _J["right_hip"]] -= gl
+                row += 1
+        # limbs out of the torso capsule
+        radius = self.p.torso_radius * self.scale
+        base = x[:, _J["pelvis"]]
+        for q in self.capsule_points:
+            rel = x[:, q] - base
+            s = np.clip(np.sum(rel * spine, -1) / np.maximum(np.sum(spine * spine, -1), 1e-9), 0.0, 1.0)
+            near = rel - s[:, None] * spine
+            d = np.linalg.norm(near, axis=-1)
+            active = d < radius
+            res[:, row] = np.where(active, radius - d, 0.0) / self.p.sigma_limit
+            if want_jac:
+                un = near / np.maximum(d, 1e-9)[:, None] * (active / self.p.sigma_limit)[:, None]
+                dx[:, row, q] -= un
+                dx[:, row, _J["pelvis"]] += (1 - s)[:, None] * un
+                dx[:, row, _J["neck"]] += s[:, None] * un
+            row += 1
+        # weak prior on the pelvis-relative pose
+        if self.prior is not None:
+            sp_ = self.p.sigma_prior * self.scale
+            rel = x - x[:, _J["pelvis"]][:, None]
+            pr = self.prior
+            valid = np.isfinite(pr).all(-1)
+            ks = np.array(self.prior_joints)
+            wk = valid[:, ks] / sp_  # (T, 18)
+            block = ((rel[:, ks] - np.nan_to_num(pr[:, ks])) * wk[..., None]).reshape(len(x), -1)
+            res[:, row:row + block.shape[1]] = block
+            if want_jac:
+                rows = row + np.arange(len(ks) * 3).reshape(len(ks), 3)
+                for c in range(3):
+                    dx[:, rows[:, c], ks, c] = wk
+                    dx[:, rows[:, c], _J["pelvis"], c] = -wk
+            row += block.shape[1]
+        return res, dx, d_logf, d_len, focal, lengths
+
+    def _global_terms(self, focal: float, lengths: np.ndarray) -> np.ndarray:
+        if not self.free_globals:
+            return np.zeros(0)
+        return np.array([
+            (np.log(focal) - self.log_focal_prior) / self.p.sigma_log_focal,
+            (stature_of(lengths) - self.height) / 0.001,
+        ])
+
+    def residuals(self, z: np.ndarray) -> np.ndarray:
+        res, _, _, _, focal, lengths = self._frame_terms(z, False)
+        parts = [res.ravel()]
+        if self.acc_rows:
+            parts.append(self.acc_matrix @ z)
+        parts.append(self._global_terms(focal, lengths))
+        return np.concatenate(parts)
+
+    def jacobian(self, z: np.ndarray) -> sp.csr_matrix:
+        res, dx, d_logf, d_len, focal, lengths = self._frame_terms(z, True)
+        dfree = (dx.transpose(0, 1, 3, 2) @ A_FREE).transpose(0, 1, 3, 2)  # (T, R, 15, 3)
+        vals = dfree[:, self.r_idx, self.k_idx, :].ravel()
+        rows, cols = [self.jac_rows], [self.jac_cols]
+        data = [vals]
+        if self.free_globals:
+            n = self.n_frame_rows
+            rr = np.arange(n)
+            rows += [rr, np.repeat(rr, len(BONE_NAMES))]
+            cols += [np.zeros(n, int), np.tile(np.arange(1, 1 + len(BONE_NAMES)), n)]
+            data += [d_logf.ravel(), d_len.reshape(-1)]
+        frame_part = sp.csr_matrix(
+            (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(self.n_frame_rows, self.n_vars),
+        )
+        blocks = [frame_part]
+        if self.acc_rows:
+            blocks.append(self.acc_matrix)
+        if self.free_globals:
+            g = np.zeros((2, self.n_vars))
+            g[0, 0] = 1.0 / self.p.sigma_log_focal
+            b = dict(zip(BONE_NAMES, range(1, 1 + len(BONE_NAMES))))
+            for name in ("shin", "thigh", "torso", "neck"):
+                g[1, b[name]] = stature_of(np.eye(len(BONE_NAMES))[BONE_NAMES.index(name)]) / 0.001
+            blocks.append(sp.csr_matrix(g))
+        return sp.vstack(blocks, format="csr")
+
+    def solve(self, z0: np.ndarray) -> np.ndarray:
+        return levenberg_marquardt(self.residuals, self.jacobian, z0, self.p.max_nfev)
+
+
+def levenberg_marquardt(fun, jac, z0: np.ndarray, max_iterations: int = 30, tolerance: float = 1e-4) -> np.ndarray:
+    """Minimise ``|fun(z)|²`` by Levenberg–Marquardt with a sparse Cholesky solve.
+
+    Parameters
+    ----------
+    fun : callable, z (N,) -> residuals (M,)
+    jac : callable, z (N,) -> sparse Jacobian (M, N) with a fixed sparsity pattern
+    z0 : (N,) float
+    max_iterations : int, default 30
+        Jacobian evaluations.
+    tolerance : float, default 1e-4
+        Stop when an accepted step lowers the cost by less than this fraction.
+
+    Returns
+    -------
+    z : (N,) float
+
+    Notes
+    -----
+    Each step solves ``(JᵀJ + λ diag(JᵀJ)) δ = -Jᵀr`` with CHOLMOD (scikit-sparse),
+    reusing one symbolic factorisation since the pattern is fixed; without
+    scikit-sparse, SuperLU. The normal matrix of these problems is block-banded (frames
+    couple only through the acceleration term), which a direct factorisation handles in
+    milliseconds where ``scipy.optimize.least_squares(tr_solver="lsmr")`` needs
+    hundreds of matrix products per step (measured 5-10× slower here).
+    """
+    try:
+        from sksparse.cholmod import analyze
+    except ImportError:
+        analyze = None
+    z = np.asarray(z0, dtype=float).copy()
+    r = fun(z)
+    cost = float(r @ r)
+    damping = 1e-3
+    factor = None
+    for _ in range(max_iterations):
+        j = jac(z)
+        gradient = j.T @ r
+        normal = (j.T @ j).tocsc()
+        scale = sp.diags(normal.diagonal() + 1e-9, format="csc")
+        if analyze is not None and factor is None:
+            factor = analyze(normal + scale)
+        while True:
+            damped = normal + damping * scale
+            if factor is not None:
+                factor.cholesky_inplace(damped)
+                step = factor(-gradient)
+            else:
+                step = spla.splu(damped, permc_spec="MMD_AT_PLUS_A").solve(-gradient)
+            trial = z + step
+            r_trial = fun(trial)
+            cost_trial = float(r_trial @ r_trial)
+            if np.isfinite(cost_trial) and cost_trial < cost:
+                break
+            damping *= 4.0
+            if damping > 1e8:
+                return z
+        improvement = (cost - cost_trial) / max(cost, 1e-300)
+        z, r, cost = trial, r_trial, cost_trial
+        damping = max(damping / 3.0, 1e-9)
+        if improvement < tolerance:
+            break
+    return z
+
+
+# ---------------------------------------------------------------------- initialisation
+def _fill_gaps(values: np.ndarray) -> np.ndarray:
+    """Linear interpolation over time of NaN entries ``(F, ...)`` (edges held)."""
+    flat = values.reshape(len(values), -1).copy()
+    t = np.arange(len(values))
+    for c in range(flat.shape[1]):
+        ok = np.isfinite(flat[:, c])
+        if ok.any() and not ok.all():
+            flat[:, c] = np.interp(t, t[ok], flat[ok, c])
+    return flat.reshape(values.shape)
+
+
+def _flat_prior(kp: np.ndarray) -> np.ndarray:
+    """A pelvis-centred 3D pose guess from 2D keypoints alone (no depth), metres."""
+    pix = kp[..., :2] - kp[:, [_J["pelvis"]], :2]
+    span = np.nanmax(kp[..., 1], axis=1) - np.nanmin(kp[..., 1], axis=1)
+    out = np.zeros(kp.shape[:2] + (3,))
+    out[..., :2] = pix / np.maximum(span, 1.0)[:, None, None] * 1.5
+    return out
+
+
+def _translations(shape: np.ndarray, obs: np.ndarray, conf: np.ndarray, camera: _Camera) -> np.ndarray:
+    """Per-frame root translation placing pelvis-relative shapes ``(F, 19, 3)`` on their
+    2D observations ``(F, 19, 2)`` (linear least squares, confidence-weighted)."""
+    out = np.zeros((len(shape), 3))
+    for t in range(len(shape)):
+        ok = np.isfinite(obs[t]).all(-1) & np.isfinite(shape[t]).all(-1) & (conf[t] > 0)
+        if ok.sum() < 2:
+            out[t] = np.nan
+            continue
+        u = obs[t, ok, 0] - camera.cx
+        v = obs[t, ok, 1] - camera.cy
+        d = shape[t, ok]
+        w = np.sqrt(conf[t, ok])
+        f = camera.focal
+        # f (d_x + T_x) = u (d_z + T_z)  and likewise for y
+        a = np.zeros((2 * ok.sum(), 3))
+        b = np.zeros(2 * ok.sum())
+        a[0::2, 0], a[0::2, 2], b[0::2] = f, -u, u * d[:, 2] - f * d[:, 0]
+        a[1::2, 1], a[1::2, 2], b[1::2] = f, -v, v * d[:, 2] - f * d[:, 1]
+        ww = np.repeat(w, 2)
+        out[t] = np.linalg.lstsq(a * ww[:, None], b * ww, rcond=None)[0]
+    return out
+
+
+def _initial_focal(shape: np.ndarray, obs: np.ndarray, conf: np.ndarray, cx: float, cy: float) -> float:
+    """Focal length from shapes and 2D points of several frames (linear, DLT-like):
+    ``u (d_z + T_z) = f d_x + f T_x`` is linear in f and per-frame (f T_x, f T_y, T_z)."""
+    eqs, rhs, frames = [], [], len(shape)
+    n = 1 + 3 * frames
+    for t in range(frames):
+        ok = np.isfinite(obs[t]).all(-1) & np.isfinite(shape[t]).all(-1) & (conf[t] > 0.3)
+        for k in np.flatnonzero(ok):
+            w = np.sqrt(conf[t, k])
+            for axis, centre in ((0, cx), (1, cy)):
+                row = np.zeros(n)
+                q = obs[t, k, axis] - centre
+                row[0] = -shape[t, k, axis]
+                row[1 + 3 * t + axis] = -1.0
+                row[1 + 3 * t + 2] = q
+                eqs.append(row * w)
+                rhs.append(-q * shape[t, k, 2] * w)
+    if len(eqs) < n:
+        return np.nan
+    sol = np.linalg.lstsq(np.array(eqs), np.array(rhs), rcond=None)[0]
+    return float(sol[0])
+
+
+def _person_height_px(kp: np.ndarray) -> float:
+    span = np.nanmax(kp[..., 1], axis=1) - np.nanmin(kp[..., 1], axis=1)
+    span = span[np.isfinite(span)]
+    return float(np.median(span)) if len(span) else 100.0
+
+
+# ---------------------------------------------------------------------- driver
+def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = LiftParams()) -> dict:
+    """Solve for focal length, bone lengths and camera-space joints.
+
+    Parameters
+    ----------
+    track : PoseTrack
+        Schema joints; ``keypoints2d (F, 19, 3)``; ``detector3d (F, 19, 3)`` or None.
+    height : float, default 1.70
+        The person's height in metres (sets the scale, hence the depth).
+    params : LiftParams
+
+    Returns
+    -------
+    dict with ``joints (F, 19, 3)`` camera coordinates (metres), ``focal`` (px),
+    ``cx``, ``cy``, ``lengths (9,)`` (:data:`BONE_NAMES` order).
+    """
+    if list(track.joints) != list(human.JOINTS):
+        raise InputError("pose track", "lifting needs the 19 tracking-schema joints")
+    if not (np.isfinite(height) and 0.5 < height < 2.7):
+        raise InputError("--height", f"{height} m is not a plausible human height")
+    kp = track.keypoints2d.copy()
+    kp[~track.detected] = np.nan
+    frames = track.num_frames
+    seen = np.isfinite(kp[..., :2]).all(-1) & (np.nan_to_num(kp[..., 2]) > 0)
+    good = seen.sum(1) >= 8
+    if not good.any():
+        raise InputError("pose track", "no frame has enough detected keypoints to lift")
+    obs, conf = kp[..., :2], np.where(seen, kp[..., 2], 0.0)
+    cam_meta = track.meta.get("camera", {}) if isinstance(track.meta.get("camera"), dict) else {}
+    cx = float(cam_meta.get("cx", track.width / 2))
+    cy = float(cam_meta.get("cy", track.height / 2))
+    known_focal = cam_meta.get("fx")
+    if track.detector3d is not None and np.isfinite(track.detector3d).all(-1).any():
+        shape = _fill_gaps(track.detector3d - track.detector3d[:, [_J["pelvis"]]])
+        has_prior = True
+    else:
+        shape = _fill_gaps(_flat_prior(kp))
+        has_prior = False
+    # scale the detector's shape to a person of ``height``
+    lengths = bone_lengths_from_positions(shape[good])
+    lengths = lengths * height / stature_of(lengths)
+    shape = shape * (height / stature_of(bone_lengths_from_positions(shape[good])))
+    long_side = float(max(track.width, track.height))
+    sigma_px = params.sigma_px * _person_height_px(kp)
+
+    # ---- calibration pass: focal length, bones, a subset of frames
+    calib = np.flatnonzero(good)
+    if len(calib) > params.calibration_frames:
+        calib = calib[np.linspace(0, len(calib) - 1, params.calibration_frames).round().astype(int)]
+    if known_focal is not None:
+        focal = float(known_focal)
+    else:
+        focal = _initial_focal(shape[calib], obs[calib], conf[calib], cx, cy)
+        if not np.isfinite(focal) or not (0.3 * long_side < focal < 5 * long_side):
+            focal = long_side
+    camera = _Camera(focal, cx, cy)
+    trans = _fill_gaps(_translations(shape, obs, conf, camera))
+    init = shape + trans[:, None]
+    prob = _Problem(obs[calib], conf[calib], shape[calib] if has_prior else None, camera, lengths, sigma_px,
+                    params, track.fps, height, free_globals=True, smooth=False,
+                    log_focal_prior=np.log(long_side))
+    z0 = np.concatenate([[np.log(focal)], lengths, init[calib][:, _FREE_IDX].ravel()])
+    if known_focal is not None:
+        prob.p = replace(params, sigma_log_focal=1e-4)
+        prob.log_focal_prior = np.log(focal)
+    z = prob.solve(z0)
+    focal, lengths = float(np.exp(z[0])), z[1:1 + len(BONE_NAMES)].copy()
+    camera = _Camera(focal, cx, cy)
+    if has_prior:  # rescale the prior to the estimated bones
+        shape = shape * (stature_of(lengths) / stature_of(bone_lengths_from_positions(shape[good])))
+
+    # ---- tracking pass: overlapping windows, focal and bones fixed
+    trans = _fill_gaps(_translations(shape, obs, conf, camera))
+    init = (shape + trans[:, None])[:, _FREE_IDX]
+    result = np.zeros((frames, 15, 3))
+    weight = np.zeros(frames)
+    step = max(params.window - params.overlap, 1)
+    starts = list(range(0, max(frames - params.overlap, 1), step))
+    for start in starts:
+        stop = min(start + params.window, frames)
+        prob = _Problem(obs[start:stop], conf[start:stop], shape[start:stop] if has_prior else None, camera,
+                        lengths, sigma_px, params, track.fps, height, free_globals=False, smooth=True,
+                        log_focal_prior=np.log(focal))
+        guess = init[start:stop].copy()
+        if start > 0:  # continue from the previous window where they overlap
+            done = weight[start:stop] > 0
+            guess[done] = result[start:stop][done] / weight[start:stop][done][:, None, None]
+        sol = prob.solve(guess.ravel()).reshape(-1, 15, 3)
+        ramp = np.ones(stop - start)
+        if start > 0:
+            n = min(params.overlap, stop - start)
+            ramp[:n] = (np.arange(n) + 1) / (n + 1)
+        if stop < frames:
+            n = min(params.overlap, stop - start)
+            ramp[-n:] = np.minimum(ramp[-n:], (n - np.arange(n)) / (n + 1))
+        result[start:stop] += sol * ramp[:, None, None]
+        weight[start:stop] += ramp
+        if stop == frames:
+            break
+    free = result / weight[:, None, None]
+    joints = np.einsum("jk,tkc->tjc", A_FREE, free)
+    return {"joints": joints, "focal": focal, "cx": cx, "cy": cy, "lengths": lengths}
+
+
+def lift_track(track: PoseTrack, height: float = 1.70, **params) -> tuple[PoseTrack, Motion]:
+    """Lift a 2D pose track to 3D joints and a motion on the human skeleton.
+
+    Parameters
+    ----------
+    track : PoseTrack
+        Schema joints with ``keypoints2d (F, 19, 3)`` and optionally ``detector3d``.
+    height : float, default 1.70
+        The person's height in metres.
+    **params
+        Overrides of :class:`LiftParams` fields, plus ``lock_feet`` (bool, default True).
+
+    Returns
+    -------
+    track : PoseTrack
+        A copy with ``joints3d (F, 19, 3)`` (camera coordinates: x right, y down,
+        z forward, metres) and ``meta`` extended by ``camera`` (``fx``, ``fy``, ``cx``,
+        ``cy``, estimated unless given), ``bone_lengths`` (name → metres),
+        ``foot_contacts`` ((F, 2) list of bools, left then right),
+        ``world_from_camera`` (4×4 nested list) and ``rest_pose`` ("T-pose").
+    motion : Motion
+        On :func:`~animacy.capture.rotations_from_joints.human_skeleton` of the bone
+        lengths (T-pose rest, y-up world frame on the ground plane, metres, facing +z
+        when the person faces the camera); ``world_positions()`` are the lifted joints.
+    """
+    lock = bool(params.pop("lock_feet", True))
+    unknown = set(params) - set(LiftParams.__dataclass_fields__)
+    if unknown:
+        raise InputError("lift_track", f"unknown parameter(s): {', '.join(sorted(unknown))}")
+    fit = lift_joints(track, height, LiftParams(**params))
+    cam = fit["joints"]
+    world_from_camera = ground.world_frame(cam, track.fps)
+    world = ground.transform(world_from_camera, cam)
+    contacts = ground.foot_contacts(world, track.fps)
+    if lock:
+        world = ground.lock_feet(world, contacts)
+    skeleton = human_skeleton(fit["lengths"])
+    motion = motion_from_positions(world, track.fps, skeleton)
+    world_fk = motion.world_positions()
+    joints3d = ground.transform(np.linalg.inv(world_from_camera), world_fk)
+    meta = dict(track.meta)
+    meta.update({
+        "camera": {"fx": fit["focal"], "fy": fit["focal"], "cx": fit["cx"], "cy": fit["cy"]},
+        "bone_lengths": {n: float(v) for n, v in zip(BONE_NAMES, fit["lengths"])},
+        "foot_contacts": contacts.tolist(),
+        "world_from_camera": world_from_camera.tolist(),
+        "rest_pose": "T-pose",
+    })
+    out = replace(track, joints3d=joints3d, meta=meta)
+    return out, motion

@@ -1,0 +1,422 @@
+"""End to end: video + mesh → animated character (``animacy animate``), ``retarget`` from
+a motion file, and the built-in ``demo``.
+
+Stages, each a plain function chained by :func:`animate`: track (2D) → lift (3D) →
+skeleton extraction → skinning → correspondence map → transfer → outputs (glTF, BVH,
+preview video). A rich progress bar is shown per stage and a table of stage timings at
+the end.
+"""
+from __future__ import annotations
+
+import os
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from animacy.errors import InputError
+from animacy.motion import Motion
+from animacy.rig import Rig
+
+
+@dataclass
+class StageLog:
+    """Wall-clock seconds and a one-line result per stage, in run order."""
+
+    rows: list[tuple[str, float, str]] = field(default_factory=list)
+
+    @contextmanager
+    def stage(self, name: str, console=None):
+        """Time a stage; the body may set ``note[0]`` to a result line."""
+        note = [""]
+        start = time.perf_counter()
+        if console is not None:
+            with console.status(f"[bold]{name}[/bold] …"):
+                yield note
+        else:
+            yield note
+        self.rows.append((name, time.perf_counter() - start, note[0]))
+
+    def table(self):
+        from rich.table import Table
+
+        table = Table(title="animacy summary")
+        table.add_column("stage")
+        table.add_column("seconds", justify="right")
+        table.add_column("result")
+        for name, seconds, note in self.rows:
+            table.add_row(name, f"{seconds:.2f}", note)
+        table.add_row("total", f"{sum(r[1] for r in self.rows):.2f}", "")
+        return table
+
+
+def _progress(console, description: str):
+    """A rich progress bar and a ``callback(done, total)`` that advances it."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                   console=console, transient=True)
+    task = bar.add_task(description, total=None)
+
+    def callback(done: int, total: int) -> None:
+        bar.update(task, completed=done, total=total or None)
+
+    return bar, callback
+
+
+# --------------------------------------------------------------------------- inputs
+def load_character(path: str | os.PathLike, rig_path: str | os.PathLike | None = None) -> Rig:
+    """A rigged character: a skinned ``.glb``/``.gltf``, or a mesh plus a RigNet rig file."""
+    path = Path(path)
+    if rig_path is None:
+        if path.suffix.lower() not in (".glb", ".gltf"):
+            raise InputError(path, "is not a rigged .glb/.gltf; give its rig with --rig RIG.txt")
+        from animacy.io.gltf import read_gltf
+
+        rig, _ = read_gltf(path)
+        return rig
+    from animacy.io.mesh import load_mesh
+    from animacy.io.rignet import read_rig_txt
+
+    vertices, faces = load_mesh(path)
+    skeleton, weights = read_rig_txt(rig_path, num_vertices=len(vertices))
+    if weights is None:
+        from animacy.rigging.skinning import bone_heat_weights
+
+        weights = bone_heat_weights(vertices, faces, skeleton)
+    empty = np.flatnonzero(np.diff(weights.indptr) == 0)
+    if len(empty):
+        raise InputError(rig_path, f"{len(empty)} mesh vertices have no skin weights")
+    return Rig(vertices, faces, skeleton, weights)
+
+
+def load_human_motion(path: str | os.PathLike, height: float = 1.70):
+    """Human motion from a mocap ``.bvh`` (a Motion) or a tracking ``.json`` (lifted to a
+    Motion on the schema skeleton with :func:`animacy.capture.lift.lift_track`)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".bvh":
+        from animacy.io.bvh import read_bvh
+
+        return read_bvh(path)
+    if suffix == ".json":
+        from animacy.capture.lift import lift_track
+        from animacy.io.posetrack_json import read_posetrack
+
+        _, motion = lift_track(read_posetrack(path), height)
+        return motion
+    raise InputError(path, "expected a motion .bvh or a tracking .json")
+
+
+def correspondence(rig: Rig, map_path=None, keyframe: int | None = None):
+    """``(pairs, keyframe, chains)``: the map file's pairs or the automatic proposal."""
+    from animacy.retarget.chains import detect_chains, propose_map
+    from animacy.retarget.mapping import read_map, validate_pairs
+
+    chains = detect_chains(rig.skeleton, rig.vertices)
+    if map_path is not None:
+        pairs, file_key = read_map(map_path, rig.skeleton)
+        return pairs, file_key if keyframe is None else keyframe, chains
+    pairs = validate_pairs(propose_map(rig.skeleton, rig.vertices, chains), rig.skeleton, "proposed map")
+    return pairs, 0 if keyframe is None else keyframe, chains
+
+
+def describe_map(pairs, chains, skeleton) -> str:
+    """The map as printable lines: one pair a line with the chain kind."""
+    kind = {skeleton.names[c.end]: f"{c.kind} ({c.side})" for c in chains.chains}
+    lines = [f"character: {chains.body}, facing {np.round(chains.forward, 2).tolist()}"]
+    lines += [f"  {h:>14} → {c:<16} {kind.get(c, '')}" for h, c in pairs]
+    lines += [f"  note: {n}" for n in chains.notes]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- outputs
+def draw_skeleton_2d(frame: np.ndarray, keypoints: np.ndarray, color=(255, 60, 40)) -> np.ndarray:
+    """The tracked 2D skeleton drawn over an RGB frame ``(H, W, 3) uint8``.
+
+    ``keypoints`` is ``(19, 3)`` ``(x, y, confidence)`` in pixels (NaN where missing).
+    """
+    from skimage.draw import disk, line_aa
+
+    from animacy import human
+
+    out = frame.copy()
+    h, w = out.shape[:2]
+    thick = max(1, int(round(min(h, w) / 240)))
+    for j, p in enumerate(human.PARENTS):
+        if p < 0 or not np.all(np.isfinite(keypoints[[j, p], :2])):
+            continue
+        (x0, y0), (x1, y1) = keypoints[p, :2], keypoints[j, :2]
+        for dx in range(-thick + 1, thick):
+            for dy in range(-thick + 1, thick):
+                rr, cc, val = line_aa(int(y0) + dy, int(x0) + dx, int(y1) + dy, int(x1) + dx)
+                ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+                out[rr[ok], cc[ok]] = color
+    for x, y in keypoints[:, :2]:
+        if np.isfinite(x) and np.isfinite(y):
+            rr, cc = disk((y, x), 2 * thick, shape=(h, w))
+            out[rr, cc] = (255, 230, 0)
+    return out
+
+
+def follow_cameras(vertices_over_time: np.ndarray, width: int, height: int, forward=(0, 0, 1.0),
+                   smoothing: float = 0.9) -> list:
+    """One camera per frame that follows the character: it looks at the (smoothed)
+    centre of each frame's deformed vertices ``(F, V, 3)`` from the front and a little
+    to the side, at a fixed distance that frames the largest pose."""
+    from animacy.render import Camera
+
+    lo = vertices_over_time.min(axis=1)
+    hi = vertices_over_time.max(axis=1)
+    centers = 0.5 * (lo + hi)
+    for f in range(1, len(centers)):  # exponential smoothing: no jitter in the view
+        centers[f] = smoothing * centers[f - 1] + (1 - smoothing) * centers[f]
+    radius = 0.5 * float(np.max(np.linalg.norm(hi - lo, axis=1)))
+    f = np.asarray(forward, float)
+    side = np.cross([0, 1.0, 0], f)
+    view = f * 0.85 + side * 0.55 + np.array([0, 0.3, 0])
+    view /= np.linalg.norm(view)
+    fov = 40.0
+    distance = radius / np.sin(np.radians(fov / 2)) * 1.1
+    return [Camera.look_at(c + view * distance, c, width, height, fov_y=fov) for c in centers]
+
+
+def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, size: int = 480,
+                  forward=(0, 0, 1.0), progress=None) -> int:
+    """Preview video: the input video with the tracked 2D skeleton, beside the animated
+    character rendered offscreen, frame for frame at the motion's rate.
+
+    Returns the number of frames written.
+    """
+    from animacy.io.video import VideoWriter, read_frames
+    from animacy.render import Renderer
+    from animacy.rig import deform
+
+    transforms = motion.world_transforms()
+    cameras = follow_cameras(deform(rig, transforms), size, size, forward)
+    frames = read_frames(video_path) if video_path is not None else None
+    written = 0
+    with Renderer(size, size) as renderer, VideoWriter(path, motion.fps) as out:
+        for f in range(motion.num_frames):
+            verts = deform(rig, transforms[f])
+            right = renderer.render([(verts, rig.faces, (0.75, 0.62, 0.45))], cameras[f], background=(0.93, 0.95, 0.97))
+            panel = right
+            if frames is not None:
+                item = next(frames, None)
+                if item is not None:
+                    image = item[1]
+                    if track is not None and f < track.num_frames:
+                        image = draw_skeleton_2d(image, track.keypoints2d[f])
+                    scale = size / image.shape[0]
+                    rows = (np.arange(size) / scale).astype(int).clip(0, image.shape[0] - 1)
+                    cols = (np.arange(int(image.shape[1] * scale) // 2 * 2) / scale).astype(int).clip(0, image.shape[1] - 1)
+                    panel = np.concatenate([image[rows][:, cols], right], axis=1)
+            out.write(panel)
+            written += 1
+            if progress is not None:
+                progress(f + 1, motion.num_frames)
+    return written
+
+
+def foot_skate(motion: Motion, chains, contact_height: float = 0.02) -> float:
+    """Mean horizontal speed (character units per second) of the character's leg ends
+    while they are within ``contact_height`` (fraction of the rest height) of their
+    lowest point: 0 means feet never slide while planted. NaN without legs."""
+    legs = [c.end for c in chains.chains if c.kind in ("leg", "hind_leg", "front_leg", "lower_limb")]
+    if not legs or motion.num_frames < 2:
+        return float("nan")
+    pos = motion.world_positions()[:, legs]
+    height = float(np.ptp(motion.skeleton.rest_positions[:, 1])) or 1.0
+    low = pos[..., 1] <= pos[..., 1].min(axis=0) + contact_height * height
+    speed = np.linalg.norm(np.diff(pos[..., [0, 2]], axis=0), axis=-1) * motion.fps
+    planted = low[1:] & low[:-1]
+    return float(speed[planted].mean()) if planted.any() else float("nan")
+
+
+def write_outputs(rig: Rig, motion: Motion, output, bvh=None) -> None:
+    from animacy.io.gltf import write_glb
+
+    write_glb(output, rig, {"animate": motion})
+    if bvh is not None:
+        from animacy.io.bvh import write_bvh
+
+        write_bvh(motion, bvh)
+
+
+# --------------------------------------------------------------------------- commands
+def retarget_file(motion_path, character_path, output, rig_path=None, map_path=None, write_map_path=None,
+                  keyframe: int | None = None, bvh=None, console=None) -> StageLog:
+    """``animacy retarget``: a motion file onto a rigged character, written as glTF."""
+    from animacy.retarget.mapping import write_map
+    from animacy.retarget.transfer import retarget
+
+    log = StageLog()
+    with log.stage("load", console) as note:
+        rig = load_character(character_path, rig_path)
+        human = load_human_motion(motion_path)
+        note[0] = f"{rig.num_vertices} vertices, {rig.skeleton.num_joints} joints; {human.num_frames} frames at {human.fps:g} fps"
+    with log.stage("map", console) as note:
+        pairs, key, chains = correspondence(rig, map_path, keyframe)
+        if console is not None:
+            console.print(describe_map(pairs, chains, rig.skeleton), highlight=False)
+        if write_map_path is not None:
+            write_map(write_map_path, pairs, key)
+        note[0] = f"{len(pairs)} pairs ({'file' if map_path else 'proposed'}), {chains.body}"
+    with log.stage("transfer", console) as note:
+        motion = retarget(human, None, rig.skeleton, pairs, key, chains)
+        note[0] = f"{motion.num_frames} frames"
+    with log.stage("write", console) as note:
+        write_outputs(rig, motion, output, bvh)
+        note[0] = str(output)
+    return log
+
+
+def _stage_function(module: str, name: str, stage: str):
+    """The named function of a stage module, or an InputError saying the stage is missing."""
+    import importlib
+
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError):
+        raise InputError(stage, f"stage not available in this build ({module}.{name})") from None
+
+
+def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe: int | None = None,
+            write_map_path=None, height: float = 1.70, console=None, mesh_arrays=None) -> tuple[StageLog, dict]:
+    """``animacy animate``: video + unrigged mesh → animated glTF (and BVH, preview).
+
+    Parameters
+    ----------
+    video : path of the performer video
+    mesh : path of the character mesh (ignored when ``mesh_arrays`` is given)
+    output : path of the ``.glb`` to write
+    map_path : MAP.json, optional (proposed automatically otherwise)
+    bvh, preview : optional output paths
+    keyframe : int, optional
+        Overrides the map's key frame (default 0).
+    write_map_path : path to write the (proposed) map to, optional
+    height : float, default 1.70
+        Performer height in metres (lifting).
+    mesh_arrays : (vertices, faces), optional
+        The mesh already in memory (the demo).
+
+    Returns
+    -------
+    (StageLog, dict) : timings, and the intermediate results (track, motion, rig, ...).
+    """
+    from animacy.retarget.mapping import write_map
+    from animacy.retarget.transfer import retarget
+
+    track_video = _stage_function("animacy.capture.tracking", "track_video", "tracking")
+    lift_track = _stage_function("animacy.capture.lift", "lift_track", "lifting")
+    extract_skeleton = _stage_function("animacy.rigging.skeleton_extraction", "extract_skeleton", "skeleton extraction")
+    bone_heat_weights = _stage_function("animacy.rigging.skinning", "bone_heat_weights", "skinning")
+    log = StageLog()
+    results: dict = {}
+    if mesh_arrays is None:
+        from animacy.io.mesh import load_mesh
+
+        vertices, faces = load_mesh(mesh)
+    else:
+        vertices, faces = mesh_arrays
+    bar, callback = _progress(console, "track 2D")
+    with log.stage("track", None) as note:
+        if console is not None:
+            with bar:
+                track = track_video(video, progress=callback)
+        else:
+            track = track_video(video)
+        note[0] = f"{int(track.detected.sum())}/{track.num_frames} frames with a person"
+    if not track.detected.any():
+        raise InputError(video, "no person was found in the video")
+    with log.stage("lift", console) as note:
+        track, human = lift_track(track, height)
+        note[0] = f"{human.num_frames} frames, 3D"
+    with log.stage("skeleton", console) as note:
+        skeleton = extract_skeleton(vertices, faces)
+        note[0] = f"{skeleton.num_joints} joints"
+    with log.stage("skin", console) as note:
+        weights = bone_heat_weights(vertices, faces, skeleton)
+        rig = Rig(vertices, faces, skeleton, weights)
+        note[0] = f"{rig.num_vertices} vertices, ≤4 influences"
+    with log.stage("map", console) as note:
+        pairs, key, chains = correspondence(rig, map_path, keyframe)
+        if not 0 <= key < human.num_frames:
+            raise InputError("keyframe", f"{key} is outside the video's {human.num_frames} frames")
+        if console is not None:
+            console.print(describe_map(pairs, chains, rig.skeleton), highlight=False)
+        if write_map_path is not None:
+            write_map(write_map_path, pairs, key)
+        note[0] = f"{len(pairs)} pairs ({'file' if map_path else 'proposed'}), {chains.body}"
+    with log.stage("transfer", console) as note:
+        motion = retarget(human, None, rig.skeleton, pairs, key, chains)
+        skate = foot_skate(motion, chains)
+        note[0] = f"{motion.num_frames} frames at {motion.fps:g} fps, foot skate {skate:.3g} units/s"
+    with log.stage("write", console) as note:
+        write_outputs(rig, motion, output, bvh)
+        note[0] = ", ".join(str(p) for p in (output, bvh) if p is not None)
+    if preview is not None:
+        bar, callback = _progress(console, "preview")
+        with log.stage("preview", None) as note:
+            if console is not None:
+                with bar:
+                    n = write_preview(preview, rig, motion, video, track, forward=chains.forward, progress=callback)
+            else:
+                n = write_preview(preview, rig, motion, video, track, forward=chains.forward)
+            note[0] = f"{preview} ({n} frames)"
+    results.update(track=track, human=human, rig=rig, pairs=pairs, chains=chains, motion=motion, keyframe=key)
+    return log, results
+
+
+def demo_video(path, seconds: float = 4.0, fps: float = 30.0, size: tuple[int, int] = (640, 480), seed: int = 0):
+    """Render the built-in performer (a procedural walk-and-wave, :mod:`animacy.synth`)
+    to ``path``; returns the human Motion it shows."""
+    from animacy.io.video import VideoWriter
+    from animacy.render import Camera, Renderer
+    from animacy.synth.motions import generate_motion
+    from animacy.synth.performer import Mannequin, stature
+
+    motion = generate_motion("walk", seconds, fps, seed, turn_rate=0.2)
+    joints = motion.world_positions()
+    # A fixed camera seeing the walk in three-quarter view, placed so the whole path fits.
+    lo, hi = joints.reshape(-1, 3).min(axis=0), joints.reshape(-1, 3).max(axis=0)
+    center = 0.5 * (lo + hi)
+    view = np.array([1.0, 0.15, 0.55]) / np.linalg.norm([1.0, 0.15, 0.55])
+    across = np.cross([0, 1.0, 0], view)
+    rel = joints.reshape(-1, 3) - center
+    half_width = float(np.abs(rel @ across).max()) / (size[0] / size[1])
+    half_height = float(np.abs(rel[:, 1]).max())
+    depth = float(np.abs(rel @ view).max())
+    fov = 40.0
+    distance = max(half_width, half_height) / np.tan(np.radians(fov / 2)) * 1.1 + depth
+    camera = Camera.look_at(center + view * distance, center, size[0], size[1], fov_y=fov)
+    mannequin = Mannequin(stature(joints[0]))
+    with Renderer(*size) as renderer, VideoWriter(path, fps) as out:
+        for f in range(motion.num_frames):
+            out.write(renderer.render([mannequin.mesh(joints[f])], camera, background=(0.82, 0.84, 0.80)))
+    return motion
+
+
+def demo(output_dir, console=None, seconds: float = 4.0) -> tuple[StageLog, dict]:
+    """``animacy demo``: performer video and creature made in code, then :func:`animate`."""
+    from animacy.io.mesh import save_mesh
+    from animacy.retarget.creature import make_creature
+
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    log = StageLog()
+    with log.stage("make video", console) as note:
+        video = out / "performer.mp4"
+        demo_video(video, seconds)
+        note[0] = str(video)
+    with log.stage("make creature", console) as note:
+        vertices, faces = make_creature()
+        save_mesh(out / "creature.obj", vertices, faces)
+        note[0] = f"{len(faces)} triangles → {out / 'creature.obj'}"
+    stages, results = animate(video, out / "creature.obj", out / "creature.glb", bvh=out / "creature.bvh",
+                              preview=out / "preview.mp4", write_map_path=out / "map.json", console=console,
+                              mesh_arrays=(vertices, faces))
+    log.rows.extend(stages.rows)
+    return log, results

@@ -1,0 +1,396 @@
+"""Offscreen rendering of coloured triangle meshes (moderngl, EGL; Mesa llvmpipe on CPUs).
+
+Conventions
+-----------
+* World: any right-handed frame (animacy's is y up, metres).
+* Camera coordinates (the tracking schema's): x right, y down, z forward. A
+  :class:`Camera` holds the world→camera rotation ``R`` and translation ``t``
+  (``p_cam = R p_world + t``) and pinhole intrinsics ``fx, fy, cx, cy``.
+* Pixels: ``(u, v)`` with the origin at the top-left *corner* of the image, so pixel
+  ``(i, j)`` covers ``[i, i+1) × [j, j+1)`` and its centre is ``(i + 0.5, j + 0.5)``;
+  a normalised coordinate times the width (MediaPipe's landmarks) is in the same
+  convention. ``cx = width / 2`` centres the principal point.
+* OpenGL's camera space is ``(x, −y, −z)`` of the schema's, and its read-back is
+  bottom-up; both are handled here, so images come out top-down.
+
+Shading is Lambert with a key and a fill light plus ambient, 4× MSAA by default.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from animacy.errors import InputError
+
+#: A renderable mesh: ``(vertices (N, 3), faces (T, 3), colors (N, 3) or (3,))``, colours
+#: in [0, 1]; optionally a fourth item ``normals (N, 3)`` (else smooth normals are computed).
+MeshLike = tuple
+
+
+@dataclass
+class Camera:
+    """A pinhole camera in the schema's convention (x right, y down, z forward).
+
+    Parameters
+    ----------
+    fx, fy, cx, cy : float
+        Intrinsics in pixels (see the module docstring for the pixel convention).
+    width, height : int
+        Image size in pixels.
+    R : (3, 3) float
+        World→camera rotation.
+    t : (3,) float
+        World→camera translation: ``p_cam = R @ p_world + t``.
+    near, far : float, default 0.1, 100
+        Clipping distances along z (metres).
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    R: np.ndarray = field(default_factory=lambda: np.eye(3))
+    t: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    near: float = 0.1
+    far: float = 100.0
+
+    def __post_init__(self) -> None:
+        self.R = np.asarray(self.R, dtype=np.float64).reshape(3, 3)
+        self.t = np.asarray(self.t, dtype=np.float64).reshape(3)
+        self.width, self.height = int(self.width), int(self.height)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def look_at(
+        cls,
+        eye: np.ndarray,
+        target: np.ndarray,
+        width: int,
+        height: int,
+        fov_y: float = 50.0,
+        up: np.ndarray = (0.0, 1.0, 0.0),
+        near: float = 0.1,
+        far: float = 100.0,
+    ) -> "Camera":
+        """A camera at ``eye`` looking at ``target`` with vertical field of view ``fov_y``
+        degrees, square pixels and a centred principal point; ``up`` is the world
+        direction that appears upwards in the image."""
+        eye = np.asarray(eye, dtype=np.float64)
+        forward = np.asarray(target, dtype=np.float64) - eye
+        if np.linalg.norm(forward) < 1e-12:
+            raise InputError("camera", "eye and target coincide")
+        forward /= np.linalg.norm(forward)
+        right = np.cross(forward, np.asarray(up, dtype=np.float64))
+        if np.linalg.norm(right) < 1e-9:
+            raise InputError("camera", "the viewing direction is parallel to the up vector")
+        right /= np.linalg.norm(right)
+        down = np.cross(forward, right)
+        R = np.stack([right, down, forward])
+        f = 0.5 * height / np.tan(np.radians(fov_y) / 2.0)
+        return cls(f, f, width / 2.0, height / 2.0, width, height, R, -R @ eye, near, far)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Camera":
+        """Inverse of :meth:`to_dict`."""
+        return cls(data["fx"], data["fy"], data["cx"], data["cy"], data["width"], data["height"],
+                   np.asarray(data["R"]), np.asarray(data["t"]), data.get("near", 0.1), data.get("far", 100.0))
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def K(self) -> np.ndarray:
+        """Intrinsic matrix ``(3, 3)``."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def position(self) -> np.ndarray:
+        """Camera centre in world coordinates ``(3,)``."""
+        return -self.R.T @ self.t
+
+    @property
+    def fov_y(self) -> float:
+        """Vertical field of view in degrees."""
+        return float(np.degrees(2.0 * np.arctan(0.5 * self.height / self.fy)))
+
+    def to_camera(self, points_world: np.ndarray) -> np.ndarray:
+        """World points ``(..., 3)`` → camera coordinates ``(..., 3)``."""
+        return np.asarray(points_world, dtype=np.float64) @ self.R.T + self.t
+
+    def project_camera(self, points_camera: np.ndarray) -> np.ndarray:
+        """Camera-coordinate points ``(..., 3)`` → pixels ``(..., 2)`` (NaN behind the camera)."""
+        p = np.asarray(points_camera, dtype=np.float64)
+        z = np.where(p[..., 2] > 1e-9, p[..., 2], np.nan)
+        return np.stack([self.fx * p[..., 0] / z + self.cx, self.fy * p[..., 1] / z + self.cy], axis=-1)
+
+    def project(self, points_world: np.ndarray) -> np.ndarray:
+        """World points ``(..., 3)`` → pixels ``(..., 2)`` (NaN behind the camera)."""
+        return self.project_camera(self.to_camera(points_world))
+
+    def gl_view_projection(self) -> np.ndarray:
+        """The 4×4 OpenGL clip-from-world matrix (row-major) equivalent to :meth:`project`."""
+        w, h, n, f = self.width, self.height, self.near, self.far
+        # Clip coordinates straight from schema camera coordinates (w_clip = z):
+        # ndc_x = 2u/W − 1, ndc_y = 1 − 2v/H (the image's top row is GL's top).
+        proj = np.array([
+            [2 * self.fx / w, 0.0, 2 * self.cx / w - 1.0, 0.0],
+            [0.0, -2 * self.fy / h, 1.0 - 2 * self.cy / h, 0.0],
+            [0.0, 0.0, (f + n) / (f - n), -2 * f * n / (f - n)],
+            [0.0, 0.0, 1.0, 0.0],
+        ])
+        view = np.eye(4)
+        view[:3, :3], view[:3, 3] = self.R, self.t
+        return proj @ view
+
+    def to_dict(self) -> dict:
+        """JSON-ready intrinsics and extrinsics."""
+        return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
+                "width": self.width, "height": self.height,
+                "R": np.round(self.R, 9).tolist(), "t": np.round(self.t, 9).tolist(),
+                "near": self.near, "far": self.far,
+                "convention": "p_cam = R p_world + t; camera x right, y down, z forward; "
+                              "pixel origin at the image's top-left corner"}
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals ``(N, 3)`` of a triangle mesh (``(N, 3)``, ``(T, 3)``)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    tri = v[faces]
+    face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(normals, faces[:, k], face_n)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return normals / np.where(length > 0, length, 1.0)
+
+
+_VERTEX = """
+#version 330
+uniform mat4 clip_from_world;
+in vec3 in_position;
+in vec3 in_normal;
+in vec3 in_color;
+out vec3 v_normal;
+out vec3 v_color;
+void main() {
+    gl_Position = clip_from_world * vec4(in_position, 1.0);
+    v_normal = in_normal;
+    v_color = in_color;
+}
+"""
+
+_FRAGMENT = """
+#version 330
+uniform vec3 key_direction;   // world direction towards the key light
+uniform vec3 fill_direction;
+uniform vec3 light_levels;    // key, fill, ambient
+in vec3 v_normal;
+in vec3 v_color;
+out vec4 out_color;
+void main() {
+    vec3 n = normalize(v_normal);
+    if (!gl_FrontFacing) n = -n;
+    float light = light_levels.x * max(dot(n, key_direction), 0.0)
+                + light_levels.y * max(dot(n, fill_direction), 0.0)
+                + light_levels.z;
+    out_color = vec4(clamp(v_color * light, 0.0, 1.0), 1.0);
+}
+"""
+
+_BACKGROUND_VERTEX = """
+#version 330
+in vec2 in_corner;
+out vec2 v_uv;
+void main() {
+    gl_Position = vec4(in_corner, 0.0, 1.0);
+    v_uv = 0.5 * (in_corner + 1.0);
+}
+"""
+
+_BACKGROUND_FRAGMENT = """
+#version 330
+uniform sampler2D image;
+in vec2 v_uv;
+out vec4 out_color;
+void main() { out_color = texture(image, v_uv); }
+"""
+
+
+@dataclass
+class Lighting:
+    """Lambert lighting: directions point from the scene towards the lights (world frame).
+
+    Parameters
+    ----------
+    key_direction, fill_direction : (3,) float
+        Unit-normalised on use.
+    key, fill, ambient : float
+        Intensities; a surface facing the key light gets ``key + ambient``.
+    """
+
+    key_direction: np.ndarray = field(default_factory=lambda: np.array([0.4, 0.8, 0.6]))
+    fill_direction: np.ndarray = field(default_factory=lambda: np.array([-0.6, 0.3, -0.4]))
+    key: float = 0.75
+    fill: float = 0.3
+    ambient: float = 0.25
+
+
+class Renderer:
+    """Offscreen OpenGL renderer of coloured triangle meshes.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+    msaa : int, default 4
+        Multisample count (0 or 1 for none).
+
+    Examples
+    --------
+    >>> r = Renderer(320, 240)
+    >>> cam = Camera.look_at([0, 1, 3], [0, 1, 0], 320, 240)
+    >>> rgb = r.render([(verts, faces, (0.8, 0.2, 0.2))], cam, background=(1, 1, 1))
+    """
+
+    def __init__(self, width: int, height: int, msaa: int = 4):
+        import moderngl
+
+        if width < 1 or height < 1:
+            raise InputError("size", f"must be positive, got {width}x{height}")
+        self.width, self.height = int(width), int(height)
+        try:
+            self.ctx = moderngl.create_standalone_context(backend="egl")
+        except Exception as err:  # no EGL driver: say so in one line
+            raise InputError("renderer", f"cannot create an offscreen OpenGL context ({err})") from None
+        size = (self.width, self.height)
+        samples = msaa if msaa and msaa > 1 else 0
+        self._ms = self.ctx.framebuffer([self.ctx.renderbuffer(size, 4, samples=samples)],
+                                        self.ctx.depth_renderbuffer(size, samples=samples))
+        # Resolving blits colour and depth (one sample's depth per pixel).
+        self._resolved = self.ctx.framebuffer([self.ctx.renderbuffer(size, 4)], self.ctx.depth_renderbuffer(size)) \
+            if samples else self._ms
+        self._program = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
+        self._bg_program = self.ctx.program(vertex_shader=_BACKGROUND_VERTEX, fragment_shader=_BACKGROUND_FRAGMENT)
+        corners = np.array([-1, -1, 1, -1, -1, 1, 1, 1], dtype=np.float32)
+        self._bg_vao = self.ctx.vertex_array(self._bg_program, [(self.ctx.buffer(corners.tobytes()), "2f", "in_corner")])
+        self._bg_texture = self.ctx.texture(size, 3)
+        self._bg_source: np.ndarray | None = None
+        self._vbo = self._ibo = self._vao = None
+
+    def _upload(self, meshes: list[MeshLike]) -> int:
+        """Pack the meshes into one interleaved vertex buffer; returns the index count."""
+        chunks, indices, base = [], [], 0
+        for mesh in meshes:
+            if len(mesh) not in (3, 4):
+                raise InputError("mesh", "expected (vertices, faces, colors[, normals])")
+            v = np.asarray(mesh[0], dtype=np.float32).reshape(-1, 3)
+            f = np.asarray(mesh[1], dtype=np.int64).reshape(-1, 3)
+            c = np.broadcast_to(np.asarray(mesh[2], dtype=np.float32), v.shape)
+            n = vertex_normals(v, f) if len(mesh) == 3 else np.asarray(mesh[3], dtype=np.float32).reshape(-1, 3)
+            chunks.append(np.hstack([v, n, c]).astype(np.float32))
+            indices.append((f + base).astype(np.uint32))
+            base += len(v)
+        if not chunks:
+            return 0
+        data = np.concatenate(chunks).tobytes()
+        index = np.concatenate(indices).tobytes()
+        if self._vbo is None or len(data) > self._vbo.size or len(index) > self._ibo.size:
+            for obj in (self._vao, self._vbo, self._ibo):
+                if obj is not None:
+                    obj.release()
+            self._vbo = self.ctx.buffer(reserve=max(len(data), 1 << 16) * 2, dynamic=True)
+            self._ibo = self.ctx.buffer(reserve=max(len(index), 1 << 16) * 2, dynamic=True)
+            self._vao = self.ctx.vertex_array(
+                self._program, [(self._vbo, "3f 3f 3f", "in_position", "in_normal", "in_color")],
+                index_buffer=self._ibo, index_element_size=4)
+        self._vbo.write(data)
+        self._ibo.write(index)
+        return sum(len(i) for i in indices) * 3
+
+    def _draw_background(self, background) -> None:
+        import moderngl
+
+        bg = np.asarray(background)
+        if bg.ndim == 1:
+            r, g, b = (float(x) for x in bg[:3])
+            self._ms.clear(r, g, b, 1.0, depth=1.0)
+            return
+        if bg.shape != (self.height, self.width, 3):
+            raise InputError("background", f"image has shape {bg.shape}, expected ({self.height}, {self.width}, 3)")
+        self._ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        if self._bg_source is not background:  # upload once per image object
+            self._bg_texture.write(np.ascontiguousarray(bg[::-1], dtype=np.uint8).tobytes())
+            self._bg_source = background
+        self._bg_texture.use(0)
+        self._bg_vao.render(moderngl.TRIANGLE_STRIP)
+
+    def render(
+        self,
+        meshes: list[MeshLike],
+        camera: Camera,
+        background: tuple | np.ndarray = (1.0, 1.0, 1.0),
+        lighting: Lighting | None = None,
+        return_depth: bool = False,
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Render meshes over a background.
+
+        Parameters
+        ----------
+        meshes : list of (vertices (N, 3), faces (T, 3), colors (N, 3) or (3,)[, normals (N, 3)])
+            World-space meshes, colours in [0, 1].
+        camera : Camera
+            Must have the renderer's size.
+        background : (3,) float in [0, 1] or (H, W, 3) uint8
+            A plain colour or an image of the renderer's size (uploaded once while the
+            same array object is passed).
+        lighting : Lighting, optional
+            Defaults to :class:`Lighting` ().
+        return_depth : bool, default False
+            Also return the depth layer.
+
+        Returns
+        -------
+        rgb : (H, W, 3) uint8
+            Top-down image.
+        depth : (H, W) float32, only with ``return_depth``
+            Camera-space z (metres) of the nearest surface, ``inf`` where no mesh is.
+        """
+        import moderngl as mgl
+
+        if (camera.width, camera.height) != (self.width, self.height):
+            raise InputError("camera", f"is {camera.width}x{camera.height} but the renderer is {self.width}x{self.height}")
+        lighting = lighting or Lighting()
+        count = self._upload(meshes)
+        self._ms.use()
+        self.ctx.disable(mgl.DEPTH_TEST)
+        self._draw_background(background)
+        self.ctx.enable(mgl.DEPTH_TEST)
+        if count:
+            prog = self._program
+            prog["clip_from_world"].write(camera.gl_view_projection().T.astype(np.float32).tobytes())
+            prog["key_direction"].value = tuple(lighting.key_direction / np.linalg.norm(lighting.key_direction))
+            prog["fill_direction"].value = tuple(lighting.fill_direction / np.linalg.norm(lighting.fill_direction))
+            prog["light_levels"].value = (lighting.key, lighting.fill, lighting.ambient)
+            self._vao.render(mgl.TRIANGLES, vertices=count)
+        if self._resolved is not self._ms:
+            self.ctx.copy_framebuffer(self._resolved, self._ms)
+        h, w = self.height, self.width
+        rgb = np.frombuffer(self._resolved.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
+        if not return_depth:
+            return rgb
+        window = np.frombuffer(self._resolved.read(components=1, attachment=-1, dtype="f4"), np.float32).reshape(h, w)[::-1]
+        n, f = camera.near, camera.far
+        ndc = 2.0 * window.astype(np.float64) - 1.0
+        depth = np.where(window < 1.0, 2.0 * f * n / ((f + n) - ndc * (f - n)), np.inf).astype(np.float32)
+        return rgb, depth
+
+    def release(self) -> None:
+        """Free the GL context."""
+        self.ctx.release()
+
+    def __enter__(self) -> "Renderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()

@@ -1,0 +1,788 @@
+"""Skeleton extraction: an animation skeleton embedded in an unrigged character mesh.
+
+Two methods share the mesh clean-up, the paper's node-merging cost and the final tree:
+
+``method="default"`` (volumetric curve skeleton)
+    1. the mesh (all of its parts, open or closed) is turned into an occupancy grid:
+       voxel centres with generalised winding number > 0.5 plus every voxel the surface
+       passes through, so thin sheets (wings, ears, fins) survive;
+    2. the grid is thinned to a one-voxel curve skeleton (Lee's 3-D thinning,
+       :func:`skimage.morphology.skeletonize`); voxels become graph nodes, 26-neighbours
+       edges; short cycles are cut by a minimum spanning tree and spurs shorter than the
+       local thickness are pruned;
+    3. chains are smoothed, then the paper's merge cost (:func:`merge_cost`, QEM line
+       error + sampling cost) collapses chain nodes cheapest first while no bone grows
+       beyond ``max_bone_length``: straight runs lose their nodes first, bends (elbows,
+       knees, neck) keep joints, and long limbs keep several bones; bones shorter than
+       ``min_bone_length`` (junction clusters) are folded, and end joints are pulled
+       back about one limb radius from the tip;
+    4. graph components of separate mesh parts are joined by their nearest nodes.
+
+``method="paper"`` (the ICIG 2015 paper, section 5)
+    1. surface decomposition: seeds by farthest-point sampling, region growing by
+       multi-source Dijkstra over the face-adjacency graph in a metric that is expensive
+       across creases, repeated until every polygon has a label, then iterated
+       conditional-mode sweeps of a discontinuity-preserving Potts energy (a local
+       stand-in for α-expansion); each region's node sits inside the volume, at the mean
+       of the midpoints of inward rays from its faces;
+    2. graph: regions sharing a boundary are joined, and so are regions of different
+       mesh parts whose vertices lie within ``contact_distance``;
+    3. node merging with the paper's cost ``0.8·Cs + 0.2·Ca`` while an edge has both
+       degrees > 1 and lies on a cycle;
+    4. a tree (minimum spanning tree) rooted at the most central node.
+
+Both return a single connected :class:`~animacy.skeleton.Skeleton` with at least two
+joints, every joint inside or on the mesh's volume, in the mesh's own coordinates.
+"""
+from __future__ import annotations
+
+import heapq
+import os
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+import trimesh
+from scipy import ndimage
+from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
+from scipy.spatial import cKDTree
+
+from animacy.errors import InputError
+from animacy.skeleton import Skeleton
+
+#: 26-neighbourhood offsets with positive lexicographic order (each voxel pair once).
+_OFFSETS = np.array(
+    [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) > (0, 0, 0)]
+)
+
+
+# ---------------------------------------------------------------------------- mesh prep
+def clean_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge duplicate vertices and drop degenerate or out-of-range faces.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (T, 3) int (polygons must already be triangulated, as every loader does)
+
+    Returns
+    -------
+    vertices : (V', 3) float, faces : (T', 3) int
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) < 3:
+        raise InputError("mesh", f"needs (V, 3) vertices with V ≥ 3, got shape {vertices.shape}")
+    if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
+        raise InputError("mesh", f"needs (T, 3) triangles, got shape {faces.shape}")
+    if not np.all(np.isfinite(vertices)):
+        raise InputError("mesh", "vertices contain NaN or Inf")
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise InputError("mesh", "a face index is out of range")
+    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    keep = mesh.nondegenerate_faces(height=1e-12 * max(mesh.scale, 1e-300))
+    mesh.update_faces(keep)
+    mesh.remove_unreferenced_vertices()
+    if len(mesh.faces) == 0:
+        raise InputError("mesh", "has no non-degenerate faces")
+    return np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> tuple[np.ndarray, np.ndarray]:
+    """Quadric decimation (fast-simplification) down to about ``max_faces`` triangles;
+    meshes already that small are returned unchanged. Shapes as in :func:`clean_mesh`."""
+    if len(faces) <= max_faces:
+        return vertices, faces
+    import fast_simplification
+
+    reduction = 1.0 - max_faces / len(faces)
+    v, f = fast_simplification.simplify(
+        np.ascontiguousarray(vertices, dtype=np.float32), np.ascontiguousarray(faces, dtype=np.int32), reduction
+    )
+    return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)
+
+
+def inside_volume(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Generalised winding number of ``points`` ``(P, 3)`` w.r.t. the mesh, ``(P,)``;
+    > 0.5 inside. Robust to holes, several parts and flipped orientation (absolute value)."""
+    import igl
+
+    return np.abs(
+        igl.fast_winding_number(
+            np.ascontiguousarray(vertices, dtype=np.float64),
+            np.ascontiguousarray(faces, dtype=np.int64),
+            np.ascontiguousarray(points, dtype=np.float64),
+        )
+    )
+
+
+# ---------------------------------------------------------------------------- shared graph steps
+def _line_quadric(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """4×4 quadric ``KᵀK`` whose form ``XᵀKᵀKX`` is the squared distance of the
+    homogeneous point X from the line through ``p`` in direction ``q − p``
+    (Au et al. 2008; ``K = [a× | −a×p]`` with ``a = (p−q)/‖p−q‖``)."""
+    d = p - q
+    n = np.linalg.norm(d)
+    if n < 1e-15:
+        return np.zeros((4, 4))
+    a = d / n
+    b = np.cross(a, p)
+    k = np.array([[0.0, -a[2], a[1], -b[0]], [a[2], 0.0, -a[0], -b[1]], [-a[1], a[0], 0.0, -b[2]]])
+    return k.T @ k
+
+
+def merge_cost(
+    positions: np.ndarray, quadrics: np.ndarray, neighbours: list[set[int]], i: int, j: int,
+    shape_weight: float = 0.8, sampling_weight: float = 0.2,
+) -> float:
+    """The paper's cost of merging node ``i`` into node ``j`` (which keeps its position v̂ = v_j).
+
+    ``C = shape_weight·Cs + sampling_weight·Ca`` with ``Cs = X̂ᵀ(Q_i + Q_j)X̂`` (``Q`` the
+    accumulated line quadrics of each node's edges, X̂ = [v_j, 1]) and
+    ``Ca = ‖v_i − v_j‖·Σ_k ‖v_i − v_k‖`` over the neighbours k of i.
+
+    Parameters
+    ----------
+    positions : (N, 3) float
+    quadrics : (N, 4, 4) float
+    neighbours : list of N sets of int
+    i, j : int
+    """
+    x = np.append(positions[j], 1.0)
+    shape = float(x @ (quadrics[i] + quadrics[j]) @ x)
+    vi = positions[i]
+    spread = sum(float(np.linalg.norm(vi - positions[k])) for k in neighbours[i])
+    sampling = float(np.linalg.norm(vi - positions[j])) * spread
+    return shape_weight * shape + sampling_weight * sampling
+
+
+def merge_nodes(
+    positions: np.ndarray,
+    edges: np.ndarray,
+    can_merge: Callable[[list[set[int]], int, int], bool],
+    max_cost: float = np.inf,
+    shape_weight: float = 0.8,
+    sampling_weight: float = 0.2,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy node merging: repeatedly merge the cheapest edge (:func:`merge_cost`, both
+    directions tried) that ``can_merge(neighbours, i, j)`` allows, until none is allowed
+    or the cheapest costs more than ``max_cost``.
+
+    Parameters
+    ----------
+    positions : (N, 3) float
+    edges : (E, 2) int
+    can_merge : callable(neighbours, i, j) -> bool
+        Whether node ``i`` may be merged into node ``j`` in the current graph.
+    max_cost : float, default inf
+
+    Returns
+    -------
+    kept : (N',) int, indices of the surviving nodes (merged nodes keep their position)
+    edges : (E', 2) int, indices into ``kept``
+    """
+    n = len(positions)
+    neighbours: list[set[int]] = [set() for _ in range(n)]
+    for a, b in edges:
+        if a != b:
+            neighbours[a].add(int(b))
+            neighbours[b].add(int(a))
+    quadrics = np.zeros((n, 4, 4))
+    for a in range(n):
+        for b in neighbours[a]:
+            quadrics[a] += _line_quadric(positions[a], positions[b])
+    alive = np.ones(n, dtype=bool)
+    version = np.zeros(n, dtype=np.int64)
+    heap: list[tuple[float, int, int, int, int]] = []
+
+    def push(a: int) -> None:
+        for b in neighbours[a]:
+            for s, t in ((a, b), (b, a)):
+                c = merge_cost(positions, quadrics, neighbours, s, t, shape_weight, sampling_weight)
+                heapq.heappush(heap, (c, s, t, version[s], version[t]))
+
+    for a in range(n):
+        push(a)
+    while heap:
+        c, s, t, vs, vt = heapq.heappop(heap)
+        if c > max_cost:
+            break
+        if not (alive[s] and alive[t]) or vs != version[s] or vt != version[t] or t not in neighbours[s]:
+            continue
+        if not can_merge(neighbours, s, t):
+            continue
+        # Merge s into t: t inherits s's edges and its quadric.
+        for k in neighbours[s]:
+            neighbours[k].discard(s)
+            if k != t:
+                neighbours[k].add(t)
+                neighbours[t].add(k)
+        neighbours[s] = set()
+        alive[s] = False
+        quadrics[t] += quadrics[s]
+        touched = {t} | neighbours[t]
+        for k in touched:
+            version[k] += 1
+        for k in touched:
+            push(k)
+    index = -np.ones(n, dtype=np.int64)
+    index[alive] = np.arange(int(alive.sum()))
+    out = {(min(index[a], index[b]), max(index[a], index[b])) for a in np.flatnonzero(alive) for b in neighbours[a]}
+    return np.flatnonzero(alive), np.array(sorted(out), dtype=np.int64).reshape(-1, 2)
+
+
+def _graph_matrix(count: int, edges: np.ndarray, weights: np.ndarray) -> sp.csr_matrix:
+    g = sp.coo_matrix((weights, (edges[:, 0], edges[:, 1])), shape=(count, count))
+    return (g + g.T).tocsr()
+
+
+def connect_components(positions: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Edges ``(E', 2)``: ``edges`` plus the shortest node-to-node links that join the
+    graph's connected components into one (Kruskal over components)."""
+    n = len(positions)
+    lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1) if len(edges) else np.zeros(0)
+    count, label = connected_components(_graph_matrix(n, edges, lengths + 1e-12), directed=False)
+    extra = []
+    while count > 1:
+        main = label == label[np.argmax(np.bincount(label))]
+        tree = cKDTree(positions[main])
+        dist, near = tree.query(positions[~main])
+        best = int(np.argmin(dist))
+        a = int(np.flatnonzero(~main)[best])
+        b = int(np.flatnonzero(main)[near[best]])
+        extra.append((a, b))
+        label[label == label[a]] = label[b]
+        count -= 1
+    return np.concatenate([edges.reshape(-1, 2), np.array(extra, dtype=np.int64).reshape(-1, 2)])
+
+
+def tree_skeleton(positions: np.ndarray, edges: np.ndarray) -> Skeleton:
+    """A Skeleton from a connected graph: the Euclidean minimum spanning tree of its edges
+    (cycles removed), rooted at the most central node (smallest eccentricity along
+    the tree). Joints are named ``root``, ``joint_1``, … in breadth-first order.
+
+    Parameters
+    ----------
+    positions : (N, 3) float, N ≥ 2
+    edges : (E, 2) int, a connected graph
+    """
+    n = len(positions)
+    lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1) + 1e-9
+    mst = minimum_spanning_tree(_graph_matrix(n, edges, lengths))
+    mst = mst + mst.T
+    root = int(np.argmin(dijkstra(mst, directed=False).max(axis=1)))
+    order, predecessors = _bfs(mst, root)
+    new = np.empty(n, dtype=np.int64)
+    new[order] = np.arange(n)
+    parents = np.where(predecessors[order] >= 0, new[np.maximum(predecessors[order], 0)], -1)
+    names = ["root"] + [f"joint_{k}" for k in range(1, n)]
+    return Skeleton(names, parents, positions[order])
+
+
+def _bfs(graph: sp.csr_matrix, root: int) -> tuple[np.ndarray, np.ndarray]:
+    from scipy.sparse.csgraph import breadth_first_order
+
+    order, pred = breadth_first_order(graph, root, directed=False, return_predecessors=True)
+    pred = np.where(pred < 0, -1, pred)
+    return order, pred
+
+
+# ---------------------------------------------------------------------------- default method
+def occupancy_grid(
+    vertices: np.ndarray, faces: np.ndarray, resolution: int = 64, closing: int = 1
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Voxels inside or on the mesh.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (T, 3) int
+    resolution : int, default 64
+        Voxels along the bounding box's longest side.
+    closing : int, default 1
+        Iterations of morphological closing (joins double-sided sheets and slits);
+        enclosed cavities are always filled.
+
+    Returns
+    -------
+    occupied : (X, Y, Z) bool, padded by one empty voxel on every side
+    origin : (3,) float, centre of voxel (0, 0, 0)
+    pitch : float, voxel edge length
+    """
+    low, high = vertices.min(axis=0), vertices.max(axis=0)
+    pitch = float(np.max(high - low)) / resolution
+    shape = np.ceil((high - low) / pitch).astype(int) + 3
+    origin = (low + high) / 2 - pitch * (shape - 1) / 2
+    axes = [origin[d] + pitch * np.arange(shape[d]) for d in range(3)]
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    occupied = (inside_volume(vertices, faces, centres) > 0.5).reshape(shape)
+    # Surface voxels: sample each triangle densely enough that no voxel it crosses is skipped.
+    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    count = int(min(4.0 * mesh.area / pitch**2 + len(vertices), 4_000_000))
+    samples, _ = trimesh.sample.sample_surface(mesh, count, seed=0)
+    samples = np.concatenate([samples, vertices])
+    cells = np.clip(np.round((samples - origin) / pitch).astype(int), 0, shape - 1)
+    occupied[cells[:, 0], cells[:, 1], cells[:, 2]] = True
+    # Inner shells (eyes, mouths, clothes layers) leave cavities whose walls would thin
+    # to surfaces; closing and filling makes the volume solid.
+    if closing:
+        occupied = ndimage.binary_closing(occupied, structure=np.ones((3, 3, 3)), iterations=closing)
+    occupied = ndimage.binary_fill_holes(occupied)
+    return occupied, origin, pitch
+
+
+def voxel_curve_graph(skeleton_voxels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """26-neighbour graph of the set voxels of a ``(X, Y, Z)`` bool grid.
+
+    Returns
+    -------
+    cells : (N, 3) int voxel indices, edges : (E, 2) int into ``cells``
+    """
+    cells = np.argwhere(skeleton_voxels)
+    lookup = -np.ones(skeleton_voxels.shape, dtype=np.int64)
+    lookup[tuple(cells.T)] = np.arange(len(cells))
+    padded = np.pad(lookup, 1, constant_values=-1)
+    edges = []
+    for off in _OFFSETS:
+        other = padded[tuple((cells + 1 + off).T)]
+        ok = other >= 0
+        edges.append(np.stack([np.flatnonzero(ok), other[ok]], axis=1))
+    return cells, np.concatenate(edges)
+
+
+def prune_spurs(
+    positions: np.ndarray, edges: np.ndarray, radius: np.ndarray, factor: float = 1.5, min_length: float = 0.0
+) -> np.ndarray:
+    """Remove terminal branches of a forest shorter than ``factor`` × the local radius at
+    the junction they leave (thinning noise) or than ``min_length`` (fingers, toes, ear
+    tips: too small to animate), repeating until none is left.
+
+    Parameters
+    ----------
+    positions : (N, 3) float
+    edges : (E, 2) int, a forest
+    radius : (N,) float, distance to the surface at each node
+    factor : float, default 1.5
+    min_length : float, default 0
+
+    Returns
+    -------
+    keep : (N,) bool
+    """
+    n = len(positions)
+    neighbours: list[set[int]] = [set() for _ in range(n)]
+    for a, b in edges:
+        neighbours[a].add(int(b))
+        neighbours[b].add(int(a))
+    keep = np.ones(n, dtype=bool)
+    changed = True
+    while changed:
+        changed = False
+        for tip in [k for k in range(n) if keep[k] and len(neighbours[k]) == 1]:
+            if len(neighbours[tip]) != 1:
+                continue
+            path, length, prev, cur = [tip], 0.0, -1, tip
+            while len(neighbours[cur]) == 2 or cur == tip:
+                nxt = next(iter(neighbours[cur] - {prev})) if neighbours[cur] - {prev} else -1
+                if nxt < 0:
+                    break
+                length += float(np.linalg.norm(positions[cur] - positions[nxt]))
+                prev, cur = cur, nxt
+                if len(neighbours[cur]) != 2:
+                    break
+                path.append(cur)
+            if len(neighbours[cur]) >= 3 and length < max(factor * radius[cur], min_length):
+                for k in path:
+                    for m in neighbours[k]:
+                        neighbours[m].discard(k)
+                    neighbours[k] = set()
+                    keep[k] = False
+                changed = True
+    return keep
+
+
+def smooth_chains(positions: np.ndarray, edges: np.ndarray, iterations: int = 3) -> np.ndarray:
+    """Laplacian smoothing of the nodes with exactly two neighbours (tips and junctions
+    stay put), ``p ← p/2 + (p_a + p_b)/4`` repeated ``iterations`` times, so that voxel
+    staircases do not read as bends. Shapes: positions ``(N, 3)``, edges ``(E, 2)``."""
+    n = len(positions)
+    degree = np.bincount(edges.ravel(), minlength=n)
+    chain = degree == 2
+    adjacency = _graph_matrix(n, edges, np.ones(len(edges)))
+    out = positions.copy()
+    for _ in range(iterations):
+        mean = (adjacency @ out) / np.maximum(degree, 1)[:, None]
+        out[chain] = 0.5 * out[chain] + 0.5 * mean[chain]
+    return out
+
+
+def _default_skeleton(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    resolution: int = 64,
+    closing: int = 1,
+    spur_factor: float = 1.5,
+    min_branch_length: float = 0.1,
+    merge_cost_limit: float = 1e-2,
+    max_bone_length: float = 0.1,
+    min_bone_length: float = 0.04,
+    tip_retraction: float = 1.5,
+    smoothing: int = 8,
+    min_part_fraction: float = 0.01,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint positions and edges of the volumetric method, in unit-box coordinates."""
+    from skimage.morphology import skeletonize
+
+    occupied, origin, pitch = occupancy_grid(vertices, faces, resolution, closing)
+    labels, count = ndimage.label(occupied, structure=np.ones((3, 3, 3)))
+    sizes = np.bincount(labels.ravel())[1:]
+    occupied &= np.isin(labels, 1 + np.flatnonzero(sizes >= min_part_fraction * sizes.max()))
+    radius_grid = ndimage.distance_transform_edt(occupied) * pitch
+    thin = skeletonize(occupied).astype(bool)
+    cells, edges = voxel_curve_graph(thin)
+    positions = origin + pitch * cells
+    radius = radius_grid[tuple(cells.T)]
+    lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
+    forest = minimum_spanning_tree(_graph_matrix(len(cells), edges, lengths)).tocoo()
+    edges = np.stack([forest.row, forest.col], axis=1)
+    keep = prune_spurs(positions, edges, radius, spur_factor, min_branch_length)
+    index = -np.ones(len(keep), dtype=np.int64)
+    index[keep] = np.arange(int(keep.sum()))
+    edges = index[edges]
+    edges = edges[(edges >= 0).all(axis=1)]
+    positions = positions[keep]
+    positions = smooth_chains(positions, edges, smoothing)
+
+    def chain_node(neighbours: list[set[int]], i: int, j: int) -> bool:
+        # Only interior chain nodes disappear (tips and junctions stay), and no bone
+        # grows longer than max_bone_length, so long limbs keep several joints.
+        return len(neighbours[i]) == 2 and all(
+            np.linalg.norm(positions[k] - positions[j]) <= max_bone_length for k in neighbours[i] if k != j
+        )
+
+    kept, edges = merge_nodes(positions, edges, chain_node, max_cost=merge_cost_limit)
+    positions, radius = positions[kept], radius[kept]
+
+    def short_bone(neighbours: list[set[int]], i: int, j: int) -> bool:
+        # Junction clusters and stubs: fold the less connected end into the other.
+        return len(neighbours[i]) <= len(neighbours[j]) and np.linalg.norm(positions[i] - positions[j]) < min_bone_length
+
+    kept, edges = merge_nodes(positions, edges, short_bone)
+    positions, radius = positions[kept].copy(), radius[kept]
+    # Thinning runs each branch out to the surface; animators' end joints sit about one
+    # limb radius back from the tip.
+    degree = np.bincount(edges.ravel(), minlength=len(positions))
+    for a, b in edges:
+        for tip, base in ((a, b), (b, a)):
+            if degree[tip] == 1 and degree[base] > 0:
+                bone = positions[base] - positions[tip]
+                length = float(np.linalg.norm(bone))
+                if length > 0:
+                    positions[tip] += bone / length * min(tip_retraction * radius[base], 0.5 * length)
+    return positions, edges
+
+
+# ---------------------------------------------------------------------------- paper method
+def decompose_surface(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    n_regions: int = 40,
+    crease_weight: float = 4.0,
+    smoothness: float = 1.0,
+    sweeps: int = 3,
+) -> np.ndarray:
+    """Split the surface into regions by connectivity and geometric distribution.
+
+    Seeds are farthest-point samples of the face centroids; every face takes the label
+    of the nearest seed in the face-adjacency graph whose edge length is
+    ``‖c_a − c_b‖·(1 + crease_weight·(1 − cos θ_ab))`` (θ the dihedral angle), so
+    regions stop at creases. Faces no seed reaches (another mesh part) get a new seed,
+    until every face is labelled. ``sweeps`` passes of iterated conditional modes then
+    lower the energy ``Σ_f ‖c_f − μ_l‖²/s² + smoothness·Σ_(a,b) w_ab·[l_a ≠ l_b]``
+    with ``w_ab = exp(−(1 − cos θ_ab)·crease_weight)`` (cheap to cut along creases).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (T, 3) int
+    n_regions : int, default 40
+    crease_weight, smoothness : float
+    sweeps : int, default 3
+
+    Returns
+    -------
+    labels : (T,) int in ``[0, L)``
+    """
+    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    centroids = mesh.triangles_center
+    normals = mesh.face_normals
+    pairs = mesh.face_adjacency
+    cos = np.clip(np.abs(np.einsum("ij,ij->i", normals[pairs[:, 0]], normals[pairs[:, 1]])), 0, 1)
+    step = np.linalg.norm(centroids[pairs[:, 0]] - centroids[pairs[:, 1]], axis=1)
+    t = len(faces)
+    graph = _graph_matrix(t, pairs, step * (1 + crease_weight * (1 - cos)) + 1e-12)
+    scale = float(np.max(mesh.extents))
+    # Farthest-point seeds in space, then region growing until everything is labelled.
+    seeds = [0]
+    dist = np.linalg.norm(centroids - centroids[0], axis=1)
+    for _ in range(min(n_regions, t) - 1):
+        seeds.append(int(np.argmax(dist)))
+        dist = np.minimum(dist, np.linalg.norm(centroids - centroids[seeds[-1]], axis=1))
+    while True:
+        d, _, source = dijkstra(graph, directed=False, indices=seeds, min_only=True, return_predecessors=True)
+        unreached = ~np.isfinite(d)
+        if not unreached.any():
+            break
+        seeds.append(int(np.flatnonzero(unreached)[0]))
+    seed_label = {s: k for k, s in enumerate(seeds)}
+    labels = np.array([seed_label[s] for s in source], dtype=np.int64)
+    weights = np.exp(-(1 - cos) * crease_weight)
+    w_matrix = _graph_matrix(t, pairs, weights)
+    total = np.asarray(w_matrix.sum(axis=1)).ravel()
+    for _ in range(sweeps):
+        count = labels.max() + 1
+        onehot = sp.csr_matrix((np.ones(t), (np.arange(t), labels)), shape=(t, count))
+        area = mesh.area_faces
+        mu = (onehot.T @ (centroids * area[:, None])) / np.maximum(onehot.T @ area, 1e-30)[:, None]
+        agree = (w_matrix @ onehot).tocoo()  # weight of neighbours carrying each label
+        cand_f, cand_l, cand_w = agree.row, agree.col, agree.data
+        energy = np.sum((centroids[cand_f] - mu[cand_l]) ** 2, axis=1) / scale**2 + smoothness * (total[cand_f] - cand_w)
+        same = np.asarray((w_matrix @ onehot)[np.arange(t), labels]).ravel()
+        own = np.sum((centroids - mu[labels]) ** 2, axis=1) / scale**2 + smoothness * (total - same)
+        best = np.full(t, np.inf)
+        np.minimum.at(best, cand_f, energy)
+        improve = np.flatnonzero(best < own - 1e-12)
+        if len(improve) == 0:
+            break
+        order = np.lexsort((energy, cand_f))
+        first = order[np.r_[True, cand_f[order][1:] != cand_f[order][:-1]]]
+        choice = dict(zip(cand_f[first], cand_l[first]))
+        labels[improve] = [choice[f] for f in improve]
+        _, labels = np.unique(labels, return_inverse=True)
+    return labels
+
+
+def region_graph(
+    vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray, contact_distance: float = 0.01
+) -> tuple[np.ndarray, np.ndarray]:
+    """Graph nodes inside the volume at each region's centre, and edges between regions.
+
+    A node is the area-weighted mean of the midpoints of rays cast inward (against the
+    face normal, then along it if that misses) from its region's faces; if that mean lies
+    outside the volume, the midpoint nearest to it is used. Regions sharing a mesh edge
+    are joined, and so are regions of different mesh parts with vertices within
+    ``contact_distance`` × the bounding box's longest side.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (T, 3) int
+    labels : (T,) int in [0, L)
+    contact_distance : float, default 0.01
+
+    Returns
+    -------
+    positions : (L, 3) float, edges : (E, 2) int
+    """
+    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    centroids, normals, area = mesh.triangles_center, mesh.face_normals, mesh.area_faces
+    eps = 1e-6 * float(np.max(mesh.extents))
+    mid = centroids.copy()
+    for sign in (-1.0, 1.0):
+        todo = np.flatnonzero(np.all(mid == centroids, axis=1))
+        if len(todo) == 0:
+            break
+        dirs = sign * normals[todo]
+        loc, ray, _ = mesh.ray.intersects_location(centroids[todo] + eps * dirs, dirs, multiple_hits=False)
+        mid[todo[ray]] = 0.5 * (centroids[todo[ray]] + loc)
+    count = labels.max() + 1
+    wsum = np.bincount(labels, weights=area, minlength=count) + 1e-30
+    positions = np.stack([np.bincount(labels, weights=area * mid[:, d], minlength=count) for d in range(3)], 1) / wsum[:, None]
+    outside = inside_volume(vertices, faces, positions) < 0.5
+    for region in np.flatnonzero(outside):
+        own = np.flatnonzero(labels == region)
+        positions[region] = mid[own[np.argmin(np.linalg.norm(mid[own] - positions[region], axis=1))]]
+    pairs = mesh.face_adjacency
+    edges = labels[pairs]
+    _, part_of_face = connected_components(_graph_matrix(len(faces), pairs, np.ones(len(pairs))), directed=False)
+    vertex_label = np.zeros(len(vertices), dtype=np.int64)
+    vertex_part = np.zeros(len(vertices), dtype=np.int64)
+    vertex_label[faces.ravel()] = np.repeat(labels, 3)
+    vertex_part[faces.ravel()] = np.repeat(part_of_face, 3)
+    close = cKDTree(vertices).query_pairs(contact_distance * float(np.max(mesh.extents)), output_type="ndarray")
+    close = close[vertex_part[close[:, 0]] != vertex_part[close[:, 1]]]
+    edges = np.concatenate([edges, vertex_label[close]])
+    edges = np.unique(np.sort(edges[edges[:, 0] != edges[:, 1]], axis=1), axis=0)
+    return positions, edges
+
+
+def _paper_skeleton(
+    vertices: np.ndarray, faces: np.ndarray, n_regions: int = 40, contact_distance: float = 0.01
+) -> tuple[np.ndarray, np.ndarray]:
+    labels = decompose_surface(vertices, faces, n_regions=n_regions)
+    positions, edges = region_graph(vertices, faces, labels, contact_distance)
+    edges = connect_components(positions, edges)
+
+    def on_cycle(neighbours: list[set[int]], i: int, j: int) -> bool:
+        # The paper's criteria: both degrees > 1 and another path joins i and j.
+        if len(neighbours[i]) < 2 or len(neighbours[j]) < 2:
+            return False
+        seen, frontier = {i}, [k for k in neighbours[i] if k != j]
+        seen.update(frontier)
+        while frontier:
+            if j in frontier:
+                return True
+            frontier = [m for k in frontier for m in neighbours[k] if m not in seen and not seen.add(m)]
+        return False
+
+    kept, edges = merge_nodes(positions, edges, on_cycle)
+    return positions[kept], edges
+
+
+# ---------------------------------------------------------------------------- public API
+def extract_skeleton(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    method: str = "default",
+    max_faces: int = 20000,
+    **params,
+) -> Skeleton:
+    """Extract an animation skeleton embedded in a mesh.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (T, 3) int, triangles (any number of parts, holes, duplicates allowed)
+    method : {"default", "paper"}
+        ``"default"``: volumetric curve skeleton simplified with the paper's merge cost;
+        ``"paper"``: the paper's surface decomposition and node merging (module docstring).
+    max_faces : int, default 20000
+        Larger meshes are decimated to about this many faces first; joints come back
+        in the original coordinates.
+    **params
+        Method parameters (lengths in units of the bounding box's longest side).
+        Default: ``resolution`` (64 voxels), ``closing`` (1), ``spur_factor`` (1.5 ×
+        local radius), ``min_branch_length`` (0.1), ``smoothing`` (8 iterations),
+        ``merge_cost_limit`` (0.01), ``max_bone_length`` (0.1), ``min_bone_length``
+        (0.04), ``tip_retraction`` (1.5 × limb radius), ``min_part_fraction`` (0.01 of
+        the largest part's voxels). Paper: ``n_regions`` (40), ``contact_distance`` (0.01).
+
+    Returns
+    -------
+    Skeleton, a single tree with ≥ 2 joints, in the mesh's coordinates.
+    """
+    _check_method(method)
+    vertices, faces = clean_mesh(vertices, faces)
+    vertices, faces = simplify_mesh(vertices, faces, max_faces)
+    low, high = vertices.min(axis=0), vertices.max(axis=0)
+    size = float(np.max(high - low))
+    if size <= 0:
+        raise InputError("mesh", "has zero extent")
+    centre = (low + high) / 2
+    unit = (vertices - centre) / size
+    build = _default_skeleton if method == "default" else _paper_skeleton
+    try:
+        positions, edges = build(unit, faces, **params)
+    except TypeError as err:
+        raise InputError("params", str(err)) from None
+    if len(positions) < 2:
+        positions, edges = _principal_bone(unit, faces)
+    edges = connect_components(positions, edges)
+    return tree_skeleton(positions * size + centre, edges)
+
+
+def _check_method(method: str) -> None:
+    if method not in ("default", "paper"):
+        raise InputError("method", f"unknown skeleton method {method!r}; use 'default' or 'paper'")
+
+
+def _principal_bone(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fallback for blobs with no curve skeleton: two joints along the principal axis,
+    each moved to the nearest point inside the volume. Shapes as :func:`_default_skeleton`."""
+    centre = vertices.mean(axis=0)
+    axis = np.linalg.svd(vertices - centre, full_matrices=False)[2][0]
+    proj = (vertices - centre) @ axis
+    ends = centre + np.outer([0.5 * proj.min(), 0.5 * proj.max()], axis)
+    inside = inside_volume(vertices, faces, ends) > 0.5
+    near = vertices[cKDTree(vertices).query(ends)[1]]
+    ends = np.where(inside[:, None], ends, near)
+    return ends, np.array([[0, 1]])
+
+
+def extract_skeleton_from_mesh(mesh: "trimesh.Trimesh | str | os.PathLike", method: str = "default", **params) -> Skeleton:
+    """:func:`extract_skeleton` for a trimesh mesh or a mesh file path
+    (read by :func:`animacy.io.mesh.load_mesh`)."""
+    if isinstance(mesh, trimesh.Trimesh):
+        vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    else:
+        from animacy.io.mesh import load_mesh
+
+        vertices, faces = load_mesh(mesh)
+    return extract_skeleton(vertices, faces, method=method, **params)
+
+
+#: Output suffixes of :func:`rig_mesh_file`: RigNet text with skin lines, a skinned
+#: binary glTF, or a skeleton alone.
+RIG_SUFFIXES = (".txt", ".glb", ".json", ".tgf")
+
+
+def rig_mesh_file(
+    mesh_path: str | os.PathLike,
+    output_path: str | os.PathLike,
+    method: str = "default",
+    progress: Callable[[str], None] | None = None,
+    **params,
+) -> Skeleton:
+    """Extract a skeleton from a mesh file and write it (``animacy rig``).
+
+    ``.txt`` (RigNet: joints, hierarchy and bone-heat ``skin`` lines) and ``.glb`` (the
+    mesh bound to the skeleton) include skin weights from
+    :func:`animacy.rigging.skinning.bone_heat_weights`; ``.json`` and ``.tgf`` hold the
+    skeleton only. Every file is written atomically.
+
+    Parameters
+    ----------
+    mesh_path : path of an obj, ply, stl, off, glb or gltf mesh
+    output_path : path ending in one of :data:`RIG_SUFFIXES`
+    method : {"default", "paper"}
+    progress : callable(str), optional
+        Called with the name of each step as it starts.
+    **params : passed to :func:`extract_skeleton`
+
+    Returns
+    -------
+    The extracted Skeleton.
+    """
+    from animacy.io.mesh import load_mesh
+
+    suffix = os.path.splitext(os.fspath(output_path))[1].lower()
+    if suffix not in RIG_SUFFIXES:
+        raise InputError(output_path, f"cannot write a rig as {suffix or '(no suffix)'!r}; use one of {', '.join(RIG_SUFFIXES)}")
+    _check_method(method)
+    step = progress or (lambda _name: None)
+    step("loading mesh")
+    vertices, faces = load_mesh(mesh_path)
+    step("extracting skeleton")
+    skeleton = extract_skeleton(vertices, faces, method=method, **params)
+    if suffix in (".json", ".tgf"):
+        from animacy.io.skeleton_files import write_skeleton
+
+        step("writing")
+        write_skeleton(output_path, skeleton)
+        return skeleton
+    from animacy.rigging.skinning import bone_heat_weights
+
+    step("skin weights")
+    weights = bone_heat_weights(vertices, faces, skeleton)
+    step("writing")
+    if suffix == ".txt":
+        from animacy.io.rignet import write_rig_txt
+
+        write_rig_txt(output_path, skeleton, weights)
+    else:
+        from animacy.io.gltf import write_glb
+        from animacy.rig import Rig
+
+        write_glb(output_path, Rig(vertices, faces, skeleton, weights))
+    return skeleton

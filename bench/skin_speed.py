@@ -1,0 +1,84 @@
+"""Skin-weight speed: ours against Blender's automatic weights on the same inputs.
+
+Two RigNet characters with their ground-truth skeletons, remeshed to about 5k, 50k and
+500k triangles (Loop-free midpoint subdivision, then quadric decimation to the target),
+so the skeleton stays the same while the mesh grows. Ours is timed in this process
+(best of ``--repeat`` runs); Blender's ``parent_set(type='ARMATURE_AUTO')`` is timed
+inside one headless Blender subprocess (start-up and mesh building excluded).
+
+    .venv/bin/python bench/skin_speed.py [--sizes 5000 50000 500000] [--no-blender]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import fast_simplification
+import numpy as np
+import trimesh
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from animacy.io.mesh import load_mesh  # noqa: E402
+from animacy.io.rignet import read_rig_txt  # noqa: E402
+from animacy.rigging.skinning import bone_heat_weights, bone_segments  # noqa: E402
+from skin_common import blender_auto_weights, blender_available  # noqa: E402
+
+DATA = HERE.parent.parent / "shared" / "data" / "rignet"
+CHARACTERS = ("3318", "17364")
+
+
+def remeshed(vertices: np.ndarray, faces: np.ndarray, target: int) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh subdivided past ``2 × target`` triangles, then decimated to about ``target``."""
+    v, f = vertices, faces
+    while len(f) < 2 * target:
+        v, f = trimesh.remesh.subdivide(v, f)
+    v, f = fast_simplification.simplify(v, f, target_reduction=1.0 - target / len(f))
+    return np.asarray(v, np.float64), np.asarray(f, np.int64)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[5000, 50000, 500000])
+    parser.add_argument("--repeat", type=int, default=3, help="runs of ours per case (best is kept)")
+    parser.add_argument("--no-blender", action="store_true")
+    args = parser.parse_args()
+    use_blender = blender_available() and not args.no_blender
+
+    cases = []
+    for name in CHARACTERS:
+        vertices, faces = load_mesh(DATA / f"{name}_ori.obj")
+        skeleton, _ = read_rig_txt(DATA / f"{name}_ori_rig.txt", num_vertices=len(vertices))
+        for size in args.sizes:
+            v, f = remeshed(vertices, faces, size)
+            best = np.inf
+            for _ in range(args.repeat if size < 200000 else 1):
+                start = time.perf_counter()
+                weights = bone_heat_weights(v, f, skeleton)
+                best = min(best, time.perf_counter() - start)
+            cases.append({"name": name, "size": size, "vertices": v, "faces": f, "skeleton": skeleton,
+                          "ours": best, "empty": int(np.sum(np.diff(weights.indptr) == 0))})
+    if use_blender:
+        _, seconds, total = blender_auto_weights(
+            [(c["vertices"], c["faces"], bone_segments(c["skeleton"]), c["skeleton"].num_joints) for c in cases])
+        for c, s in zip(cases, seconds):
+            c["blender"] = s
+
+    header = f"{'model':>6} {'faces':>7} {'verts':>7} {'bones':>5} {'ours s':>7} {'blender s':>9} {'speed-up':>8}"
+    print(header)
+    print("-" * len(header))
+    for c in cases:
+        bones = len(bone_segments(c["skeleton"]))
+        blender = c.get("blender")
+        ratio = f"{blender / c['ours']:7.1f}x" if blender else "       -"
+        blender_text = f"{blender:9.2f}" if blender else "        -"
+        print(f"{c['name']:>6} {len(c['faces']):7d} {len(c['vertices']):7d} {bones:5d} {c['ours']:7.2f} {blender_text} {ratio}")
+    if use_blender:
+        print(f"(Blender subprocess wall time, start-up and mesh building included: {total:.1f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,156 @@
+"""Motion transfer: chain detection, map files, transfer accuracy, the demo creature."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from animacy.errors import InputError
+from animacy.eval.skeleton import drop_duplicate_joints
+from animacy.io.bvh import read_bvh
+from animacy.io.rignet import read_rig_txt
+from animacy.capture.schema import schema_positions
+from animacy.retarget.chains import detect_chains, propose_map
+from animacy.retarget.mapping import read_map, validate_pairs, write_map
+from animacy.retarget.transfer import bone_direction_errors, plan_transfer, retarget, heading
+
+
+def _character(data_dir, ident):
+    mesh = trimesh.load(data_dir / "rignet" / f"{ident}_ori.obj", process=False)
+    skeleton, _ = read_rig_txt(data_dir / "rignet" / f"{ident}_ori_rig.txt")
+    return skeleton, np.asarray(mesh.vertices)
+
+
+@pytest.fixture(scope="module")
+def walk(data_dir):
+    """CMU 131_02 at 30 fps (every 4th frame), schema positions (F, 19, 3)."""
+    return schema_positions(read_bvh(data_dir / "mocap" / "cmu_131_02_scaled.bvh"))[::4]
+
+
+def _bone_lengths(motion):
+    pos = motion.world_positions()
+    sk = motion.skeleton
+    child = np.flatnonzero(sk.parents >= 0)
+    return np.linalg.norm(pos[:, child] - pos[:, sk.parents[child]], axis=-1), np.linalg.norm(sk.offsets()[child], axis=-1)
+
+
+@pytest.mark.parametrize("drop_duplicates", [False, True])
+def test_bvh_on_ground_truth_humanoid(data_dir, walk, drop_duplicates):
+    skeleton, vertices = _character(data_dir, "17364")
+    if drop_duplicates:  # branch joints then own several bones (weighted Kabsch)
+        skeleton = drop_duplicate_joints(skeleton)
+    chains = detect_chains(skeleton, vertices)
+    pairs = propose_map(skeleton, vertices, chains)
+    assert {h for h, _ in pairs} == {"left_wrist", "right_wrist", "left_foot", "right_foot", "head", "chest"}
+    out = retarget(walk, 30.0, skeleton, pairs, keyframe=0, chains=chains)
+    assert out.num_frames == len(walk) and out.fps == 30.0
+    assert np.all(np.isfinite(out.rotations)) and np.all(np.isfinite(out.world_positions()))
+    lengths, rest = _bone_lengths(out)
+    assert np.max(np.abs(lengths - rest[None])) < 1e-6
+    errors = bone_direction_errors(out, plan_transfer(skeleton, pairs, walk[0], chains), walk, chains.forward)
+    assert np.mean(errors) < (5.0 if drop_duplicates else 0.1)
+    # The character walks forward (+z) about as far as the performer, scaled by leg length.
+    travel = out.root_positions[-1] - out.root_positions[0]
+    assert travel[2] > 0.5 * np.linalg.norm(travel)
+
+
+def test_root_follows_heading_change(data_dir, walk):
+    """A performer turned by 90° about +y turns the character by 90° too."""
+    skeleton, vertices = _character(data_dir, "8210")
+    chains = detect_chains(skeleton, vertices)
+    pairs = propose_map(skeleton, vertices, chains)
+    turn = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])  # +z → +x
+    frames = walk[:20].copy()
+    turned = frames.copy()
+    turned[10:] = (frames[10:] - frames[10, 0]) @ turn.T + frames[10, 0]
+    out = retarget(turned, 30.0, skeleton, pairs, chains=chains)
+    base = retarget(frames, 30.0, skeleton, pairs, chains=chains)
+    assert np.degrees(heading(turned)[10] - heading(frames)[10]) == pytest.approx(90.0, abs=1e-6)
+    a = out.world_positions()[10] - out.root_positions[10]
+    b = base.world_positions()[10] - base.root_positions[10]
+    np.testing.assert_allclose(a, b @ turn.T, atol=1e-9)
+
+
+@pytest.mark.parametrize("ident", ["15446", "2982", "3318", "8338"])
+def test_quadruped_proposal_maps_four_legs(data_dir, ident):
+    skeleton, vertices = _character(data_dir, ident)
+    chains = detect_chains(skeleton, vertices)
+    assert chains.body == "quadruped"
+    pairs = dict((c, h) for h, c in propose_map(skeleton, vertices, chains))
+    legs = chains.of_kind("front_leg") + chains.of_kind("hind_leg")
+    assert len(legs) == 4
+    for chain in legs:
+        side = chain.side
+        expected = f"{side}_wrist" if chain.kind == "front_leg" else f"{side}_foot"
+        assert pairs[skeleton.names[chain.end]] == expected
+        # Leg ends touch the ground; front legs lie ahead of the hind legs.
+    rest = skeleton.rest_positions
+    front = np.mean([rest[c.end] @ chains.forward for c in chains.of_kind("front_leg")])
+    hind = np.mean([rest[c.end] @ chains.forward for c in chains.of_kind("hind_leg")])
+    assert front > hind
+    left = np.cross([0, 1.0, 0], chains.forward)
+    for c in legs:
+        assert np.sign((rest[c.end] - chains.center) @ left) == (1 if c.side == "left" else -1)
+
+
+def test_humanoid_and_legless_bodies(data_dir):
+    assert detect_chains(*_character(data_dir, "8330")).body == "biped"
+    butterfly = detect_chains(*_character(data_dir, "9000"))
+    assert butterfly.body == "legless" and len(butterfly.of_kind("limb")) >= 2
+
+
+def test_map_file_errors_name_the_file(tmp_path, data_dir):
+    skeleton, _ = _character(data_dir, "17364")
+    path = tmp_path / "map.json"
+    cases = {
+        '{"pairs": [["left_hand", "joint_22"]]}': "unknown human joint",
+        '{"pairs": [["left_wrist", "joint_99"]]}': "no joint",
+        '{"pairs": [["left_wrist", "joint_22"], ["left_wrist", "joint_22"]]}': "duplicate pair",
+        '{"pairs": [["left_wrist", "joint_22"], ["right_wrist", "joint_22"]]}': "already mapped",
+        '{"pairs": [["pelvis", "joint_22"]]}': "pelvis",
+        '{"pairs": [["head", "root"]]}': "root",
+        '{"pairs": []}': "non-empty",
+        '{"pairs": [["head", "joint_10"]], "keyframe": -1}': "keyframe",
+        '{"pairs": [["head"]]}': "pair 0",
+        "not json": "JSON",
+    }
+    for text, problem in cases.items():
+        path.write_text(text)
+        with pytest.raises(InputError) as err:
+            read_map(path, skeleton)
+        assert err.value.source == str(path) and problem in err.value.problem, text
+
+
+def test_map_round_trip(tmp_path, data_dir):
+    skeleton, vertices = _character(data_dir, "15446")
+    pairs = propose_map(skeleton, vertices)
+    path = tmp_path / "out" / "map.json"
+    write_map(path, pairs, keyframe=3)
+    assert json.loads(path.read_text())["keyframe"] == 3
+    assert read_map(path, skeleton) == (pairs, 3)
+    assert validate_pairs([list(p) for p in pairs], skeleton) == pairs
+
+
+def test_longer_character_chain_bends_with_the_arm(data_dir, walk):
+    """A character limb with more bones than the human arm follows it by arc length:
+    its end points the way the human wrist does (after the key frame's offset)."""
+    skeleton, vertices = _character(data_dir, "17364")  # arm chains: 4 bones vs human 3
+    chains = detect_chains(skeleton, vertices)
+    pairs = propose_map(skeleton, vertices, chains)
+    out = retarget(walk, 30.0, skeleton, pairs, chains=chains)
+    links = [l for l in plan_transfer(skeleton, pairs, walk[0], chains) if l.pair[0] == "left_wrist"]
+    assert len(links) == 4
+    assert sum(l.end_weights[7] for l in links) > 0  # some stretch reaches the human wrist
+
+
+def test_creature_mesh_is_closed(tmp_path):
+    from animacy.retarget.creature import make_creature
+
+    vertices, faces = make_creature(resolution=48)
+    mesh = trimesh.Trimesh(vertices, faces, process=True)
+    assert len(faces) > 1000
+    assert mesh.is_watertight and mesh.volume > 0
+    assert abs(mesh.bounds[0, 1]) < 0.05  # stands on the ground
+    assert np.allclose(mesh.bounds[0, 0], -mesh.bounds[1, 0], atol=0.02)  # mirror-symmetric

@@ -1,0 +1,219 @@
+"""Skeleton extraction (animacy.rigging.skeleton_extraction) and its metrics (animacy.eval.skeleton)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from animacy.cli import main
+from animacy.errors import InputError
+from animacy.eval.skeleton import (
+    chamfer_bone_to_bone,
+    chamfer_joint_to_bone,
+    chamfer_joint_to_joint,
+    drop_duplicate_joints,
+    evaluate_skeleton,
+    match_joints,
+    shape_diameters,
+)
+from animacy.rigging.skeleton_extraction import extract_skeleton, extract_skeleton_from_mesh, inside_volume
+from animacy.skeleton import Skeleton
+
+# Stick figure: limb (start, end) segments, unit-ish scale; every part a separate capsule.
+LIMBS = {
+    "torso": ((0, 0.9, 0), (0, 1.5, 0)),
+    "left_arm": ((0.1, 1.45, 0), (0.8, 1.45, 0)),
+    "right_arm": ((-0.1, 1.45, 0), (-0.8, 1.45, 0)),
+    "left_leg": ((0.12, 0.95, 0), (0.12, 0.05, 0)),
+    "right_leg": ((-0.12, 0.95, 0), (-0.12, 0.05, 0)),
+}
+HEAD = (0.0, 1.72, 0.0)
+TIPS = np.array([LIMBS[k][1] for k in ("left_arm", "right_arm", "left_leg", "right_leg")] + [HEAD])
+
+
+def _capsule(a, b, radius):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    length = np.linalg.norm(b - a)
+    mesh = trimesh.creation.capsule(height=length, radius=radius, count=[12, 12])
+    # trimesh's capsule is centred on the origin along z, its sphere centres height apart.
+    mesh.apply_transform(trimesh.geometry.align_vectors([0, 0, 1], (b - a) / length))
+    mesh.apply_translation((a + b) / 2)
+    return mesh
+
+
+@pytest.fixture(scope="module")
+def stick_figure() -> tuple[np.ndarray, np.ndarray]:
+    parts = [_capsule(a, b, 0.11 if name == "torso" else 0.06) for name, (a, b) in LIMBS.items()]
+    parts.append(trimesh.creation.icosphere(subdivisions=2, radius=0.14).apply_translation(HEAD))
+    mesh = trimesh.util.concatenate(parts)
+    return np.asarray(mesh.vertices), np.asarray(mesh.faces)
+
+
+def _check_valid(skeleton: Skeleton, vertices, faces) -> None:
+    assert isinstance(skeleton, Skeleton)
+    assert skeleton.num_joints >= 2
+    assert len(skeleton.order) == skeleton.num_joints  # one connected tree
+    winding = inside_volume(vertices, faces, skeleton.rest_positions)
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    _, surface_distance, _ = trimesh.proximity.closest_point(mesh, skeleton.rest_positions)
+    # Inside, or on the surface within one voxel of the default 64-voxel grid.
+    on_or_in = (winding > 0.5) | (surface_distance < np.ptp(vertices, axis=0).max() / 64)
+    assert on_or_in.all(), skeleton.rest_positions[~on_or_in]
+
+
+@pytest.mark.parametrize("method", ["default", "paper"])
+def test_stick_figure_gives_valid_tree(stick_figure, method):
+    vertices, faces = stick_figure
+    skeleton = extract_skeleton(vertices, faces, method=method)
+    _check_valid(skeleton, vertices, faces)
+
+
+def test_default_reaches_every_limb_with_elbows(stick_figure):
+    vertices, faces = stick_figure
+    skeleton = extract_skeleton(vertices, faces)
+    pos = skeleton.rest_positions
+    # A joint near each hand, foot and the head (end joints sit about a limb radius in).
+    near_tip = np.linalg.norm(pos[None] - TIPS[:, None], axis=-1).min(axis=1)
+    assert np.all(near_tip < 0.2), near_tip
+    # Each 0.7-0.9 long limb holds at least one joint strictly between its ends (elbow/knee).
+    for name in ("left_arm", "right_arm", "left_leg", "right_leg"):
+        a, b = map(np.asarray, LIMBS[name])
+        t = (pos - a) @ (b - a) / np.dot(b - a, b - a)
+        off_axis = np.linalg.norm(pos - (a + np.clip(t, 0, 1)[:, None] * (b - a)), axis=1)
+        assert np.any((t > 0.25) & (t < 0.75) & (off_axis < 0.06)), name
+    # Leaves: 4 limbs + head, give or take a stub.
+    degree = np.bincount(skeleton.bones().ravel(), minlength=skeleton.num_joints)
+    assert 5 <= np.sum(degree == 1) <= 7
+
+
+def test_scale_and_translation_equivariant(stick_figure):
+    vertices, faces = stick_figure
+    base = extract_skeleton(vertices, faces)
+    moved = extract_skeleton(vertices * 250.0 + [10.0, -3.0, 7.0], faces)
+    assert moved.num_joints == base.num_joints
+    np.testing.assert_allclose(moved.rest_positions, base.rest_positions * 250.0 + [10.0, -3.0, 7.0], atol=1e-6)
+
+
+def test_survives_duplicate_vertices_holes_and_decimation(stick_figure):
+    vertices, faces = stick_figure
+    # Every triangle with its own three vertices (a "triangle soup") and 3% of faces removed.
+    rng = np.random.default_rng(0)
+    keep = rng.random(len(faces)) > 0.03
+    soup_vertices = vertices[faces[keep]].reshape(-1, 3)
+    soup_faces = np.arange(len(soup_vertices)).reshape(-1, 3)
+    skeleton = extract_skeleton(soup_vertices, soup_faces, max_faces=2000)  # forces decimation
+    _check_valid(skeleton, vertices, faces)
+    near_tip = np.linalg.norm(skeleton.rest_positions[None] - TIPS[:, None], axis=-1).min(axis=1)
+    assert np.all(near_tip < 0.25), near_tip
+
+
+def test_blob_still_gets_two_joints():
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    skeleton = extract_skeleton(sphere.vertices, sphere.faces)
+    _check_valid(skeleton, np.asarray(sphere.vertices), np.asarray(sphere.faces))
+
+
+def test_bad_input_raises_input_error():
+    with pytest.raises(InputError):
+        extract_skeleton(np.zeros((0, 3)), np.zeros((0, 3), int))
+    box = trimesh.creation.box()
+    with pytest.raises(InputError):
+        extract_skeleton(box.vertices, box.faces, method="nonsense")
+    with pytest.raises(InputError):
+        extract_skeleton(box.vertices, box.faces + 100)
+
+
+# ---------------------------------------------------------------- metrics on hand-checked cases
+def _chain(points) -> Skeleton:
+    points = np.asarray(points, float)
+    return Skeleton([f"j{i}" for i in range(len(points))], np.arange(-1, len(points) - 1), points)
+
+
+def test_chamfer_joint_to_joint_by_hand():
+    a = np.array([[0.0, 0, 0], [1, 0, 0]])
+    b = np.array([[0.0, 0, 0], [1, 1, 0], [3, 0, 0]])
+    # a→b: 0, 1 (mean 0.5); b→a: 0, 1, 2 (mean 1); symmetric mean 0.75.
+    assert chamfer_joint_to_joint(a, b) == pytest.approx(0.75)
+
+
+def test_chamfer_joint_to_bone_and_bone_to_bone_by_hand():
+    a = _chain([[0, 0, 0], [2, 0, 0]])
+    b = _chain([[0, 1, 0], [2, 1, 0]])
+    # Parallel bones one apart: every joint is 1 from the other bone, every sample 1 from the other's.
+    assert chamfer_joint_to_bone(a, b) == pytest.approx(1.0)
+    assert chamfer_bone_to_bone(a, b, step=0.1) == pytest.approx(1.0)
+    c = _chain([[1, 0.5, 0], [1, 3, 0]])
+    # c's joints to a's bone: 0.5 and 3 → 1.75; a's joints to c's bone: both sqrt(1 + 0.25).
+    assert chamfer_joint_to_bone(c, a) == pytest.approx(0.5 * (1.75 + np.sqrt(1.25)))
+
+
+def test_match_joints_is_one_to_one():
+    gt = np.array([[0.0, 0, 0], [1, 0, 0]])
+    pred = np.array([[0.05, 0, 0], [0.06, 0, 0], [5, 0, 0]])
+    m = match_joints(pred, gt, tolerance=np.array([0.1, 0.1]))
+    # Only one predicted joint may take gt joint 0; nothing is near gt joint 1.
+    assert m["matched"] == 1
+    assert m["iou"] == pytest.approx(2 / 5)
+    assert m["precision"] == pytest.approx(1 / 3)
+    assert m["recall"] == pytest.approx(1 / 2)
+
+
+def test_shape_diameter_of_a_cylinder_is_its_radius():
+    cylinder = trimesh.creation.cylinder(radius=0.2, height=2.0, sections=64)
+    skeleton = _chain([[0, 0, -0.5], [0, 0, 0], [0, 0, 0.5]])
+    tolerance = shape_diameters(cylinder.vertices, cylinder.faces, skeleton)
+    np.testing.assert_allclose(tolerance, 0.2, rtol=0.01)
+
+
+def test_evaluate_identical_skeleton_is_perfect():
+    cylinder = trimesh.creation.cylinder(radius=0.1, height=1.0)
+    skeleton = _chain([[0, 0, -0.4], [0, 0, 0], [0, 0, 0.4]])
+    result = evaluate_skeleton(skeleton, skeleton, cylinder.vertices, cylinder.faces)
+    assert result["iou"] == 1.0 and result["precision"] == 1.0 and result["recall"] == 1.0
+    assert result["cd_j2j"] == 0.0 and result["cd_j2b"] == pytest.approx(0.0, abs=1e-12)
+    assert result["cd_b2b"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_drop_duplicate_joints_reattaches_children():
+    skeleton = Skeleton(
+        ["root", "root_dup_0", "a", "root_dup_1", "b"],
+        np.array([-1, 0, 1, 0, 3]),
+        np.arange(15, dtype=float).reshape(5, 3),
+    )
+    clean = drop_duplicate_joints(skeleton)
+    assert clean.names == ["root", "a", "b"]
+    assert list(clean.parents) == [-1, 0, 0]
+
+
+# ---------------------------------------------------------------- real data
+def test_real_rignet_character(data_dir):
+    from animacy.io.mesh import load_mesh
+    from animacy.io.rignet import read_rig_txt
+
+    vertices, faces = load_mesh(data_dir / "rignet" / "8330_ori.obj")
+    gt, _ = read_rig_txt(data_dir / "rignet" / "8330_ori_rig.txt")
+    skeleton = extract_skeleton_from_mesh(data_dir / "rignet" / "8330_ori.obj")
+    _check_valid(skeleton, vertices, faces)
+    result = evaluate_skeleton(skeleton, gt, vertices, faces)
+    # Measured 3.51 / 0.67 when written; a PCA line of 8 joints scores about 12 / 0.4 here.
+    assert result["cd_j2j"] < 4.5
+    assert result["iou"] > 0.55
+    assert result["recall"] > 0.85
+
+
+def test_rig_command_writes_skinned_txt_and_json(tmp_path, data_dir):
+    mesh = data_dir / "rignet" / "8184_ori.obj"
+    out = tmp_path / "rig.txt"
+    assert main(["rig", str(mesh), "-o", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    joints = [line for line in lines if line.startswith("joints ")]
+    assert len(joints) >= 2
+    assert sum(line.startswith("hier ") for line in lines) == len(joints) - 1
+    assert sum(line.startswith("skin ") for line in lines) == 334  # every vertex of the mesh
+    assert main(["rig", str(mesh), "-o", str(tmp_path / "rig.json"), "--method", "paper"]) == 0
+    assert (tmp_path / "rig.json").stat().st_size > 0
+
+
+def test_rig_command_rejects_bad_suffix(tmp_path, data_dir):
+    assert main(["rig", str(data_dir / "rignet" / "8184_ori.obj"), "-o", str(tmp_path / "rig.abc")]) == 2
+    assert not (tmp_path / "rig.abc").exists()
