@@ -10,6 +10,7 @@ SYSTEM_PACKAGES=(
   libsuitesparse-dev                      # CHOLMOD for scikit-sparse (fast sparse solves in skinning)
   blender python3-numpy                   # headless Blender: glTF/BVH import checks, baseline weights
   nodejs npm                              # Khronos glTF-Validator and the web front end
+  chromium                                # browser end-to-end tests of the web app (Playwright)
 )
 
 if command -v apt-get >/dev/null 2>&1; then

@@ -165,24 +165,31 @@ def retarget(
 @app.command()
 def animate(
     video: Optional[Path] = typer.Argument(None, help="Video of a person (or use --camera)."),
-    mesh: Path = typer.Argument(..., help="Unrigged character mesh."),
+    mesh: Optional[Path] = typer.Argument(None, help="Unrigged character mesh."),
     output: Path = typer.Option(..., "-o", "--output", help="Output .glb."),
     map_file: Optional[Path] = typer.Option(None, "--map", help="MAP.json correspondences (proposed if omitted)."),
     write_map_file: Optional[Path] = typer.Option(None, "--write-map", help="Write the map used to this file."),
     bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
     preview: Optional[Path] = typer.Option(None, "--preview", help="Side-by-side preview .mp4."),
     keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else 0)."),
-    camera: Optional[int] = typer.Option(None, "--camera", help="Webcam index for live capture (not in this build)."),
+    camera: Optional[int] = typer.Option(None, "--camera", help="Record from webcam N instead of a video file."),
+    seconds: float = typer.Option(10.0, "--seconds", help="Recording length with --camera."),
     height: float = typer.Option(1.70, "--height", help="Performer height in metres."),
 ) -> None:
     """Video + mesh → animated character, end to end."""
     from animacy.errors import InputError
-    from animacy.pipeline import animate as run_animate
+    from animacy.pipeline import animate as run_animate, record_camera
 
+    if mesh is None:  # `animate --camera 0 MESH`: the only positional is the mesh
+        video, mesh = None, video
+    if mesh is None:
+        raise InputError("mesh", "give the character mesh")
     if camera is not None:
-        raise InputError("--camera", "live camera capture is not available in this build; record a video and pass it")
+        if video is not None:
+            raise InputError("--camera", "give either a video file or --camera, not both")
+        video = record_camera(camera, output.with_name(output.stem + "_camera.mp4"), seconds, console=console)
     if video is None:
-        raise InputError("video", "give a video file")
+        raise InputError("video", "give a video file (or --camera N)")
     log, _ = run_animate(video, mesh, output, map_file, bvh, preview, keyframe, write_map_file, height, console=console)
     console.print(log.table())
 

@@ -192,15 +192,16 @@ def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, s
     """
     from animacy.io.video import VideoWriter, read_frames
     from animacy.render import Renderer
-    from animacy.rig import deform
+    from animacy.rig import Skinner
 
     transforms = motion.world_transforms()
-    cameras = follow_cameras(deform(rig, transforms), size, size, forward)
+    posed = Skinner(rig)(transforms)
+    cameras = follow_cameras(posed, size, size, forward)
     frames = read_frames(video_path) if video_path is not None else None
     written = 0
     with Renderer(size, size) as renderer, VideoWriter(path, motion.fps) as out:
         for f in range(motion.num_frames):
-            verts = deform(rig, transforms[f])
+            verts = posed[f]
             right = renderer.render([(verts, rig.faces, (0.75, 0.62, 0.45))], cameras[f], background=(0.93, 0.95, 0.97))
             panel = right
             if frames is not None:
@@ -281,6 +282,26 @@ def _stage_function(module: str, name: str, stage: str):
         return getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError):
         raise InputError(stage, f"stage not available in this build ({module}.{name})") from None
+
+
+def record_camera(index: int, path, seconds: float = 10.0, fps: float = 30.0, console=None) -> Path:
+    """Record ``seconds`` of webcam ``index`` to the video ``path`` (for ``--camera``)."""
+    from animacy.capture.tracking import camera_frames
+    from animacy.io.video import VideoWriter
+
+    total = int(round(seconds * fps))
+    bar, callback = _progress(console, f"recording camera {index}")
+    with VideoWriter(path, fps) as out:
+        if console is not None:
+            bar.start()
+        try:
+            for n, (_, rgb) in enumerate(camera_frames(index, total)):
+                out.write(rgb)
+                callback(n + 1, total)
+        finally:
+            if console is not None:
+                bar.stop()
+    return Path(path)
 
 
 def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe: int | None = None,
@@ -378,7 +399,7 @@ def demo_video(path, seconds: float = 4.0, fps: float = 30.0, size: tuple[int, i
     from animacy.synth.motions import generate_motion
     from animacy.synth.performer import Mannequin, stature
 
-    motion = generate_motion("walk", seconds, fps, seed, turn_rate=0.2)
+    motion = generate_motion("walk", seconds, fps, seed, turn_rate=0.6)  # a circle of ~2 m radius
     joints = motion.world_positions()
     # A fixed camera seeing the walk in three-quarter view, placed so the whole path fits.
     lo, hi = joints.reshape(-1, 3).min(axis=0), joints.reshape(-1, 3).max(axis=0)

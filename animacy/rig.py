@@ -121,3 +121,46 @@ def deform(rig: Rig, joint_world_transforms: np.ndarray) -> np.ndarray:
     v = rig.vertices
     out = np.einsum("fvij,vj->fvi", blended[..., :3], v) + blended[..., 3]
     return out[0] if single else out
+
+
+class Skinner:
+    """Linear blend skinning of many frames at once, for playback and previews.
+
+    LBS is linear in the joints' skinning matrices, so with the per-vertex feature rows
+    ``Φ[v, 4j + c] = w_vj · (v_x, v_y, v_z, 1)[c]`` (``V × 4J``, sparse: 4 non-zeros per
+    influence) every frame's vertices are one sparse product ``Φ @ S`` with the stacked
+    ``3 × 4`` skinning matrices ``S`` (``4J × 3F``). Same result as :func:`deform`.
+
+    Parameters
+    ----------
+    rig : Rig
+    dtype : numpy dtype, default float32
+        Arithmetic precision (float32 halves the memory traffic; ~1e-6 relative error).
+    """
+
+    def __init__(self, rig: Rig, dtype=np.float32):
+        w = sp.coo_matrix(rig.weights)
+        homogeneous = np.c_[rig.vertices, np.ones(rig.num_vertices)]
+        rows = np.repeat(w.row, 4)
+        cols = (w.col[:, None] * 4 + np.arange(4)[None]).ravel()
+        vals = (w.data[:, None] * homogeneous[w.row]).ravel()
+        self.features = sp.csr_matrix((vals.astype(dtype), (rows, cols)), shape=(rig.num_vertices, 4 * rig.skeleton.num_joints))
+        self.inverse_bind = rig.inverse_bind_matrices()
+        self.num_joints = rig.skeleton.num_joints
+        self.dtype = dtype
+
+    def __call__(self, joint_world_transforms: np.ndarray) -> np.ndarray:
+        """Deformed vertices ``(F, V, 3)`` (a view of a vertex-major array) from joint
+        world transforms ``(F, J, 4, 4)``; ``(V, 3)`` for a single ``(J, 4, 4)``."""
+        t = np.asarray(joint_world_transforms, dtype=np.float64)
+        single = t.ndim == 3
+        if single:
+            t = t[None]
+        if t.shape[1:] != (self.num_joints, 4, 4):
+            raise InputError("deform", f"transforms have shape {t.shape}, expected (F, {self.num_joints}, 4, 4)")
+        frames = t.shape[0]
+        skin = (t @ self.inverse_bind[None])[:, :, :3, :]  # (F, J, 3, 4)
+        stacked = skin.transpose(1, 3, 0, 2).reshape(4 * self.num_joints, 3 * frames).astype(self.dtype)
+        out = (self.features @ stacked).reshape(-1, frames, 3)
+        out = out.transpose(1, 0, 2)
+        return out[0] if single else out

@@ -2,9 +2,10 @@
 
     .venv/bin/python bench/pose2d.py [--real-only | --synthetic-only]
 
-* Synthetic truth (``bench/pose_suite.py`` clips: frontal, side and back views, several
-  motions): mean 2D error (px), PCK@0.05 of the person's box height per joint group,
-  left/right swap rate, 2D acceleration error (px/frame²).
+* Synthetic truth (:func:`animacy.synth.clip.render_clip` of the procedural motions walk,
+  wave, crouch and turn, each from the front, the side and the back): mean 2D error (px),
+  error on joints the truth marks occluded, PCK@0.05 of the person's box height per
+  joint group, left/right swap rate, 2D acceleration error (px/frame²).
 * Real videos in ``../shared/data/video/`` (no truth): detection rate, swap events found
   by the symmetric-consistency check, jitter (mean 2D acceleration, px/frame²), and an
   overlay video per clip in ``bench/out/<clip>_overlay.mp4`` (animacy thick, MediaPipe
@@ -112,34 +113,62 @@ def _height(kp: np.ndarray) -> np.ndarray:
     return np.nanmax(kp[..., 1], 1) - np.nanmin(kp[..., 1], 1)
 
 
-def synthetic() -> None:
-    from bench.pose_suite import load_suite  # the synthetic-truth clips (video + truth track)
+MOTIONS = ("walk", "wave", "crouch", "turn")
+VIEWS = {"front": 0.0, "side": 90.0, "back": 180.0}
 
-    print("\n## Synthetic truth\n")
-    print("| clip | view | tracker | detected | mean err px | PCK@0.05 torso | arms | legs | swap rate | acc err px/f² |")
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
+
+def synthetic_clips(seconds: float = 3.0) -> list[tuple[str, str, Path]]:
+    """Render (once; cached in ``bench/out/pose2d_synth/``) each motion from each view.
+
+    Returns ``(clip name, view, folder with video.mp4 and truth.json)``.
+    """
+    from animacy.synth.clip import render_clip
+    from animacy.synth.motions import generate_motion
+    from animacy.synth.scene import CameraSpec
+
+    clips = []
+    for m, kind in enumerate(MOTIONS):
+        for view, azimuth in VIEWS.items():
+            folder = OUT / "pose2d_synth" / f"{kind}_{view}"
+            if not (folder / "truth.json").exists():
+                motion = generate_motion(kind, seconds=seconds, fps=30.0, seed=m)
+                render_clip(motion, folder, seed=m, camera=CameraSpec(azimuth=azimuth, elevation=5.0), fps=30.0)
+            clips.append((f"{kind}_{view}", view, folder))
+    return clips
+
+
+def synthetic() -> None:
+    from animacy.io.posetrack_json import read_posetrack
+
+    print("\n## Synthetic truth (640×480, 30 fps, 3 s per clip)\n")
+    print("| clip | tracker | detected | mean err px | err occluded px | PCK@0.05 torso | arms | legs | swap rate | acc err px/f² |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     summary: dict = {}
-    for clip in load_suite():
-        truth = clip.truth
+    for name, view, folder in synthetic_clips():
+        truth = read_posetrack(folder / "truth.json")
         g = truth.keypoints2d
+        extras = truth.meta.get("frame_extras") or [{}] * truth.num_frames
+        occluded = np.array([fr.get("occluded") or [False] * len(truth.joints) for fr in extras], bool)
         h = _height(g)
-        for name, fn in TRACKERS.items():
-            tr = fn(clip.video)
+        for tracker, fn in TRACKERS.items():
+            tr = fn(folder / "video.mp4")
             kp = np.where(tr.detected[:, None, None], tr.keypoints2d, np.nan)
             err = np.linalg.norm(kp[..., :2] - g[..., :2], axis=-1)  # (F, J)
-            pck = {grp: np.nanmean((err[:, [human.JOINTS.index(j) for j in js]] <= 0.05 * h[:, None])[tr.detected])
-                   for grp, js in GROUPS.items()}
-            row = (tr.detected.mean(), np.nanmean(err), pck["head/torso"], pck["arms"], pck["legs"],
+            pck = [np.nanmean(np.where(np.isfinite(err[:, idx]), err[:, idx] <= 0.05 * h[:, None], np.nan))
+                   for idx in ([human.JOINTS.index(j) for j in js] for js in GROUPS.values())]
+            row = (tr.detected.mean(), np.nanmean(err), np.nanmean(np.where(occluded, err, np.nan)), *pck,
                    swap_rate(kp, g, tr.joints), acceleration_error(kp[..., :2], g[..., :2], root=None))
-            summary.setdefault((clip.view, name), []).append(row)
-            print(f"| {clip.name} | {clip.view} | {name} | {row[0]:.0%} | {row[1]:.1f} | {row[2]:.3f} | {row[3]:.3f} | "
-                  f"{row[4]:.3f} | {row[5]:.1%} | {row[6]:.2f} |", flush=True)
+            summary.setdefault((view, tracker), []).append(row)
+            print(f"| {name} | {tracker} | {row[0]:.0%} | {row[1]:.1f} | {row[2]:.1f} | {row[3]:.3f} | {row[4]:.3f} | "
+                  f"{row[5]:.3f} | {row[6]:.1%} | {row[7]:.2f} |", flush=True)
     print("\n### Mean per view\n")
-    print("| view | tracker | mean err px | PCK torso | arms | legs | swap rate | acc err px/f² |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
-    for (view, name), rows in sorted(summary.items()):
-        m = np.nanmean(np.array(rows), axis=0)
-        print(f"| {view} | {name} | {m[1]:.1f} | {m[2]:.3f} | {m[3]:.3f} | {m[4]:.3f} | {m[5]:.1%} | {m[6]:.2f} |")
+    print("| view | tracker | mean err px | err occluded px | PCK torso | arms | legs | swap rate | acc err px/f² |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    for view in VIEWS:
+        for tracker in TRACKERS:
+            m = np.nanmean(np.array(summary[(view, tracker)]), axis=0)
+            print(f"| {view} | {tracker} | {m[1]:.1f} | {m[2]:.1f} | {m[3]:.3f} | {m[4]:.3f} | {m[5]:.3f} | "
+                  f"{m[6]:.1%} | {m[7]:.2f} |")
 
 
 def main() -> None:

@@ -3,7 +3,10 @@
 For every BVH in ``mocap/``: read, write (with the file's own per-joint Euler orders,
 and again with ZYX everywhere), read back, and compare every joint's world position in
 every frame. For every RigNet rig in ``rignet/``: read, write, read back, and compare
-joint positions and skin weights. Prints one table.
+joint positions and skin weights. Prints one table, then a second one for the meshes
+in ``meshes/`` and ``rigged/``: the largest vertex error after save + load in each
+mesh format, relative to the mesh's size (STL compares triangle corners, since it
+keeps no vertex list).
 
 Run: ``.venv/bin/python bench/roundtrip.py``
 """
@@ -16,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from animacy.io.bvh import read_bvh, write_bvh
+from animacy.io.mesh import WRITE_SUFFIXES, load_mesh, save_mesh
 from animacy.io.rignet import read_rig_txt, write_rig_txt
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -53,16 +57,45 @@ def rig_rows(folder: Path) -> list[tuple[str, str, str, str, str]]:
     return rows
 
 
-def main() -> None:
-    with tempfile.TemporaryDirectory() as tmp:
-        rows = bvh_rows(Path(tmp)) + rig_rows(Path(tmp))
-    header = ("file", "format", "size", "max joint position error", "read s")
+def mesh_rows(folder: Path) -> list[tuple[str, ...]]:
+    rows = []
+    paths = sorted(p for p in (DATA / "meshes").iterdir() if p.suffix in (".obj", ".off"))
+    for path in paths + sorted((DATA / "rigged").iterdir()):
+        vertices, faces = load_mesh(path)
+        scale = np.ptp(vertices, axis=0).max()
+        errors = []
+        for suffix in WRITE_SUFFIXES:
+            out = folder / f"mesh{suffix}"
+            save_mesh(out, vertices, faces)
+            again, again_faces = load_mesh(out)
+            if suffix == ".stl":
+                error = np.abs(again[again_faces] - vertices[faces]).max()
+            elif not np.array_equal(again_faces, faces):
+                errors.append("faces differ")
+                continue
+            else:
+                error = np.abs(again - vertices).max()
+            errors.append(f"{error / scale:.1e}")
+        rows.append((path.name, f"{len(vertices)} v, {len(faces)} t", *errors))
+    return rows
+
+
+def print_table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> None:
     widths = [max(len(r[k]) for r in rows + [header]) for k in range(len(header))]
     line = "  ".join(f"{{:<{w}}}" for w in widths)
     print(line.format(*header))
     print("  ".join("-" * w for w in widths))
     for row in rows:
         print(line.format(*row))
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = bvh_rows(Path(tmp)) + rig_rows(Path(tmp))
+        meshes = mesh_rows(Path(tmp))
+    print_table(("file", "format", "size", "max joint position error", "read s"), rows)
+    print()
+    print_table(("mesh", "size", *(f"{s[1:]} error/size" for s in WRITE_SUFFIXES)), meshes)
 
 
 if __name__ == "__main__":

@@ -54,8 +54,7 @@ def render(path: Path, models: list[dict]) -> None:
     cmap = plt.get_cmap("tab20")
     for row, model in enumerate(models):
         v, f = model["vertices"], model["faces"]
-        up = int(np.argmax(np.ptp(v, axis=0)))  # draw the longest axis upwards
-        axes_order = [a for a in range(3) if a != up] + [up]
+        axes_order = [0, 2, 1]  # the RigNet meshes are y-up, facing +z
         for col, (title, key) in enumerate(columns):
             ax = fig.add_subplot(len(models), len(columns), row * len(columns) + col + 1, projection="3d")
             dominant = np.asarray(model[key].argmax(axis=1)).ravel()
@@ -70,7 +69,7 @@ def render(path: Path, models: list[dict]) -> None:
             ax.set_xlim(centre[0] - half, centre[0] + half)
             ax.set_ylim(centre[1] - half, centre[1] + half)
             ax.set_zlim(centre[2] - half, centre[2] + half)
-            ax.view_init(elev=10, azim=-60)
+            ax.view_init(elev=10, azim=100)
             ax.set_axis_off()
             ax.set_title(f"{model['name']} {title}", fontsize=9)
     fig.tight_layout()

@@ -107,3 +107,15 @@ def test_atomic_output_leaves_previous_file_on_failure(tmp_path):
 def test_rotation_between_handles_opposite_vectors():
     q = R.between(np.array([[1.0, 0, 0], [0, 1.0, 0]]), np.array([[-1.0, 0, 0], [0, 0, 1.0]]))
     np.testing.assert_allclose(R.apply(q, [[1.0, 0, 0], [0, 1.0, 0]]), [[-1, 0, 0], [0, 0, 1]], atol=1e-12)
+
+
+def test_atomic_output_uses_umask_permissions(tmp_path):
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        with atomic_output(tmp_path / "f.txt") as tmp:
+            tmp.write_text("x")
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "f.txt").stat().st_mode & 0o777 == 0o644

@@ -136,6 +136,8 @@ BAD = {
     "non_numeric": (TINY.replace("10 20 30 90", "10 abc 30 90"), "line 20: frame 1 has a non-numeric value 'abc'"),
     "nan": (TINY.replace("10 20 30 90", "10 nan 30 90"), "line 20"),
     "too_few_frames": (TINY.replace("Frames: 2", "Frames: 3"), "declares 3"),
+    "huge_frame_count": (TINY.replace("Frames: 2", "Frames: 99999999999999"), "line 17: 'Frames:' declares 99999999999999 frames but only 2 lines follow"),
+    "blank_frame_line": (TINY.replace("0 0 0 0 0 0 0 0 0 0 0 0\n", "\n"), "file ends after 1 frames"),
     "too_many_frames": (TINY.replace("Frames: 2", "Frames: 1"), "line 20: more frame lines"),
     "bad_frame_time": (TINY.replace("Frame Time: 0.04", "Frame Time: 0"), "line 18"),
     "no_frames_header": (TINY.replace("Frames: 2", "Framez 2"), "line 17"),

@@ -47,6 +47,19 @@ def test_quads_are_split_into_fans(data_dir):
     assert faces[:2].tolist() == [[first_quad[0], first_quad[1], first_quad[2]], [first_quad[0], first_quad[2], first_quad[3]]]
 
 
+@pytest.mark.parametrize("name,header", [
+    ("mixed.ply", "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
+                  "element face 2\nproperty list uchar int vertex_indices\nend_header\n"),
+    ("mixed.off", "OFF\n5 2 0\n"),
+])
+def test_mixed_polygons_in_ply_and_off_are_triangulated(tmp_path, name, header):
+    path = tmp_path / name
+    path.write_text(header + "0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 2 2\n4 0 1 2 3\n3 1 4 2\n")
+    vertices, faces = load_mesh(path)
+    np.testing.assert_array_equal(vertices[4], [2, 2, 2])
+    assert len(faces) == 3 and sorted(map(sorted, faces.tolist())) == [[0, 1, 2], [0, 2, 3], [1, 2, 4]]
+
+
 def test_textured_multi_object_obj_keeps_order(tmp_path):
     path = tmp_path / "cube.obj"
     path.write_text(
@@ -66,7 +79,11 @@ def test_off_and_gltf_files(data_dir):
     vertices, faces = load_mesh(data_dir / "rigged" / "CesiumMan.glb")
     assert vertices.shape == (3273, 3) and len(faces) == 4672
     vertices, faces = load_mesh(data_dir / "rigged" / "SimpleSkin.gltf")
-    assert vertices.shape == (10, 3) and faces.shape == (8, 3)
+    assert faces.shape == (8, 3)
+    # skinned: placed by joint world (0, 1, 0) x inverse bind (-0.5, -1, 0), not by
+    # the mesh node (identity): the POSITION grid x in {0, 1}, y in {0, .5, .., 2} moves by -0.5 in x
+    grid = np.array([[x, y, 0] for y in (0, 0.5, 1, 1.5, 2) for x in (0, 1)], float)
+    np.testing.assert_allclose(vertices, grid - [0.5, 0, 0], atol=1e-6)
 
 
 def test_glb_scene_node_transforms_are_applied(tmp_path):
@@ -105,7 +122,7 @@ BAD = {
     "noise.ply": (bytes(range(256)) * 8, "cannot read as PLY"),
     "noise.stl": (bytes(range(256)) * 8, "cannot read as STL"),
     "noise.off": (bytes(range(256)) * 8, "cannot read as OFF"),
-    "noise.glb": (bytes(range(256)) * 8, "cannot read as GLB"),
+    "noise.glb": (bytes(range(256)) * 8, "not a readable glTF 2.0 file"),
     "nan.obj": (b"v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n", "line 3: vertex 2 has NaN"),
     "inf.off": (b"OFF\n3 1 0\n0 0 0\n1 0 0\ninf 1 0\n3 0 1 2\n", "vertex 2 has NaN or infinite"),
     "range.obj": (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "out of range for 3 vertices"),

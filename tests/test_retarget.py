@@ -154,3 +154,17 @@ def test_creature_mesh_is_closed(tmp_path):
     assert mesh.is_watertight and mesh.volume > 0
     assert abs(mesh.bounds[0, 1]) < 0.05  # stands on the ground
     assert np.allclose(mesh.bounds[0, 0], -mesh.bounds[1, 0], atol=0.02)  # mirror-symmetric
+
+
+def test_skinner_matches_core_deform(data_dir, walk):
+    from animacy.rig import Rig, Skinner, deform
+
+    skeleton, weights = read_rig_txt(data_dir / "rignet" / "8210_ori_rig.txt")
+    mesh = trimesh.load(data_dir / "rignet" / "8210_ori.obj", process=False)
+    rig = Rig(mesh.vertices, mesh.faces, skeleton, weights)
+    chains = detect_chains(skeleton, rig.vertices)
+    motion = retarget(walk[:12], 30.0, skeleton, propose_map(skeleton, rig.vertices, chains), chains=chains)
+    transforms = motion.world_transforms()
+    expected = deform(rig, transforms)
+    np.testing.assert_allclose(Skinner(rig, np.float64)(transforms), expected, atol=1e-12)
+    np.testing.assert_allclose(Skinner(rig)(transforms[3]), expected[3], atol=1e-5)

@@ -386,7 +386,7 @@ def levenberg_marquardt(fun, jac, z0: np.ndarray, max_iterations: int = 30, tole
     Parameters
     ----------
     fun : callable, z (N,) -> residuals (M,)
-    jac : callable, z (N,) -> sparse Jacobian (M, N) with a fixed sparsity pattern
+    jac : callable, z (N,) -> sparse Jacobian (M, N)
     z0 : (N,) float
     max_iterations : int, default 30
         Jacobian evaluations.
@@ -399,34 +399,31 @@ def levenberg_marquardt(fun, jac, z0: np.ndarray, max_iterations: int = 30, tole
 
     Notes
     -----
-    Each step solves ``(JᵀJ + λ diag(JᵀJ)) δ = -Jᵀr`` with CHOLMOD (scikit-sparse),
-    reusing one symbolic factorisation since the pattern is fixed; without
-    scikit-sparse, SuperLU. The normal matrix of these problems is block-banded (frames
+    Each step solves ``(JᵀJ + λ diag(JᵀJ)) δ = -Jᵀr`` with CHOLMOD (scikit-sparse);
+    without scikit-sparse, SuperLU. The normal matrix of these problems is block-banded (frames
     couple only through the acceleration term), which a direct factorisation handles in
     milliseconds where ``scipy.optimize.least_squares(tr_solver="lsmr")`` needs
     hundreds of matrix products per step (measured 5-10× slower here).
     """
     try:
-        from sksparse.cholmod import analyze
+        from sksparse.cholmod import cholesky
     except ImportError:
-        analyze = None
+        cholesky = None
     z = np.asarray(z0, dtype=float).copy()
     r = fun(z)
     cost = float(r @ r)
     damping = 1e-3
-    factor = None
     for _ in range(max_iterations):
         j = jac(z)
         gradient = j.T @ r
         normal = (j.T @ j).tocsc()
-        scale = sp.diags(normal.diagonal() + 1e-9, format="csc")
-        if analyze is not None and factor is None:
-            factor = analyze(normal + scale)
+        diagonal = normal.diagonal()
+        scale = sp.diags(np.maximum(diagonal, 1e-6 * diagonal.max() + 1e-12), format="csc")
         while True:
-            damped = normal + damping * scale
-            if factor is not None:
-                factor.cholesky_inplace(damped)
-                step = factor(-gradient)
+            damped = (normal + damping * scale).tocsc()
+            damped.sort_indices()
+            if cholesky is not None:
+                step = cholesky(damped)(-gradient)
             else:
                 step = spla.splu(damped, permc_spec="MMD_AT_PLUS_A").solve(-gradient)
             trial = z + step

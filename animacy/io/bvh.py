@@ -209,6 +209,8 @@ def _parse_motion(path: str, lines: list[str], first_line: int, width: int) -> t
         raise InputError(path, f"line {first_line + 1}: frame time is not a number: {time_text!r}") from None
     if not (np.isfinite(frame_time) and frame_time > 0):
         raise InputError(path, f"line {first_line + 1}: frame time must be positive, got {time_text!r}")
+    if frames > len(lines) - 2:  # checked before allocating: a corrupt count can be huge
+        raise InputError(path, f"line {first_line}: 'Frames:' declares {frames} frames but only {len(lines) - 2} lines follow (truncated?)")
     values = np.empty((frames, width))
     row = 0
     for k in range(2, len(lines)):

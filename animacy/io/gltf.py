@@ -17,18 +17,24 @@ multiple of 4) writes the extra influences as JOINTS_1/WEIGHTS_1, … for a loss
 Reading (:func:`read_gltf`) converts a skinned glTF to a :class:`Rig` and one
 :class:`Motion` per animation, in animacy's convention:
 
-* The rest pose is the **bind pose** defined by the inverse bind matrices: joint rest
-  positions are the translations of ``inverse(IBM_j)`` and rest vertices are the mesh's
-  POSITION values (so skinning at the rest pose returns the mesh unchanged). The bind
-  rotations (and any uniform scale, such as an armature scaled by 100) are folded into
-  the per-frame rotations: the world rotation of joint ``j`` at time ``t`` is
-  ``G_j(t) · IBM_j`` without its translation, where ``G_j(t)`` is the joint node's world
-  matrix from the file's node hierarchy (ancestors such as a Z-up correction included).
-  That is the glTF skinning equation, so the posed vertices are the same.
+* The rest pose is the **bind pose** defined by the inverse bind matrices ``IBM_j``,
+  placed in the world as the file places it: with ``C = G_top · IBM_top`` (``G`` the
+  node world matrices of the file's default pose, ``top`` the skin's topmost joint),
+  rest vertices are ``C · POSITION`` and joint rest positions the translations of
+  ``C · inverse(IBM_j)``. ``C`` is the identity for most files; it carries a Z-up
+  correction or an armature scale above the joints (CesiumMan, RobotExpressive), so the
+  rest mesh stands where and as large as a viewer shows it. For files whose default pose
+  is the bind pose the rest mesh is exactly the file's skinned mesh at its default pose.
+* Per frame, the world rotation of joint ``j`` is the rotation of
+  ``G_j(t) · IBM_j · C⁻¹`` (bind rotations and the armature's scale folded in) and its
+  world position the origin of ``G_j(t)``; that is the glTF skinning equation rewritten
+  for world-aligned rest frames, so :func:`animacy.rig.deform` poses the vertices exactly
+  as the file does.
 * Joint translations that differ from the bind offsets become ``Motion.offsets``.
-* Scale in joint transforms relative to the bind pose cannot be represented by rotations
-  and offsets; the rotation part is kept (polar decomposition) and a warning gives the
-  largest scale deviation.
+* Scale (or mirroring) in joint transforms relative to the bind pose cannot be
+  represented by rotations and offsets; the rotation part is kept (polar decomposition)
+  and a warning gives the largest scale deviation.
+* Meshes compressed with Draco or meshopt (required extensions) are refused.
 * Several skins are merged into one rig when their bind poses agree on the joints they
   share (e.g. RobotExpressive's two hands); a skin that disagrees is dropped with a
   warning. Meshes without a skin that hang below a joint node (rigid parts, as in
@@ -84,6 +90,10 @@ MAX_AUTO_FPS = 120.0
 
 
 # =========================================================================== reading
+class GltfImportWarning(UserWarning):
+    """Something in a glTF file that :func:`read_gltf` dropped or approximated."""
+
+
 @dataclass
 class GltfFile:
     """A parsed glTF file (pygltflib) and the bytes of its buffers (:func:`load_gltf_file`)."""
@@ -523,7 +533,7 @@ def read_gltf(path: str | os.PathLike, fps: float | None = None) -> tuple[Rig, d
 
     Warns
     -----
-    UserWarning
+    GltfImportWarning (a UserWarning)
         Dropped skins, ignored morph targets, unrepresentable joint scale, vertices
         without weights. See the module docstring for the conventions.
     """
@@ -532,7 +542,7 @@ def read_gltf(path: str | os.PathLike, fps: float | None = None) -> tuple[Rig, d
     gltf = doc.gltf
 
     def warn(message: str) -> None:
-        warnings.warn(f"{path.name}: {message}", stacklevel=3)
+        warnings.warn(f"{path.name}: {message}", GltfImportWarning, stacklevel=3)
 
     if not gltf.skins:
         raise InputError(path, "has no skin (not a rigged model)")

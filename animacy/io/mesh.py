@@ -6,7 +6,9 @@ re-orders and duplicates vertices when faces carry texture coordinates or severa
 materials, and libigl's reader prints warnings straight to the terminal. Every other
 format goes through :func:`trimesh.load` with ``process=False`` (no merging, no
 re-ordering); STL, which stores each triangle separately, gets its coincident vertices
-merged so the mesh is connected. glTF scenes are flattened with their node transforms.
+merged so the mesh is connected. glTF scenes are flattened with their node transforms;
+a skinned glTF model is read by :func:`animacy.io.gltf.read_gltf`, in the bind pose a
+viewer shows.
 
 Polygons are triangulated as fans. Bad input (missing, empty or unreadable files,
 NaN/Inf coordinates, out-of-range face indices, no faces) raises
@@ -63,6 +65,8 @@ def load_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(source, "file is empty")
     if suffix == ".obj":
         vertices, faces = _read_obj(source)
+    elif suffix in (".glb", ".gltf"):
+        vertices, faces = _read_gltf(source, suffix)
     else:
         vertices, faces = _read_with_trimesh(source, suffix)
     check_mesh(vertices, faces, source)
@@ -128,6 +132,18 @@ def _read_obj(source: str) -> tuple[np.ndarray, np.ndarray]:
     if len(bad):
         raise InputError(source, f"line {vertex_lines[bad[0]]}: vertex {bad[0]} has NaN or infinite coordinates ({len(bad)} such vertices; refusing to repair)")
     return vertices, np.array(triangles, dtype=np.int64).reshape(-1, 3)
+
+
+def _read_gltf(source: str, suffix: str) -> tuple[np.ndarray, np.ndarray]:
+    """A skinned model in its bind pose as :func:`animacy.io.gltf.read_gltf` places it
+    (glTF ignores a skinned mesh's node transform: joints × inverse bind matrices place
+    it); any other scene flattened by trimesh with its node transforms."""
+    from animacy.io.gltf import load_gltf_file, read_gltf
+
+    if load_gltf_file(source).gltf.skins:
+        rig, _ = read_gltf(source)
+        return rig.vertices, rig.faces
+    return _read_with_trimesh(source, suffix)
 
 
 def _read_with_trimesh(source: str, suffix: str) -> tuple[np.ndarray, np.ndarray]:

@@ -352,7 +352,11 @@ def voxel_curve_graph(skeleton_voxels: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 def prune_spurs(
-    positions: np.ndarray, edges: np.ndarray, radius: np.ndarray, factor: float = 1.5, min_length: float = 0.0
+    positions: np.ndarray,
+    edges: np.ndarray,
+    radius: np.ndarray,
+    factor: float = 1.5,
+    min_length: float = 0.0,
 ) -> np.ndarray:
     """Remove terminal branches of a forest shorter than ``factor`` × the local radius at
     the junction they leave (thinning noise) or than ``min_length`` (fingers, toes, ear
@@ -376,30 +380,33 @@ def prune_spurs(
         neighbours[a].add(int(b))
         neighbours[b].add(int(a))
     keep = np.ones(n, dtype=bool)
-    changed = True
-    while changed:
-        changed = False
-        for tip in [k for k in range(n) if keep[k] and len(neighbours[k]) == 1]:
-            if len(neighbours[tip]) != 1:
-                continue
-            path, length, prev, cur = [tip], 0.0, -1, tip
-            while len(neighbours[cur]) == 2 or cur == tip:
-                nxt = next(iter(neighbours[cur] - {prev})) if neighbours[cur] - {prev} else -1
-                if nxt < 0:
-                    break
-                length += float(np.linalg.norm(positions[cur] - positions[nxt]))
-                prev, cur = cur, nxt
-                if len(neighbours[cur]) != 2:
-                    break
-                path.append(cur)
-            if len(neighbours[cur]) >= 3 and length < max(factor * radius[cur], min_length):
-                for k in path:
-                    for m in neighbours[k]:
-                        neighbours[m].discard(k)
-                    neighbours[k] = set()
-                    keep[k] = False
-                changed = True
-    return keep
+
+    def branch(tip: int) -> tuple[list[int], float, int]:
+        # Walk from a tip to the first node that is not a chain node.
+        path, length, prev, cur = [tip], 0.0, -1, tip
+        while True:
+            ahead = neighbours[cur] - {prev}
+            if not ahead:
+                return path, length, cur
+            nxt = next(iter(ahead))
+            length += float(np.linalg.norm(positions[cur] - positions[nxt]))
+            prev, cur = cur, nxt
+            if len(neighbours[cur]) != 2:
+                return path, length, cur
+            path.append(cur)
+
+    while True:
+        tips = [k for k in range(n) if keep[k] and len(neighbours[k]) == 1]
+        branches = [b for b in map(branch, tips) if len(neighbours[b[2]]) >= 3]
+        doomed = [b for b in branches if b[1] < max(factor * radius[b[2]], min_length)]
+        if not doomed:
+            return keep
+        for path, _length, _end in doomed:
+            for k in path:
+                for m in neighbours[k]:
+                    neighbours[m].discard(k)
+                neighbours[k] = set()
+                keep[k] = False
 
 
 def smooth_chains(positions: np.ndarray, edges: np.ndarray, iterations: int = 3) -> np.ndarray:
@@ -435,7 +442,7 @@ def _default_skeleton(
     from skimage.morphology import skeletonize
 
     occupied, origin, pitch = occupancy_grid(vertices, faces, resolution, closing)
-    labels, count = ndimage.label(occupied, structure=np.ones((3, 3, 3)))
+    labels, _ = ndimage.label(occupied, structure=np.ones((3, 3, 3)))
     sizes = np.bincount(labels.ravel())[1:]
     occupied &= np.isin(labels, 1 + np.flatnonzero(sizes >= min_part_fraction * sizes.max()))
     radius_grid = ndimage.distance_transform_edt(occupied) * pitch

@@ -40,7 +40,7 @@ class Appearance:
     skin: tuple = (0.87, 0.68, 0.55)
     shirt: tuple = (0.15, 0.35, 0.75)
     trousers: tuple = (0.2, 0.2, 0.25)
-    shoes: tuple = (0.1, 0.08, 0.07)
+    shoes: tuple = (0.85, 0.85, 0.82)
     hair: tuple = (0.22, 0.14, 0.08)
 
     @classmethod
@@ -52,7 +52,9 @@ class Appearance:
         shirt = np.clip(_hsv(hue, rng.uniform(0.5, 0.9), rng.uniform(0.55, 0.9)), 0, 1)
         trousers = np.clip(_hsv((hue + rng.uniform(0.3, 0.7)) % 1, rng.uniform(0.2, 0.6), rng.uniform(0.2, 0.45)), 0, 1)
         hair = np.array([0.22, 0.14, 0.08]) * rng.uniform(0.3, 1.6)
-        return cls(tuple(np.clip(skin, 0, 1)), tuple(shirt), tuple(trousers), (0.1, 0.08, 0.07), tuple(np.clip(hair, 0, 1)))
+        # Shoes contrast with the trousers so that the ankle shows.
+        shoes = [(0.85, 0.85, 0.82), (0.55, 0.35, 0.2), (0.7, 0.1, 0.1), (0.9, 0.75, 0.3)][rng.integers(4)]
+        return cls(tuple(np.clip(skin, 0, 1)), tuple(shirt), tuple(trousers), shoes, tuple(np.clip(hair, 0, 1)))
 
 
 def _hsv(h: float, s: float, v: float) -> np.ndarray:
@@ -259,15 +261,19 @@ class Mannequin:
             hp, kn, an, ft = p[f"{side}_hip"], p[f"{side}_knee"], p[f"{side}_ankle"], p[f"{side}_foot"]
             b.capsule(hp, kn, 0.052 * h * g, 0.034 * h * g, a.trousers)
             b.capsule(kn, an, 0.033 * h * g, 0.022 * h * g, a.trousers)
+            # The shoe's top edge sits just above the ankle joint, where the trousers end.
             foot_dir = _unit(ft - an)
-            b.capsule(an - 0.03 * h * foot_dir, ft - 0.016 * h * foot_dir, 0.024 * h, 0.016 * h, a.shoes)
+            heel = an - 0.03 * h * foot_dir - 0.012 * h * _unit(kn - an)
+            b.capsule(heel, ft - 0.016 * h * foot_dir, 0.021 * h, 0.016 * h, a.shoes)
         return b.mesh()
 
     def _head(self, b: _Builder, ears: np.ndarray, frame: np.ndarray) -> None:
         """Head ellipsoid, hair, ears and face around the ears' midpoint ``ears (3,)``."""
         h, a = self.height, self.appearance
-        semi = np.array([0.048, 0.068, 0.058]) * h
-        centre = ears + frame @ (np.array([0.0, 0.012, 0.004]) * h)
+        # The ear canals lie about level with the lower eyelids (the Frankfurt plane);
+        # vertex ≈ 0.08 h above them, chin ≈ 0.065 h below.
+        semi = np.array([0.048, 0.072, 0.058]) * h
+        centre = ears + frame @ (np.array([0.0, 0.009, 0.004]) * h)
 
         def on_surface(direction, lift: float = 0.0) -> np.ndarray:
             d = _unit(np.asarray(direction, float))
@@ -279,11 +285,11 @@ class Mannequin:
         b.ellipsoid(centre + frame @ (np.array([0.0, 0.012, -0.012]) * h), frame, semi * [1.04, 0.96, 1.02], a.hair)
         for side in (1.0, -1.0):
             b.ellipsoid(on_surface([side, -0.1, -0.1]), frame, np.array([0.006, 0.016, 0.011]) * h, a.skin)
-            eye = on_surface([side * 0.36, 0.12, 1.0], -0.004 * h)
+            eye = on_surface([side * 0.36, 0.06, 1.0], -0.004 * h)
             b.ellipsoid(eye, frame, np.array([0.009, 0.006, 0.005]) * h, (0.95, 0.95, 0.95))
-            b.ellipsoid(on_surface([side * 0.36, 0.12, 1.0], -0.001 * h), frame, np.array([0.0045, 0.0045, 0.003]) * h, (0.08, 0.05, 0.03))
-            brow_in, brow_out = on_surface([side * 0.15, 0.3, 1.0]), on_surface([side * 0.55, 0.3, 0.85])
+            b.ellipsoid(on_surface([side * 0.36, 0.06, 1.0], -0.001 * h), frame, np.array([0.0045, 0.0045, 0.003]) * h, (0.08, 0.05, 0.03))
+            brow_in, brow_out = on_surface([side * 0.15, 0.22, 1.0]), on_surface([side * 0.55, 0.22, 0.85])
             b.capsule(brow_in, brow_out, 0.0025 * h, 0.002 * h, np.asarray(a.hair) * 0.6)
-        b.ellipsoid(on_surface([0.0, -0.05, 1.0]), frame, np.array([0.007, 0.012, 0.01]) * h, np.asarray(a.skin) * 0.95)
-        b.capsule(on_surface([-0.22, -0.42, 1.0]), on_surface([0.22, -0.42, 1.0]), 0.003 * h, 0.003 * h, (0.6, 0.15, 0.15))
+        b.ellipsoid(on_surface([0.0, -0.12, 1.0]), frame, np.array([0.007, 0.012, 0.01]) * h, np.asarray(a.skin) * 0.95)
+        b.capsule(on_surface([-0.22, -0.5, 1.0]), on_surface([0.22, -0.5, 1.0]), 0.003 * h, 0.003 * h, (0.6, 0.15, 0.15))
 

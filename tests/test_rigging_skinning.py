@@ -1,0 +1,175 @@
+"""Bone-heat skin weights: toy shapes with known answers and a real RigNet character."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import trimesh
+
+from animacy.errors import InputError
+from animacy.eval.skinning import average_l1, influence_precision_recall
+from animacy.io.mesh import load_mesh
+from animacy.io.rignet import read_rig_txt
+from animacy.rig import Rig
+from animacy.rigging.skinning import bone_heat_weights, bone_segments, is_duplicate_link, weld_vertices
+from animacy.skeleton import Skeleton
+
+
+def cylinder(sections: int = 24, rings: int = 41, radius: float = 0.1, height: float = 1.0):
+    """A closed cylinder along z from -height/2 to height/2 with many rings (so heat has room)."""
+    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
+    mesh = trimesh.Trimesh(*trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, height / rings))
+    return np.asarray(mesh.vertices), np.asarray(mesh.faces)
+
+
+def chain(z: list[float]) -> Skeleton:
+    names = [f"j{i}" for i in range(len(z))]
+    return Skeleton(names, np.arange(len(z)) - 1, [[0.0, 0.0, v] for v in z])
+
+
+def check_valid(weights: sp.csr_matrix, vertices: np.ndarray, num_joints: int, max_influences: int = 4) -> None:
+    assert weights.shape == (len(vertices), num_joints)
+    assert weights.data.min() >= 0
+    np.testing.assert_allclose(np.asarray(weights.sum(axis=1)).ravel(), 1.0, atol=1e-9)
+    assert np.diff(weights.indptr).max() <= max_influences
+    assert np.diff(weights.indptr).min() >= 1  # no vertex left without weights
+
+
+def ring_means(weights: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Mean weight of the side-wall vertices per height ring, sorted by height."""
+    heights = np.unique(np.round(z, 6))
+    return np.array([weights[np.isclose(z, h, atol=1e-6)].mean() for h in heights])
+
+
+def test_cylinder_weights_follow_the_bones():
+    vertices, faces = cylinder()
+    skeleton = chain([-0.45, 0.0, 0.45])  # bones j0→j1, j1→j2, and the leaf j2
+    weights = bone_heat_weights(vertices, faces, skeleton)
+    check_valid(weights, vertices, 3)
+    dense = weights.toarray()
+    side = np.abs(np.linalg.norm(vertices[:, :2], axis=1) - 0.1) < 1e-6
+    z = vertices[side, 2]
+    heights = np.unique(np.round(z, 6))
+    lower, upper, leaf = (ring_means(dense[side, j], z) for j in range(3))
+    # j0 (bone j0→j1) fades out going up; j1 (bone j1→j2) fades in up to its peak, where
+    # the leaf j2 (the part beyond the last joint) takes over; the leaf only grows
+    assert np.all(np.diff(lower) <= 1e-6)
+    peak = int(np.argmax(upper))
+    assert 0.1 < heights[peak] < 0.45
+    assert np.all(np.diff(upper[:peak + 1]) >= -1e-6)
+    assert np.all(np.diff(leaf[:-1]) >= -1e-6) and leaf[-1] > 0.4
+    assert lower[0] > 0.95 and lower[-1] < 0.05
+    # the transition is at the middle joint: both bones share the ring at z = 0
+    at_joint = dense[side][np.isclose(z, 0.0, atol=1e-6)]
+    assert np.all(at_joint[:, 0] > 0.25) and np.all(at_joint[:, 1] > 0.25)
+
+
+def test_max_influences_and_min_weight():
+    vertices, faces = cylinder()
+    skeleton = chain(list(np.linspace(-0.45, 0.45, 7)))
+    weights = bone_heat_weights(vertices, faces, skeleton, max_influences=2, min_weight=0.05)
+    check_valid(weights, vertices, 7, max_influences=2)
+
+
+def test_disconnected_part_and_loose_vertex_get_the_nearest_bone():
+    vertices, faces = cylinder()
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
+    ball_vertices = np.asarray(ball.vertices) + [0.3, 0.0, -0.25]  # beside the lower bone, outside the body
+    loose = np.array([[0.0, 0.4, 0.3]])  # a vertex in no face, beside the upper bone
+    all_vertices = np.vstack([vertices, ball_vertices, loose])
+    all_faces = np.vstack([faces, np.asarray(ball.faces) + len(vertices)])
+    skeleton = chain([-0.45, 0.0, 0.45])
+    weights = bone_heat_weights(all_vertices, all_faces, skeleton)
+    check_valid(weights, all_vertices, 3)
+    dense = weights.toarray()
+    ball_rows = dense[len(vertices):len(vertices) + len(ball_vertices)]
+    assert np.all(ball_rows.argmax(axis=1) == 0)
+    assert ball_rows[:, 0].min() > 0.75  # measured 0.81: heat within the ball, led by the nearest bone
+    np.testing.assert_allclose(dense[-1], [0.0, 1.0, 0.0])
+
+
+def test_broken_geometry_still_gives_valid_weights():
+    vertices, faces = cylinder()
+    # a degenerate triangle, a non-manifold fin on an existing edge, and a hole
+    extra_vertex = len(vertices)
+    vertices = np.vstack([vertices, vertices[faces[0, 0]] + [0.05, 0.0, 0.0]])
+    broken = np.vstack([faces[10:], [[faces[0, 0], faces[0, 0], faces[0, 1]]],
+                        [[faces[5, 0], faces[5, 1], extra_vertex]]])
+    weights = bone_heat_weights(vertices, broken, chain([-0.45, 0.0, 0.45]))
+    check_valid(weights, vertices, 3)
+
+
+def test_uv_seams_are_welded():
+    vertices, faces = cylinder()
+    # split the mesh along every face (a "triangle soup", as some exporters write it)
+    soup_vertices = vertices[faces.ravel()]
+    soup_faces = np.arange(len(soup_vertices)).reshape(-1, 3)
+    welded, welded_faces, index = weld_vertices(soup_vertices, soup_faces)
+    assert len(welded) == len(vertices)
+    skeleton = chain([-0.45, 0.0, 0.45])
+    soup = bone_heat_weights(soup_vertices, soup_faces, skeleton).toarray()
+    joined = bone_heat_weights(vertices, faces, skeleton).toarray()
+    np.testing.assert_allclose(soup, joined[faces.ravel()], atol=1e-6)
+
+
+def test_duplicate_joints_follow_rignet():
+    # a hip with two legs, written the RigNet way: hip_dup_0/1 beside hip, one per bone
+    names = ["hip", "hip_dup_0", "hip_dup_1", "knee_l", "knee_r"]
+    parents = [-1, 0, 0, 1, 2]
+    rest = [[0, 0, 0], [0.001, 0, 0], [-0.001, 0, 0], [0.2, 0, -0.5], [-0.2, 0, -0.5]]
+    skeleton = Skeleton(names, parents, rest)
+    assert [is_duplicate_link(skeleton, j) for j in range(5)] == [False, True, True, False, False]
+    segments = bone_segments(skeleton)
+    assert sorted(segments.columns.tolist()) == [1, 2, 3, 4]  # hip itself drives no bone
+    left = trimesh.creation.cylinder(radius=0.05, segment=[[0.0, 0, 0.0], [0.25, 0, -0.6]])
+    right = trimesh.creation.cylinder(radius=0.05, segment=[[0.0, 0, 0.0], [-0.25, 0, -0.6]])
+    legs = trimesh.util.concatenate([left, right])
+    weights = bone_heat_weights(legs.vertices, legs.faces, skeleton).toarray()
+    assert np.all(weights[:, 0] == 0)
+    upper_left = (legs.vertices[:, 0] > 0.05) & (legs.vertices[:, 2] > -0.4)
+    assert np.all(weights[upper_left].argmax(axis=1) == 1)
+
+
+def test_bad_input_is_an_input_error():
+    vertices, faces = cylinder()
+    with pytest.raises(InputError):
+        bone_heat_weights(vertices, faces + len(vertices), chain([0.0, 0.5]))
+    with pytest.raises(InputError):
+        bone_heat_weights(vertices, faces, chain([0.0, 0.5]), max_influences=0)
+
+
+def test_rignet_character_with_ground_truth_skeleton(data_dir):
+    mesh = data_dir / "rignet" / "17364_ori.obj"
+    vertices, faces = load_mesh(mesh)
+    skeleton, truth = read_rig_txt(mesh.with_name("17364_ori_rig.txt"), num_vertices=len(vertices))
+    weights = bone_heat_weights(vertices, faces, skeleton)
+    check_valid(weights, vertices, skeleton.num_joints)
+    Rig(vertices, faces, skeleton, weights)  # the core's validation accepts it
+    precision, recall = influence_precision_recall(weights, truth)
+    # measured 0.79 / 0.84 / 0.48 (bench/skin_accuracy.py); bounds leave room for tuning
+    assert precision > 0.7 and recall > 0.75
+    assert average_l1(weights, truth) < 0.6
+    # joints with several children carry no weight, as in the artist's file
+    multi = [j for j in range(skeleton.num_joints) if len(skeleton.children(j)) > 1]
+    assert multi and weights[:, multi].nnz == 0
+
+
+def test_skin_command_writes_txt_and_glb(data_dir, tmp_path):
+    mesh = data_dir / "rignet" / "8184_ori.obj"
+    rig_file = mesh.with_name("8184_ori_rig.txt")
+    for name in ("out.txt", "out.glb"):
+        out = subprocess.run([sys.executable, "-m", "animacy.cli", "skin", str(mesh), "--skeleton", str(rig_file),
+                              "-o", str(tmp_path / name)], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+    skeleton, weights = read_rig_txt(tmp_path / "out.txt", num_vertices=334)
+    truth_skeleton, _ = read_rig_txt(rig_file)
+    assert skeleton.names == truth_skeleton.names
+    assert weights.shape == (334, skeleton.num_joints) and np.diff(weights.indptr).min() >= 1
+    assert (tmp_path / "out.glb").stat().st_size > 0
+    bad = subprocess.run([sys.executable, "-m", "animacy.cli", "skin", str(mesh), "--skeleton", str(rig_file),
+                          "-o", str(tmp_path / "out.fbx")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert not (tmp_path / "out.fbx").exists()
