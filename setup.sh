@@ -9,9 +9,11 @@ SYSTEM_PACKAGES=(
   libegl1 libgl1-mesa-dri libegl-mesa0   # offscreen OpenGL (EGL on Mesa llvmpipe) for rendering
   libsuitesparse-dev                      # CHOLMOD for scikit-sparse (fast sparse solves in skinning)
   blender python3-numpy                   # headless Blender: glTF/BVH import checks, baseline weights
-  nodejs npm                              # Khronos glTF-Validator and the web front end
   chromium                                # browser end-to-end tests of the web app (Playwright)
 )
+
+# Node.js runs the Khronos glTF-Validator and builds the web front end; any Node >= 18 will do.
+command -v npm >/dev/null 2>&1 || SYSTEM_PACKAGES+=(nodejs npm)
 
 if command -v apt-get >/dev/null 2>&1; then
   sudo=""
@@ -22,8 +24,8 @@ if command -v apt-get >/dev/null 2>&1; then
   done
   if [ "${#missing[@]}" -gt 0 ]; then
     echo "==> installing system packages: ${missing[*]}"
-    $sudo apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
+    $sudo apt-get -o DPkg::Lock::Timeout=600 update -qq
+    $sudo env DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 install -y -qq "${missing[@]}" >/dev/null
   fi
 else
   echo "warning: apt-get not found; install these yourself: ${SYSTEM_PACKAGES[*]}" >&2

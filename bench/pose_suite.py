@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/pose_suite.py [--tracker NAME=module:function ...] [--rerender]
                                          [--views front,45,side,back] [--clips 131_01,131_02]
-                                         [--seeds 0,1] [--overlays]
+                                         [--seeds 0,1] [--overlays] [--generated]
 
 The suite is the two CMU clips in ``../shared/data/mocap/`` × 4 views (front 0°, 45°,
 side 90°, back 180° of azimuth from the performer's mean facing; elevation 5°, fov 50°,
@@ -48,6 +48,7 @@ CLIPS = {"131_01": "cmu_131_01_scaled.bvh", "131_02": "cmu_131_02_scaled.bvh"}
 VIEWS = {"front": 0.0, "45": 45.0, "side": 90.0, "back": 180.0}
 SEEDS = (0, 1)
 BACKGROUND_OF_SEED = {0: "gradient", 1: "noise"}
+GENERATED = ("walk", "turn", "wave", "jump", "crouch")
 DEFAULT_TRACKER = "mediapipe=animacy.capture.baseline:mediapipe_track_video"
 
 
@@ -64,11 +65,15 @@ class SuiteClip:
 
 
 def render_case(clip: str, view: str, seed: int, out_dir: Path) -> None:
-    """Render one case to ``out_dir/video.mp4`` and ``out_dir/truth.json``."""
+    """Render one case to ``out_dir/video.mp4`` and ``out_dir/truth.json``; ``clip`` is a
+    key of :data:`CLIPS` or ``gen_<kind>`` for a 4 s generated motion."""
     from animacy.io.bvh import read_bvh
-    from animacy.synth import CameraSpec, render_clip
+    from animacy.synth import CameraSpec, generate_motion, render_clip
 
-    motion = read_bvh(MOCAP / CLIPS[clip])
+    if clip.startswith("gen_"):
+        motion = generate_motion(clip[4:], seconds=4.0, fps=30.0, seed=seed)
+    else:
+        motion = read_bvh(MOCAP / CLIPS[clip])
     render_clip(motion, out_dir, seed=seed, camera=CameraSpec(VIEWS[view], 5.0, None, 50.0),
                 size=(640, 480), fps=30.0, background=BACKGROUND_OF_SEED.get(seed, "gradient"))
 
@@ -184,9 +189,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seeds", default=",".join(map(str, SEEDS)))
     ap.add_argument("--rerender", action="store_true", help="render every case again")
     ap.add_argument("--overlays", action="store_true", help="save 3 frames per case with truth and tracker drawn")
+    ap.add_argument("--generated", action="store_true",
+                    help="instead of the CMU clips, the generated motions (gen_walk, gen_turn, ...; 4 s each)")
     args = ap.parse_args(argv)
     trackers = [load_tracker(s) for s in (args.tracker or [DEFAULT_TRACKER])]
-    cases = load_suite(args.clips.split(","), args.views.split(","), [int(s) for s in args.seeds.split(",")],
+    clips = [f"gen_{k}" for k in GENERATED] if args.generated else args.clips.split(",")
+    cases = load_suite(clips, args.views.split(","), [int(s) for s in args.seeds.split(",")],
                        rerender=args.rerender)
     header = ["clip", "view", "seed", "tracker"] + [title for _, title, _ in COLUMNS] + ["s"]
     print("| " + " | ".join(header) + " |")

@@ -15,7 +15,7 @@ from animacy.posetrack import PoseTrack
 
 
 def _blob(h, w, x, y, peak, sigma=1.5):
-    ys, xs = np.mgrid[0:h, 0:w] + 0.5
+    ys, xs = np.mgrid[0:h, 0:w]
     return peak * np.exp(-((xs - x) ** 2 + (ys - y) ** 2) / (2 * sigma ** 2))
 
 

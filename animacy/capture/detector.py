@@ -211,7 +211,7 @@ def heatmap_candidates(heatmaps: np.ndarray, k: int = 5, anchors: np.ndarray | N
     Returns
     -------
     points : (C, k, 2) float
-        Locations in heatmap cells (x, y; cell centres at integer + 0.5).
+        Locations in heatmap cells (x, y; cell ``i`` is at coordinate ``i``).
     scores : (C, k) float
         Probability (sigmoid of the logit) of the cell under each location; 0 where missing.
     valid : (C, k) bool
@@ -219,7 +219,9 @@ def heatmap_candidates(heatmaps: np.ndarray, k: int = 5, anchors: np.ndarray | N
     h, w, c = heatmaps.shape
     heatmaps = np.asarray(heatmaps, np.float32)
     prob = _sigmoid(heatmaps)
-    ys, xs = np.mgrid[0:h, 0:w].astype(np.float32) + 0.5
+    # Cell index as the coordinate (MediaPipe's convention, which the model was trained
+    # with: on rendered truth it is ~20 % more accurate than cell centres).
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
     # Window sums (zero outside the map) of p, p·x, p·y in one box filter.
     stacked = np.concatenate([prob, prob * xs[:, :, None], prob * ys[:, :, None]], axis=2)
     sums = cv2.boxFilter(stacked, -1, (refine_kernel, refine_kernel), normalize=False,
@@ -235,7 +237,7 @@ def heatmap_candidates(heatmaps: np.ndarray, k: int = 5, anchors: np.ndarray | N
         seeds = [] if anchors is None else [np.asarray(a, float) for a in anchors[ch]]
         py, px = np.nonzero(peaks[:, :, ch])
         order = np.argsort(-heatmaps[py, px, ch])
-        seeds += [np.array([px[i] + 0.5, py[i] + 0.5]) for i in order]
+        seeds += [np.array([px[i], py[i]], float) for i in order]
         n = 0
         for j, pt in enumerate(seeds):
             if n >= k:

@@ -290,7 +290,7 @@ def _bfs(graph: sp.csr_matrix, root: int) -> tuple[np.ndarray, np.ndarray]:
 
 # ---------------------------------------------------------------------------- default method
 def occupancy_grid(
-    vertices: np.ndarray, faces: np.ndarray, resolution: int = 64, closing: int = 1
+    vertices: np.ndarray, faces: np.ndarray, voxels: int = 100_000, max_resolution: int = 160, closing: int = 1
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Voxels inside or on the mesh.
 
@@ -298,8 +298,12 @@ def occupancy_grid(
     ----------
     vertices : (V, 3) float
     faces : (T, 3) int
-    resolution : int, default 64
-        Voxels along the bounding box's longest side.
+    voxels : int, default 100000
+        About how many voxels fill the bounding box: the pitch is the same for every
+        shape's volume, so flat or slender characters (whose legs stand close
+        together) get as fine a grid as chunky ones, at the same cost.
+    max_resolution : int, default 160
+        Most voxels along the longest side (a cap for very flat or thin meshes).
     closing : int, default 1
         Iterations of morphological closing (joins double-sided sheets and slits);
         enclosed cavities are always filled.
@@ -311,7 +315,8 @@ def occupancy_grid(
     pitch : float, voxel edge length
     """
     low, high = vertices.min(axis=0), vertices.max(axis=0)
-    pitch = float(np.max(high - low)) / resolution
+    extent = np.maximum(high - low, 1e-9 * float(np.max(high - low)))
+    pitch = max(float(np.prod(extent) / voxels) ** (1 / 3), float(np.max(extent)) / max_resolution)
     shape = np.ceil((high - low) / pitch).astype(int) + 3
     origin = (low + high) / 2 - pitch * (shape - 1) / 2
     axes = [origin[d] + pitch * np.arange(shape[d]) for d in range(3)]
@@ -427,7 +432,8 @@ def smooth_chains(positions: np.ndarray, edges: np.ndarray, iterations: int = 3)
 def _default_skeleton(
     vertices: np.ndarray,
     faces: np.ndarray,
-    resolution: int = 64,
+    voxels: int = 100_000,
+    max_resolution: int = 160,
     closing: int = 1,
     spur_factor: float = 1.5,
     min_branch_length: float = 0.1,
@@ -441,7 +447,7 @@ def _default_skeleton(
     """Joint positions and edges of the volumetric method, in unit-box coordinates."""
     from skimage.morphology import skeletonize
 
-    occupied, origin, pitch = occupancy_grid(vertices, faces, resolution, closing)
+    occupied, origin, pitch = occupancy_grid(vertices, faces, voxels, max_resolution, closing)
     labels, _ = ndimage.label(occupied, structure=np.ones((3, 3, 3)))
     sizes = np.bincount(labels.ravel())[1:]
     occupied &= np.isin(labels, 1 + np.flatnonzero(sizes >= min_part_fraction * sizes.max()))
@@ -669,7 +675,8 @@ def extract_skeleton(
         in the original coordinates.
     **params
         Method parameters (lengths in units of the bounding box's longest side).
-        Default: ``resolution`` (64 voxels), ``closing`` (1), ``spur_factor`` (1.5 ×
+        Default: ``voxels`` (100000 in the bounding box), ``max_resolution`` (160),
+        ``closing`` (1), ``spur_factor`` (1.5 ×
         local radius), ``min_branch_length`` (0.1), ``smoothing`` (8 iterations),
         ``merge_cost_limit`` (0.01), ``max_bone_length`` (0.1), ``min_bone_length``
         (0.04), ``tip_retraction`` (1.5 × limb radius), ``min_part_fraction`` (0.01 of
