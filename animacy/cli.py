@@ -205,11 +205,36 @@ def demo(output: Path = typer.Option(Path("demo_out"), "-o", "--output", help="O
 
 @app.command()
 def serve(
-    host: str = typer.Option("127.0.0.1", help="Address to bind."),
+    host: str = typer.Option("127.0.0.1", help="Address to bind (loopback only unless you change it)."),
     port: int = typer.Option(8000, help="Port to listen on."),
+    max_upload_mb: float = typer.Option(500.0, "--max-upload-mb", help="Largest accepted upload, in MB."),
+    job_ttl: float = typer.Option(3600.0, "--job-ttl", help="Seconds a job's files are kept after its last use."),
+    workers: int = typer.Option(2, "--workers", help="Threads for pipeline tasks."),
+    cors: Optional[list[str]] = typer.Option(None, "--cors", help="Allow this origin by CORS (repeatable; off by default)."),
 ) -> None:
-    """Serve the web app."""
-    not_yet("serve")
+    """Serve the web app (upload, rig, map, preview, export, live webcam)."""
+    import ipaddress
+
+    import uvicorn
+
+    from animacy.errors import InputError
+    from animacy.web.app import Settings, create_app
+
+    if max_upload_mb <= 0:
+        raise InputError("--max-upload-mb", "must be positive")
+    if job_ttl <= 0:
+        raise InputError("--job-ttl", "must be positive")
+    try:
+        loopback = host == "localhost" or ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        loopback = False
+    if not loopback:
+        console.print(f"[yellow]warning: binding {host}: anyone who can reach this address can upload files and "
+                      "use the server's CPU; there is no authentication[/yellow]", highlight=False)
+    settings = Settings(max_upload_bytes=int(max_upload_mb * 1024 * 1024), job_ttl=job_ttl, workers=workers,
+                        cors_origins=tuple(cors or ()))
+    console.print(f"animacy web app on http://{host}:{port}/", highlight=False)
+    uvicorn.run(create_app(settings), host=host, port=port, log_level="warning", ws_max_size=16 * 1024 * 1024)
 
 
 def _terminate(signum: int, _frame) -> None:

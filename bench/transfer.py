@@ -182,6 +182,11 @@ def pipeline() -> None:
     print("|---|---|---|")
     lifted = res["human"]
     gt_pos = truth.world_positions()
+    human_err, heading_err = human_errors(gt_pos, lifted.world_positions())
+    print(f"| (performer itself: lifted vs truth, each in its heading frame) | human | "
+          f"{human_err.mean():.1f} / {np.median(human_err):.1f} / {np.percentile(human_err, 90):.1f} |")
+    print(f"| (performer heading change: lifted vs truth) | human | {np.abs(heading_err).mean():.1f} / "
+          f"{np.median(np.abs(heading_err)):.1f} / {np.percentile(np.abs(heading_err), 90):.1f} |")
     previews = {"17364": "humanoid", "15446": "quadruped", "9000": "butterfly"}
     for ident in IDS:
         skeleton, weights, verts, tris = character(ident)
@@ -203,6 +208,26 @@ def pipeline() -> None:
             write_preview(path, rig, b, video, res["track"], forward=chains.forward)
             save_frames(path, OUT / f"preview_{previews[ident]}", [60, 150, 240])
     print(f"previews and frames in {OUT}")
+
+
+def human_errors(truth: np.ndarray, lifted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame, per-bone angle (°) between truth and lifted schema bones, each pose turned
+    to face +z by its own heading; and the difference of heading changes since frame 0 (°)."""
+    from animacy import human, rotations
+    from animacy.retarget.transfer import _yaw
+
+    def facing(p):
+        return rotations.apply(_yaw(-heading(p))[:, None], p - p[:, :1])
+
+    child = np.flatnonzero(human.PARENTS >= 0)
+    a, b = facing(truth), facing(lifted)
+    n = min(len(a), len(b))
+    da = a[:n, child] - a[:n, human.PARENTS[child]]
+    db = b[:n, child] - b[:n, human.PARENTS[child]]
+    cos = np.sum(da * db, -1) / (np.linalg.norm(da, axis=-1) * np.linalg.norm(db, axis=-1))
+    pa, pb = heading(truth)[:n], heading(lifted)[:n]
+    turn = np.degrees(np.angle(np.exp(1j * ((pb - pb[0]) - (pa - pa[0])))))
+    return np.degrees(np.arccos(np.clip(cos, -1, 1))), turn
 
 
 def save_frames(video: Path, stem: Path, indices: list[int]) -> None:
@@ -228,14 +253,17 @@ def outputs() -> None:
     print("validator:", summary(report))
     blender = shutil.which("blender")
     if blender:
-        script = ROOT / "tests" / "blender_inspect.py"
+        # glTF stores seconds; Blender turns them into frames at the scene's rate.
+        script = ROOT / "bench" / "blender_frames.py"
+        fps = res["motion"].fps
         run = subprocess.run([blender, "-b", "--factory-startup", "--python", str(script), "--",
-                              str(folder / "creature.glb"), "0"], capture_output=True, text=True, timeout=300)
+                              str(folder / "creature.glb"), str(fps)], capture_output=True, text=True, timeout=300)
         line = next((l for l in run.stdout.splitlines() if l.startswith("RESULT ")), None)
         if line:
             seen = json.loads(line[7:])
-            print("blender: actions", seen["actions"], "fps", seen["fps"], "bones", seen["bones"], "meshes",
-                  [m[1:] for m in seen["meshes"]])
+            frames = {name: int(round(r[1] - r[0])) + 1 for name, r in seen["actions"].items()}
+            print(f"blender (scene at {seen['fps']} fps): frames per action {frames} (expected "
+                  f"{res['motion'].num_frames}), bones {seen['bones']}, meshes {seen['meshes']}")
         else:
             print("blender import failed:", run.stderr[-500:])
 

@@ -173,10 +173,6 @@ class LandmarkResult:
     candidate_colours: np.ndarray
     roi: Roi
 
-    def next_roi(self) -> Roi:
-        """The crop for the next frame, from this frame's landmarks (as MediaPipe tracks)."""
-        return roi_from_alignment(self.landmarks[33], self.landmarks[34])
-
     def person_box(self) -> np.ndarray:
         """``(x0, y0, x1, y1)`` px around the 33 body landmarks."""
         pts = self.landmarks[:NUM_LANDMARKS]

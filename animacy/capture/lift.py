@@ -96,9 +96,13 @@ class LiftParams:
     torso_radius : float, default 0.08
         Radius (metres, for a 1.70 m person) of the capsule limbs must stay out of.
     sigma_accel : float, default 4.0
-        Acceleration prior in m/s² (converted to m/frame² with the track's fps).
+        Acceleration prior of the pelvis-relative joints, m/s² (converted to m/frame²
+        with the track's fps).
+    sigma_root_accel : float, default 2.0
+        Acceleration prior of the pelvis (the body's trajectory), m/s².
     sigma_prior : float, default 0.10
-        Weak prior tying the pelvis-relative pose to MediaPipe's world landmarks, metres.
+        Weak prior tying each bone to MediaPipe's world-landmark direction for it:
+        metres of offset of the bone's end (at the estimated bone length).
     sigma_log_focal : float, default 0.5
         Prior on log focal length around ``max(width, height)`` (a ~53° field of view).
     window : int, default 64
@@ -117,6 +121,7 @@ class LiftParams:
     sigma_limit: float = 0.02
     torso_radius: float = 0.08
     sigma_accel: float = 4.0
+    sigma_root_accel: float = 2.0
     sigma_prior: float = 0.10
     sigma_log_focal: float = 0.5
     window: int = 64
@@ -179,11 +184,18 @@ class _Problem:
         for q in self.capsule_points:
             dep.append([q, j["pelvis"], j["neck"]])
             kinds.append("capsule")
-        self.prior_joints = [k for k in range(19) if k != j["pelvis"]] if self.prior is not None else []
-        for k in self.prior_joints:
-            for _ in range(3):
-                dep.append([k, j["pelvis"]])
-                kinds.append("prior")
+        self.prior_links = np.array([(p, c) for c, p in enumerate(human.PARENTS) if p >= 0])
+        if self.prior is not None:
+            for p_, c_ in self.prior_links:
+                for _ in range(3):
+                    dep.append([p_, c_])
+                    kinds.append("prior")
+            # MediaPipe's bone directions at this skeleton's bone lengths
+            links = np.linalg.norm(human_skeleton(self.lengths).offsets(), axis=1)
+            direction = self.prior[:, self.prior_links[:, 1]] - self.prior[:, self.prior_links[:, 0]]
+            norm = np.linalg.norm(direction, axis=-1, keepdims=True)
+            self.prior_valid = np.isfinite(norm[..., 0]) & (norm[..., 0] > 1e-6)
+            self.prior_target = np.nan_to_num(direction / np.maximum(norm, 1e-6)) * links[self.prior_links[:, 1], None]
         self.kinds = np.array(kinds)
         rows = len(dep)
         dep_mask = np.zeros((rows, 19), bool)
@@ -199,16 +211,18 @@ class _Problem:
         self.r_idx, self.k_idx = r_idx, k_idx
         self.n_frame_rows = self.frames * rows
         # acceleration rows: constant Jacobian
+        # acceleration of the pelvis-relative joints and of the pelvis itself (linear)
         n_acc = max(self.frames - 2, 0) if self.smooth else 0
-        sigma = self.p.sigma_accel / self.fps**2
-        self.acc_rows = n_acc * 45
+        self.acc_rows = 0
         if n_acc:
-            base = np.arange(n_acc)[:, None] * 45 + np.arange(45)[None]
-            cols = self.n_glob + (np.arange(n_acc)[:, None] * 45 + np.arange(45)[None])
-            rr = np.concatenate([base.ravel()] * 3)
-            cc = np.concatenate([cols.ravel(), cols.ravel() + 45, cols.ravel() + 90])
-            vv = np.concatenate([np.ones(cols.size), -2 * np.ones(cols.size), np.ones(cols.size)]) / sigma
-            self.acc_matrix = sp.csr_matrix((vv, (rr, cc)), shape=(self.acc_rows, self.n_vars))
+            second = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n_acc, self.frames))
+            pelvis = A_FREE[_J["pelvis"]]
+            relative = np.delete(A_FREE - pelvis, _J["pelvis"], axis=0) / (self.p.sigma_accel / self.fps**2)
+            root = pelvis[None] / (self.p.sigma_root_accel / self.fps**2)
+            per_frame = sp.kron(sp.csr_matrix(np.vstack([relative, root])), sp.identity(3))
+            acc = sp.kron(second, per_frame)
+            self.acc_rows = acc.shape[0]
+            self.acc_matrix = sp.hstack([sp.csr_matrix((acc.shape[0], self.n_glob)), acc], format="csr")
         self.n_glob_rows = 2 if self.free_globals else 0
 
     @property
@@ -314,21 +328,18 @@ class _Problem:
                 dx[:, row, _J["pelvis"]] += (1 - s)[:, None] * un
                 dx[:, row, _J["neck"]] += s[:, None] * un
             row += 1
-        # weak prior on the pelvis-relative pose
+        # weak prior: each bone along MediaPipe's direction for it
         if self.prior is not None:
-            sp_ = self.p.sigma_prior * self.scale
-            rel = x - x[:, _J["pelvis"]][:, None]
-            pr = self.prior
-            valid = np.isfinite(pr).all(-1)
-            ks = np.array(self.prior_joints)
-            wk = valid[:, ks] / sp_  # (T, 18)
-            block = ((rel[:, ks] - np.nan_to_num(pr[:, ks])) * wk[..., None]).reshape(len(x), -1)
+            parent, child = self.prior_links[:, 0], self.prior_links[:, 1]
+            wk = self.prior_valid / (self.p.sigma_prior * self.scale)  # (T, 18)
+            bone = x[:, child] - x[:, parent]
+            block = ((bone - self.prior_target) * wk[..., None]).reshape(len(x), -1)
             res[:, row:row + block.shape[1]] = block
             if want_jac:
-                rows = row + np.arange(len(ks) * 3).reshape(len(ks), 3)
+                rows = row + np.arange(len(child) * 3).reshape(len(child), 3)
                 for c in range(3):
-                    dx[:, rows[:, c], ks, c] = wk
-                    dx[:, rows[:, c], _J["pelvis"], c] = -wk
+                    dx[:, rows[:, c], child, c] = wk
+                    dx[:, rows[:, c], parent, c] = -wk
             row += block.shape[1]
         return res, dx, d_logf, d_len, focal, lengths
 

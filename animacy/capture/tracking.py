@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from animacy import human
-from animacy.capture.detector import BlazePose, Detection, LandmarkResult, Roi
+from animacy.capture.detector import BlazePose, Detection, LandmarkResult, Roi, roi_from_alignment
 from animacy.capture.inference import FrameEstimate, FrameObservation, InferenceParams, SlidingWindow
 from animacy.capture.landmarks import schema_from_mediapipe
 from animacy.errors import InputError
@@ -61,6 +61,52 @@ class FrameResult:
     raw_landmarks: np.ndarray | None = None
 
 
+class OneEuroFilter:
+    """The one-euro filter (Casiez et al. 2012) as MediaPipe applies it to landmarks:
+    the derivative is measured relative to the object's size, so the cut-off adapts
+    the same way for a near and a far person.
+
+    Parameters
+    ----------
+    min_cutoff : float, default 0.01
+        Cut-off frequency (Hz) at rest.
+    beta : float, default 10.0
+        Cut-off increase per unit of scaled speed.
+    derivative_cutoff : float, default 1.0
+        Cut-off frequency (Hz) of the speed estimate.
+
+    The defaults are MediaPipe Pose's for the auxiliary (crop) landmarks.
+    """
+
+    def __init__(self, min_cutoff: float = 0.01, beta: float = 10.0, derivative_cutoff: float = 1.0):
+        self.min_cutoff, self.beta, self.derivative_cutoff = min_cutoff, beta, derivative_cutoff
+        self.reset()
+
+    def reset(self) -> None:
+        self._x = self._dx = self._t = None
+
+    @staticmethod
+    def _alpha(cutoff: float, dt: float) -> float:
+        tau = 1.0 / (2 * np.pi * cutoff)
+        return 1.0 / (1.0 + tau / dt)
+
+    def __call__(self, x: np.ndarray, t: float, scale: float) -> np.ndarray:
+        """Filter ``x`` (any shape, px) observed at time ``t`` (s) on an object of size
+        ``scale`` (px)."""
+        x = np.asarray(x, float)
+        if self._x is None or t <= self._t:
+            self._x, self._dx, self._t = x.copy(), np.zeros_like(x), t
+            return x
+        dt = t - self._t
+        dx = (x - self._x) / max(scale, 1e-9) / dt
+        self._dx = self._dx + self._alpha(self.derivative_cutoff, dt) * (dx - self._dx)
+        cutoff = self.min_cutoff + self.beta * np.abs(self._dx)
+        a = 1.0 / (1.0 + 1.0 / (2 * np.pi * cutoff * dt))
+        self._x = self._x + a * (x - self._x)
+        self._t = t
+        return self._x
+
+
 class PersonFollower:
     """Per-frame detection of one followed person (crop tracking + re-detection).
 
@@ -84,6 +130,9 @@ class PersonFollower:
         self._roi: Roi | None = None
         self._last: Roi | None = None
         self._lost_since: float | None = None
+        # The crop follows smoothed alignment points (as MediaPipe's), which keeps the
+        # crop, and so the landmarks, from jittering.
+        self._crop_filter = OneEuroFilter()
 
     def _choose(self, dets: list[Detection], now: float) -> Detection | None:
         if not dets:
@@ -114,10 +163,13 @@ class PersonFollower:
                     result = None
         if result is None:
             self._roi = None
+            self._crop_filter.reset()
             if self._lost_since is None:
                 self._lost_since = now
             return None
-        self._roi = result.next_roi()
+        box = result.person_box()
+        points = self._crop_filter(result.landmarks[33:35], now, 0.5 * (box[2] - box[0] + box[3] - box[1]))
+        self._roi = roi_from_alignment(points[0], points[1])
         self._last = self._roi
         self._lost_since = None
         return result

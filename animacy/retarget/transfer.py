@@ -19,7 +19,8 @@ mapped or branching ancestor to the paired joint). Then, for every frame:
    bones takes the best rotation for all (weighted Kabsch).
 4. Unmapped joints keep their rest pose relative to their parent; the root turns with the
    performer's heading and tilts with the pelvis; the root moves with the pelvis, scaled
-   by the ratio of leg heights (or body heights for legless characters).
+   by the ratio of leg heights (or body heights for legless characters), and while the
+   performer's feet are planted it is shifted so the character's feet do not slide.
 
 Only rotations change, so the character's bone lengths are exactly its rest lengths.
 """
@@ -204,6 +205,8 @@ def retarget(
     chains: CharacterChains | None = None,
     scale: float | None = None,
     twist: bool = True,
+    lock_feet: bool = True,
+    foot_contacts: np.ndarray | None = None,
 ) -> Motion:
     """Transfer a human motion to a character skeleton.
 
@@ -231,6 +234,14 @@ def retarget(
         Follow the performer's bone twist: from the Motion's rotations, or for positions
         from :func:`animacy.capture.rotations_from_joints.motion_from_positions`. False
         uses the shortest rotation for each bone (no twist).
+    lock_feet : bool, default True
+        Shift the root so that the character's feet (the ends of chains mapped to the
+        human feet) do not slide while the performer's feet are planted
+        (:func:`lock_feet_root`).
+    foot_contacts : (F, 2) bool, optional
+        The performer's planted feet (left, right), e.g. the lifting stage's
+        ``track.meta["foot_contacts"]``; found with
+        :func:`animacy.capture.ground.foot_contacts` (ground at y = 0) if omitted.
 
     Returns
     -------
@@ -317,7 +328,49 @@ def retarget(
         scale = root_scale(character, chains, pos[keyframe])
     travel = rotations.apply(_yaw(phi - psi[keyframe]), pelvis - pelvis[keyframe])
     root = rest[character.root] + scale * travel
-    return Motion(character, local, root, fps)
+    motion = Motion(character, local, root, fps)
+    feet = {p[0].split("_")[0]: character.index(p[1]) for p in pairs if p[0] in ("left_foot", "right_foot")}
+    if lock_feet and feet:
+        if foot_contacts is None:
+            from animacy.capture.ground import foot_contacts as find_contacts
+
+            foot_contacts = find_contacts(pos, fps)
+        contacts = np.asarray(foot_contacts, bool)
+        if contacts.shape != (frames, 2):
+            raise InputError("foot contacts", f"have shape {contacts.shape}, expected ({frames}, 2)")
+        columns = {"left": 0, "right": 1}
+        motion = lock_feet_root(motion, list(feet.values()), contacts[:, [columns[side] for side in feet]])
+    return motion
+
+
+def lock_feet_root(motion: Motion, feet: list[int], contacts: np.ndarray) -> Motion:
+    """Root-level foot locking: no planted foot slides.
+
+    Between two frames in which a foot is planted, the root moves horizontally by minus
+    that foot's slide (the mean slide when several feet are planted), so planted feet
+    stay put and the character travels by its own strides. Rotations, heights and bone
+    lengths are untouched.
+
+    Parameters
+    ----------
+    motion : Motion
+    feet : list of int
+        Foot joints of ``motion.skeleton``.
+    contacts : (F, len(feet)) bool
+        Planted flags per frame and foot.
+
+    Returns
+    -------
+    Motion
+    """
+    pos = motion.world_positions()[:, feet]  # (F, K, 3)
+    planted = contacts[1:] & contacts[:-1]  # (F-1, K)
+    slide = np.diff(pos, axis=0)
+    slide[..., 1] = 0.0
+    count = planted.sum(axis=1)
+    mean_slide = np.einsum("fk,fkd->fd", planted, slide) / np.maximum(count, 1)[:, None]
+    shift = np.vstack([np.zeros((1, 3)), -np.cumsum(mean_slide, axis=0)])
+    return Motion(motion.skeleton, motion.rotations, motion.root_positions + shift, motion.fps, motion.offsets)
 
 
 def root_scale(character: Skeleton, chains: CharacterChains, human_key: np.ndarray) -> float:

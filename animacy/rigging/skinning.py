@@ -13,11 +13,15 @@ its own bone, exactly as in the ground truth (where every joint with several chi
 has zero weight).
 
 Bone heat treats the mesh surface as a heat-conducting body. For every bone ``b`` it
-solves ``(−Δ + H) w_b = H p_b``: ``Δ`` is the cotangent Laplacian of the surface,
-``H`` is diagonal with ``heat_scale / d²`` where ``d`` is the distance from a vertex to
-its nearest *visible* bone (the segment from the bone's closest point to the vertex
-crosses no surface), and ``p_b = 1`` where ``b`` is that bone. One sparse Cholesky
-factorisation serves all bones.
+solves ``(−Δ + H) w_b = H p_b``: ``Δ`` is the cotangent Laplacian of the surface
+(intrinsic-Delaunay where the mesh is non-manifold or has slivers), ``H`` is diagonal
+with ``heat_scale / d²`` where ``d`` is the distance from a vertex to its nearest
+*visible* bone (ray cast with embree: the ray from the bone to the vertex leaves no
+surface on the way), and ``p_b = 1`` where ``b`` is that bone. One sparse Cholesky
+factorisation (CHOLMOD; SuperLU without scikit-sparse) serves all bones. Robustness:
+seams are welded, every connected part is its own heat body with its own visibility,
+parts that see no bone and loose vertices are bound to their nearest bone, and a soft
+threshold (``shrink``) then at most ``max_influences`` weights per vertex, renormalised.
 """
 from __future__ import annotations
 
