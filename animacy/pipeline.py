@@ -133,30 +133,32 @@ def describe_map(pairs, chains, skeleton) -> str:
 
 
 # --------------------------------------------------------------------------- outputs
-def draw_skeleton_2d(frame: np.ndarray, keypoints: np.ndarray, color=(255, 60, 40)) -> np.ndarray:
+def draw_skeleton_2d(frame: np.ndarray, keypoints: np.ndarray, color=(255, 60, 40), width: float | None = None) -> np.ndarray:
     """The tracked 2D skeleton drawn over an RGB frame ``(H, W, 3) uint8``.
 
-    ``keypoints`` is ``(19, 3)`` ``(x, y, confidence)`` in pixels (NaN where missing).
+    ``keypoints`` is ``(19, 3)`` ``(x, y, confidence)`` in pixels (NaN where missing);
+    bones are filled quadrilaterals ``width`` pixels wide (default ``min(H, W) / 120``),
+    joints yellow dots.
     """
-    from skimage.draw import disk, line_aa
+    from skimage.draw import disk, polygon
 
     from animacy import human
 
     out = frame.copy()
     h, w = out.shape[:2]
-    thick = max(1, int(round(min(h, w) / 240)))
+    half = 0.5 * (min(h, w) / 120 if width is None else width)
     for j, p in enumerate(human.PARENTS):
         if p < 0 or not np.all(np.isfinite(keypoints[[j, p], :2])):
             continue
-        (x0, y0), (x1, y1) = keypoints[p, :2], keypoints[j, :2]
-        for dx in range(-thick + 1, thick):
-            for dy in range(-thick + 1, thick):
-                rr, cc, val = line_aa(int(y0) + dy, int(x0) + dx, int(y1) + dy, int(x1) + dx)
-                ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-                out[rr[ok], cc[ok]] = color
+        a, b = keypoints[p, :2], keypoints[j, :2]
+        along = b - a
+        normal = np.array([-along[1], along[0]]) / max(np.linalg.norm(along), 1e-9) * half
+        quad = np.array([a + normal, b + normal, b - normal, a - normal])
+        rr, cc = polygon(quad[:, 1], quad[:, 0], shape=(h, w))
+        out[rr, cc] = color
     for x, y in keypoints[:, :2]:
         if np.isfinite(x) and np.isfinite(y):
-            rr, cc = disk((y, x), 2 * thick, shape=(h, w))
+            rr, cc = disk((y, x), 1.6 * half + 1, shape=(h, w))
             out[rr, cc] = (255, 230, 0)
     return out
 
@@ -184,9 +186,12 @@ def follow_cameras(vertices_over_time: np.ndarray, width: int, height: int, forw
 
 
 def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, size: int = 480,
-                  forward=(0, 0, 1.0), progress=None) -> int:
+                  forward=(0, 0, 1.0), progress=None, msaa: int = 0) -> int:
     """Preview video: the input video with the tracked 2D skeleton, beside the animated
     character rendered offscreen, frame for frame at the motion's rate.
+
+    ``msaa`` is the renderer's multisample count: 0 by default, since on a software
+    OpenGL driver resolving 4× multisampling costs several times the rendering itself.
 
     Returns the number of frames written.
     """
@@ -199,7 +204,7 @@ def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, s
     cameras = follow_cameras(posed, size, size, forward)
     frames = read_frames(video_path) if video_path is not None else None
     written = 0
-    with Renderer(size, size) as renderer, VideoWriter(path, motion.fps) as out:
+    with Renderer(size, size, msaa=msaa) as renderer, VideoWriter(path, motion.fps) as out:
         for f in range(motion.num_frames):
             verts = posed[f]
             right = renderer.render([(verts, rig.faces, (0.75, 0.62, 0.45))], cameras[f], background=(0.93, 0.95, 0.97))
@@ -208,12 +213,16 @@ def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, s
                 item = next(frames, None)
                 if item is not None:
                     image = item[1]
-                    if track is not None and f < track.num_frames:
-                        image = draw_skeleton_2d(image, track.keypoints2d[f])
+                    # Downscale (nearest pixel) to the panel height, then draw the skeleton.
                     scale = size / image.shape[0]
                     rows = (np.arange(size) / scale).astype(int).clip(0, image.shape[0] - 1)
                     cols = (np.arange(int(image.shape[1] * scale) // 2 * 2) / scale).astype(int).clip(0, image.shape[1] - 1)
-                    panel = np.concatenate([image[rows][:, cols], right], axis=1)
+                    image = image[rows][:, cols]
+                    if track is not None and f < track.num_frames:
+                        keypoints = track.keypoints2d[f].copy()
+                        keypoints[:, :2] *= scale
+                        image = draw_skeleton_2d(image, keypoints)
+                    panel = np.concatenate([image, right], axis=1)
             out.write(panel)
             written += 1
             if progress is not None:
@@ -221,19 +230,28 @@ def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, s
     return written
 
 
-def foot_skate(motion: Motion, chains, contact_height: float = 0.02) -> float:
-    """Mean horizontal speed (character units per second) of the character's leg ends
-    while they are within ``contact_height`` (fraction of the rest height) of their
-    lowest point: 0 means feet never slide while planted. NaN without legs."""
-    legs = [c.end for c in chains.chains if c.kind in ("leg", "hind_leg", "front_leg", "lower_limb")]
-    if not legs or motion.num_frames < 2:
+def foot_skate(motion: Motion, feet: list[int], contacts: np.ndarray) -> float:
+    """Mean horizontal speed (character units per second) of the foot joints ``feet``
+    between consecutive frames in which they are planted (``contacts (F, len(feet))``
+    bool); 0 means planted feet never slide. NaN when nothing is planted."""
+    if not feet or motion.num_frames < 2:
         return float("nan")
-    pos = motion.world_positions()[:, legs]
-    height = float(np.ptp(motion.skeleton.rest_positions[:, 1])) or 1.0
-    low = pos[..., 1] <= pos[..., 1].min(axis=0) + contact_height * height
+    pos = motion.world_positions()[:, feet]
     speed = np.linalg.norm(np.diff(pos[..., [0, 2]], axis=0), axis=-1) * motion.fps
-    planted = low[1:] & low[:-1]
+    planted = np.asarray(contacts, bool)
+    planted = planted[1:] & planted[:-1]
     return float(speed[planted].mean()) if planted.any() else float("nan")
+
+
+def mapped_feet(pairs, skeleton) -> tuple[list[int], list[int]]:
+    """Character joints mapped to the human feet, and the matching contact columns
+    (0 left, 1 right)."""
+    feet, columns = [], []
+    for h, c in pairs:
+        if h in ("left_foot", "right_foot"):
+            feet.append(skeleton.index(c))
+            columns.append(0 if h == "left_foot" else 1)
+    return feet, columns
 
 
 def write_outputs(rig: Rig, motion: Motion, output, bvh=None) -> None:
@@ -372,9 +390,14 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
             write_map(write_map_path, pairs, key)
         note[0] = f"{len(pairs)} pairs ({'file' if map_path else 'proposed'}), {chains.body}"
     with log.stage("transfer", console) as note:
-        motion = retarget(human, None, rig.skeleton, pairs, key, chains)
-        skate = foot_skate(motion, chains)
-        note[0] = f"{motion.num_frames} frames at {motion.fps:g} fps, foot skate {skate:.3g} units/s"
+        contacts = track.meta.get("foot_contacts")
+        contacts = None if contacts is None else np.asarray(contacts, bool)
+        motion = retarget(human, None, rig.skeleton, pairs, key, chains, foot_contacts=contacts)
+        feet, columns = mapped_feet(pairs, rig.skeleton)
+        note[0] = f"{motion.num_frames} frames at {motion.fps:g} fps"
+        if feet and contacts is not None:
+            skate = foot_skate(motion, feet, contacts[:, columns])
+            note[0] += f", planted-foot skate {skate / np.ptp(rig.skeleton.rest_positions[:, 1]):.3f} heights/s"
     with log.stage("write", console) as note:
         write_outputs(rig, motion, output, bvh)
         note[0] = ", ".join(str(p) for p in (output, bvh) if p is not None)

@@ -4,11 +4,13 @@ Run by the skinning benchmarks, not by hand::
 
     blender -b --factory-startup --python-exit-code 1 -P bench/blender_auto_weights.py -- JOBS.txt
 
-``JOBS.txt`` holds one ``INPUT.npz OUTPUT.npz`` pair a line, so that one Blender start
-serves many meshes. Each input has ``vertices (V, 3)``, ``faces (T, 3)``, ``heads (B, 3)``
+``JOBS.txt`` holds one ``INPUT.npz OUTPUT.npz [REPEAT]`` line per mesh, so that one
+Blender start serves many meshes; with REPEAT > 1 the binding is redone that many times
+and the fastest time is kept. Each input has ``vertices (V, 3)``, ``faces (T, 3)``, ``heads (B, 3)``
 and ``tails (B, 3)`` (one Blender bone per segment). Each output gets ``weights (V, B)``
 float32 (the vertex groups; a vertex Blender left unweighted has an all-zero row) and
-``seconds``: the wall time of ``parent_set(type='ARMATURE_AUTO')`` alone.
+``seconds``: the wall time of ``parent_set(type='ARMATURE_AUTO')`` alone (the best of
+REPEAT runs).
 """
 import sys
 import time
@@ -66,9 +68,11 @@ def main():
     jobs = sys.argv[sys.argv.index("--") + 1]
     with open(jobs) as handle:
         pairs = [line.split() for line in handle if line.strip()]
-    for source, target in pairs:
+    for source, target, *repeat in pairs:
         data = np.load(source)
-        weights, seconds = auto_weights(data["vertices"], data["faces"], data["heads"], data["tails"])
+        runs = [auto_weights(data["vertices"], data["faces"], data["heads"], data["tails"])
+                for _ in range(int(repeat[0]) if repeat else 1)]
+        weights, seconds = runs[0][0], min(run[1] for run in runs)
         np.savez(target, weights=weights, seconds=seconds)
         print(f"blender_auto_weights: {source} {seconds:.3f}s", flush=True)
 

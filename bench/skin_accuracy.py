@@ -119,7 +119,18 @@ def main() -> None:
         mean = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
         print(f"{'mean':>6} {'':5} {'':3} {method:>8} {mean['precision']:6.3f} {mean['recall']:6.3f} {mean['l1']:6.3f} "
               f"{mean['deform_mean']:8.4f} {mean['deform_max']:7.3f} {sum(r['unweighted'] for r in rows):10d}")
-    if not use_blender:
+    if use_blender:
+        # Blender fails outright on some meshes; compare on the ones where it produced weights
+        worked = [i for i, m in enumerate(models) if totals["blender"][i]["unweighted"] < len(m["vertices"])]
+        if len(worked) < len(models):
+            for method in methods:
+                rows = [totals[method][i] for i in worked]
+                mean = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
+                print(f"{'mean*':>6} {'':5} {'':3} {method:>8} {mean['precision']:6.3f} {mean['recall']:6.3f} "
+                      f"{mean['l1']:6.3f} {mean['deform_mean']:8.4f} {mean['deform_max']:7.3f} "
+                      f"{sum(r['unweighted'] for r in rows):10d}")
+            print(f"mean*: the {len(worked)} characters where Blender's bone heat did not fail outright")
+    else:
         print("(Blender not run)")
     if not args.no_render:
         render(OUT / "weights.png", [m for m in models if m["name"] in RENDERED])

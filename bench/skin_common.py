@@ -24,12 +24,14 @@ def blender_available() -> bool:
 def blender_auto_weights(
     cases: list[tuple[np.ndarray, np.ndarray, BoneSegments, int]],
     max_influences: int = 4,
+    repeats: list[int] | None = None,
 ) -> tuple[list[sp.csr_matrix], list[float], float]:
     """Blender's automatic weights for each ``(vertices, faces, segments, num_joints)``.
 
     Blender gets one bone per segment; the vertex groups are summed into the segments'
     joint columns and limited to ``max_influences`` like ours (rows Blender left empty
-    stay empty).
+    stay empty). ``repeats`` (one per case, default 1) redoes a binding and keeps the
+    fastest time.
 
     Returns
     -------
@@ -45,7 +47,7 @@ def blender_auto_weights(
         for i, (vertices, faces, segments, _) in enumerate(cases):
             source, target = tmp / f"in{i}.npz", tmp / f"out{i}.npz"
             np.savez(source, vertices=vertices, faces=faces, heads=segments.starts, tails=segments.ends)
-            lines.append(f"{source} {target}\n")
+            lines.append(f"{source} {target} {repeats[i] if repeats else 1}\n")
         (tmp / "jobs.txt").write_text("".join(lines))
         start = time.perf_counter()
         subprocess.run(

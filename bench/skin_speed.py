@@ -1,10 +1,11 @@
 """Skin-weight speed: ours against Blender's automatic weights on the same inputs.
 
 Two RigNet characters with their ground-truth skeletons, remeshed to about 5k, 50k and
-500k triangles (Loop-free midpoint subdivision, then quadric decimation to the target),
-so the skeleton stays the same while the mesh grows. Ours is timed in this process
-(best of ``--repeat`` runs); Blender's ``parent_set(type='ARMATURE_AUTO')`` is timed
-inside one headless Blender subprocess (start-up and mesh building excluded).
+500k triangles (midpoint subdivision, then quadric decimation to the target), so the
+skeleton stays the same while the mesh grows. Ours is timed in this process, Blender's
+``parent_set(type='ARMATURE_AUTO')`` inside one headless Blender subprocess (start-up
+and mesh building excluded); both keep the best of ``--repeat`` runs (one run at 500k),
+which damps the noise of a shared machine.
 
     .venv/bin/python bench/skin_speed.py [--sizes 5000 50000 500000] [--no-blender]
 """
@@ -24,6 +25,7 @@ sys.path.insert(0, str(HERE))
 
 from animacy.io.mesh import load_mesh  # noqa: E402
 from animacy.io.rignet import read_rig_txt  # noqa: E402
+from animacy.rigging.skeleton_extraction import extract_skeleton  # noqa: E402
 from animacy.rigging.skinning import bone_heat_weights, bone_segments  # noqa: E402
 from skin_common import blender_auto_weights, blender_available  # noqa: E402
 
@@ -38,6 +40,11 @@ def remeshed(vertices: np.ndarray, faces: np.ndarray, target: int) -> tuple[np.n
         v, f = trimesh.remesh.subdivide(v, f)
     v, f = fast_simplification.simplify(v, f, target_reduction=1.0 - target / len(f))
     return np.asarray(v, np.float64), np.asarray(f, np.int64)
+
+
+def repeats(repeat: int, size: int) -> int:
+    """Runs per case: ``repeat``, but one for the largest meshes."""
+    return repeat if size < 200000 else 1
 
 
 def main() -> None:
@@ -55,19 +62,30 @@ def main() -> None:
         for size in args.sizes:
             v, f = remeshed(vertices, faces, size)
             best = np.inf
-            for _ in range(args.repeat if size < 200000 else 1):
+            for _ in range(repeats(args.repeat, size)):
                 start = time.perf_counter()
                 weights = bone_heat_weights(v, f, skeleton)
                 best = min(best, time.perf_counter() - start)
+            # the whole binding step of `animacy rig`: extracted skeleton, then its weights
+            start = time.perf_counter()
+            extracted = extract_skeleton(v, f)
+            skeleton_seconds = time.perf_counter() - start
+            start = time.perf_counter()
+            bone_heat_weights(v, f, extracted)
+            rig_weights_seconds = time.perf_counter() - start
             cases.append({"name": name, "size": size, "vertices": v, "faces": f, "skeleton": skeleton,
-                          "ours": best, "empty": int(np.sum(np.diff(weights.indptr) == 0))})
+                          "ours": best, "empty": int(np.sum(np.diff(weights.indptr) == 0)),
+                          "extract": skeleton_seconds, "rig_weights": rig_weights_seconds,
+                          "rig_joints": extracted.num_joints})
     if use_blender:
         _, seconds, total = blender_auto_weights(
-            [(c["vertices"], c["faces"], bone_segments(c["skeleton"]), c["skeleton"].num_joints) for c in cases])
+            [(c["vertices"], c["faces"], bone_segments(c["skeleton"]), c["skeleton"].num_joints) for c in cases],
+            repeats=[repeats(args.repeat, c["size"]) for c in cases])
         for c, s in zip(cases, seconds):
             c["blender"] = s
 
-    header = f"{'model':>6} {'faces':>7} {'verts':>7} {'bones':>5} {'ours s':>7} {'blender s':>9} {'speed-up':>8}"
+    header = (f"{'model':>6} {'faces':>7} {'verts':>7} {'bones':>5} {'ours s':>7} {'blender s':>9} {'speed-up':>8}"
+              f" | {'extract s':>9} {'joints':>6} {'weights s':>9} {'rig total':>9}")
     print(header)
     print("-" * len(header))
     for c in cases:
@@ -75,7 +93,10 @@ def main() -> None:
         blender = c.get("blender")
         ratio = f"{blender / c['ours']:7.1f}x" if blender else "       -"
         blender_text = f"{blender:9.2f}" if blender else "        -"
-        print(f"{c['name']:>6} {len(c['faces']):7d} {len(c['vertices']):7d} {bones:5d} {c['ours']:7.2f} {blender_text} {ratio}")
+        print(f"{c['name']:>6} {len(c['faces']):7d} {len(c['vertices']):7d} {bones:5d} {c['ours']:7.2f} {blender_text} {ratio}"
+              f" | {c['extract']:9.2f} {c['rig_joints']:6d} {c['rig_weights']:9.2f} {c['extract'] + c['rig_weights']:9.2f}")
+    print("left: weights for the ground-truth skeleton, ours vs Blender; right: `animacy rig`'s binding"
+          " step, skeleton extraction then weights for the extracted skeleton")
     if use_blender:
         print(f"(Blender subprocess wall time, start-up and mesh building included: {total:.1f} s)")
 

@@ -66,28 +66,44 @@ def chain_errors(out, links, human, forward) -> np.ndarray:
     return bone_direction_errors(out, merged, human, forward)
 
 
-def foot_skate_ratio(out, chains) -> float:
-    from animacy.pipeline import foot_skate
+def foot_skate_ratio(out, pairs, contacts) -> float:
+    """Planted-foot skate of the feet mapped to the human feet, in character heights/s."""
+    from animacy.pipeline import foot_skate, mapped_feet
 
-    return foot_skate(out, chains) / float(np.ptp(out.skeleton.rest_positions[:, 1]))
+    feet, columns = mapped_feet(pairs, out.skeleton)
+    return foot_skate(out, feet, contacts[:, columns]) / float(np.ptp(out.skeleton.rest_positions[:, 1]))
+
+
+def human_skate(human: np.ndarray, contacts: np.ndarray, fps: float) -> float:
+    """The performer's own planted-foot skate (toe tips), in performer heights/s."""
+    feet = human[:, [17, 18]]  # left_foot, right_foot
+    speed = np.linalg.norm(np.diff(feet[..., [0, 2]], axis=0), axis=-1) * fps
+    planted = contacts[1:] & contacts[:-1]
+    return float(speed[planted].mean()) / float(np.ptp(human[0, :, 1]))
 
 
 def accuracy() -> None:
     print("\n## Transfer accuracy: CMU 131 BVH → RigNet ground-truth rigs (automatic map)")
-    print("| rig | body | dups | pairs | bones | bone err mean / max (°) | chain err mean / max (°) | len drift | NaN | skate (heights/s) | fps |")
+    print("| rig | body | dups | pairs | bones | bone err mean / max (°) | chain err mean / max (°) | len drift | NaN "
+          "| skate unlocked / locked (heights/s) | fps |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
+    from animacy.capture.ground import foot_contacts
+
     motions = {name: schema_positions(read_bvh(DATA / "mocap" / f"{name}.bvh"))[::4]
                for name in ("cmu_131_01_scaled", "cmu_131_02_scaled")}
+    contacts = {name: foot_contacts(m, 30.0) for name, m in motions.items()}
+    print("performer's own planted-foot skate: " + ", ".join(
+        f"{name} {human_skate(m, contacts[name], 30.0):.3f} heights/s" for name, m in motions.items()))
     totals = {False: [], True: []}
     for drop in (False, True):
         for ident in IDS:
             skeleton, _, vertices, _ = character(ident, drop)
             chains = detect_chains(skeleton, vertices)
             pairs = propose_map(skeleton, vertices, chains)
-            errs, cerrs, drift, nan, skate, speed = [], [], 0.0, 0, [], []
-            for human in motions.values():
+            errs, cerrs, drift, nan, skate, loose, speed = [], [], 0.0, 0, [], [], []
+            for name, human in motions.items():
                 t0 = time.perf_counter()
-                out = retarget(human, 30.0, skeleton, pairs, 0, chains)
+                out = retarget(human, 30.0, skeleton, pairs, 0, chains, foot_contacts=contacts[name])
                 speed.append(out.num_frames / (time.perf_counter() - t0))
                 links = plan_transfer(skeleton, pairs, human[0], chains)
                 errs.append(bone_direction_errors(out, links, human, chains.forward))
@@ -97,12 +113,14 @@ def accuracy() -> None:
                 child = np.flatnonzero(skeleton.parents >= 0)
                 lengths = np.linalg.norm(pos[:, child] - pos[:, skeleton.parents[child]], axis=-1)
                 drift = max(drift, float(np.abs(lengths - np.linalg.norm(skeleton.offsets()[child], axis=-1)).max()))
-                skate.append(foot_skate_ratio(out, chains))
+                skate.append(foot_skate_ratio(out, pairs, contacts[name]))
+                unlocked = retarget(human, 30.0, skeleton, pairs, 0, chains, lock_feet=False)
+                loose.append(foot_skate_ratio(unlocked, pairs, contacts[name]))
             e, c = np.concatenate(errs, axis=0), np.concatenate(cerrs, axis=0)
             totals[drop].append(e.mean())
             print(f"| {ident} | {chains.body} | {'dropped' if drop else 'kept'} | {len(pairs)} | {e.shape[1]} | "
                   f"{e.mean():.3f} / {e.max():.2f} | {c.mean():.2f} / {c.max():.2f} | {drift:.1e} | {nan} | "
-                  f"{np.nanmean(skate):.3f} | {np.mean(speed):.0f} |")
+                  f"{np.nanmean(loose):.3f} / {np.nanmean(skate):.3f} | {np.mean(speed):.0f} |")
     print(f"\nmean bone error over rigs: {np.mean(totals[False]):.3f}° (RigNet joints), "
           f"{np.mean(totals[True]):.3f}° (duplicates dropped); target ≤ 5°")
 

@@ -8,7 +8,7 @@ from animacy import human
 from animacy.capture.detector import LIMB_LANDMARKS, heatmap_candidates
 from animacy.capture.inference import (
     SYMMETRIC_EDGES, FrameObservation, InferenceParams, SlidingWindow, SequenceModel, infer_window,
-    max_product_bp, smooth_trajectories)
+    max_product_bp, relabel_swaps, smooth_trajectories)
 from animacy.capture.landmarks import MP
 from animacy.capture.tracking import fill_gaps, track_frames, track_image
 from animacy.posetrack import PoseTrack
@@ -101,9 +101,31 @@ def test_inference_fixes_planted_left_right_swap():
         assert np.allclose(est[t].landmarks[legs], truth[t][legs], atol=1e-6), t
     chosen = np.array([e.choice for e in est])
     assert (chosen[[6, 7]][:, [LIMB_LANDMARKS.index(m) for m in legs]] == 1).all()
-    off = InferenceParams(smooth=0.0, w_temporal=0.0)
+    off = InferenceParams(smooth=0.0, w_temporal=0.0, swap_cost=1e9)  # no temporal terms at all
     est_off = infer_window(list(frames), off, SequenceModel())
     assert not np.allclose(est_off[6].landmarks[legs], truth[6][legs])
+
+
+def test_relabel_fixes_swap_after_legs_cross():
+    # Side view: the left foot swings past the planted right foot; after the crossing the
+    # detector keeps "left" on the planted foot. Positions alone cannot tell, velocity can.
+    t = np.arange(24)
+    lms = np.zeros((24, 33, 2))
+    lms[:, :, 1] = 300.0
+    left_x, right_x = -200.0 + 30.0 * t, np.full(24, 190.0)  # swing at 7.5 % of the height per frame
+    for name, dy in (("knee", -90), ("ankle", 0), ("foot_index", 15)):
+        lms[:, MP["left_" + name]] = np.stack([left_x, 300.0 + dy + 0 * t], 1)
+        lms[:, MP["right_" + name]] = np.stack([right_x, 300.0 + dy + 0 * t], 1)
+    truth = lms.copy()
+    after = t > 13
+    for name in ("knee", "ankle", "foot_index"):
+        a, b = MP["left_" + name], MP["right_" + name]
+        lms[after, a], lms[after, b] = truth[after, b], truth[after, a]
+    swap = relabel_swaps(lms, np.zeros(24, bool), height=400.0, params=InferenceParams())
+    assert swap[:, 0].tolist() == after.tolist()  # legs relabelled exactly after the crossing
+    assert not swap[:, 1].any()  # arms untouched
+    fixed = after.copy()  # frames already emitted cannot change
+    assert not relabel_swaps(lms, fixed, height=400.0, params=InferenceParams())[fixed, 0].any()
 
 
 def test_overlap_edge_removes_double_counting():

@@ -168,3 +168,27 @@ def test_skinner_matches_core_deform(data_dir, walk):
     expected = deform(rig, transforms)
     np.testing.assert_allclose(Skinner(rig, np.float64)(transforms), expected, atol=1e-12)
     np.testing.assert_allclose(Skinner(rig)(transforms[3]), expected[3], atol=1e-5)
+
+
+def test_foot_locking_reduces_planted_foot_slide(data_dir, walk):
+    from animacy.capture.ground import foot_contacts
+    from animacy.pipeline import foot_skate, mapped_feet
+
+    skeleton, vertices = _character(data_dir, "2982")
+    chains = detect_chains(skeleton, vertices)
+    pairs = propose_map(skeleton, vertices, chains)
+    contacts = foot_contacts(walk, 30.0)
+    feet, columns = mapped_feet(pairs, skeleton)
+    assert len(feet) == 2
+    locked = retarget(walk, 30.0, skeleton, pairs, chains=chains, foot_contacts=contacts)
+    loose = retarget(walk, 30.0, skeleton, pairs, chains=chains, lock_feet=False)
+    np.testing.assert_allclose(locked.rotations, loose.rotations)
+    np.testing.assert_allclose(locked.root_positions[:, 1], loose.root_positions[:, 1])
+    assert foot_skate(locked, feet, contacts[:, columns]) < 0.6 * foot_skate(loose, feet, contacts[:, columns])
+    # With one foot planted the locked foot does not move at all.
+    single = contacts[1:, columns].sum(axis=1) == 1
+    single &= (contacts[1:, columns] & contacts[:-1, columns]).sum(axis=1) == 1
+    pos = locked.world_positions()[:, feet]
+    step = np.linalg.norm(np.diff(pos[..., [0, 2]], axis=0), axis=-1)
+    planted = (contacts[1:, columns] & contacts[:-1, columns])
+    assert np.max(step[single[:, None] & planted]) < 1e-9

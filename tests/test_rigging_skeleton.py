@@ -86,6 +86,20 @@ def test_default_reaches_every_limb_with_elbows(stick_figure):
     assert 5 <= np.sum(degree == 1) <= 7
 
 
+def test_posed_arm_survives_symmetry_step():
+    # Left arm raised: the figure is mostly mirror-symmetric, but the raised arm is not.
+    limbs = dict(LIMBS, left_arm=((0.1, 1.45, 0), (0.45, 2.05, 0)))
+    parts = [_capsule(a, b, 0.11 if name == "torso" else 0.06) for name, (a, b) in limbs.items()]
+    parts.append(trimesh.creation.icosphere(subdivisions=2, radius=0.14).apply_translation(HEAD))
+    mesh = trimesh.util.concatenate(parts)
+    skeleton = extract_skeleton(mesh.vertices, mesh.faces)
+    _check_valid(skeleton, np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    raised_hand = np.array([0.45, 2.05, 0.0])
+    assert np.linalg.norm(skeleton.rest_positions - raised_hand, axis=1).min() < 0.2
+    right_hand = np.array(LIMBS["right_arm"][1])
+    assert np.linalg.norm(skeleton.rest_positions - right_hand, axis=1).min() < 0.2
+
+
 def test_scale_and_translation_equivariant(stick_figure):
     vertices, faces = stick_figure
     base = extract_skeleton(vertices, faces)

@@ -173,3 +173,16 @@ def test_skin_command_writes_txt_and_glb(data_dir, tmp_path):
                           "-o", str(tmp_path / "out.fbx")], capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert not (tmp_path / "out.fbx").exists()
+
+
+def test_skeleton_outside_the_mesh_is_an_input_error(data_dir, tmp_path):
+    from animacy.io.rignet import write_rig_txt
+    from animacy.rigging.skinning import skin_mesh_file
+
+    mesh = data_dir / "rignet" / "8184_ori.obj"
+    skeleton, _ = read_rig_txt(mesh.with_name("8184_ori_rig.txt"))
+    far = Skeleton(skeleton.names, skeleton.parents, skeleton.rest_positions + 100.0)
+    write_rig_txt(tmp_path / "far.txt", far)
+    with pytest.raises(InputError, match="bounding box"):
+        skin_mesh_file(mesh, tmp_path / "far.txt", tmp_path / "out.txt")
+    assert not (tmp_path / "out.txt").exists()

@@ -99,11 +99,6 @@ class Roi:
         t = np.array([self.x, self.y]) - a @ np.array([_LANDMARK_INPUT / 2, _LANDMARK_INPUT / 2])
         return np.hstack([a, t[:, None]])
 
-    def box(self) -> np.ndarray:
-        """Axis-aligned ``(x0, y0, x1, y1)`` of the (unrotated) square, px."""
-        h = self.size / 2
-        return np.array([self.x - h, self.y - h, self.x + h, self.y + h])
-
 
 def roi_from_alignment(center: np.ndarray, scale_point: np.ndarray, scale: float = 1.25) -> Roi:
     """MediaPipe's ``AlignmentPointsRectsCalculator`` + ``RectTransformationCalculator``.
@@ -128,7 +123,7 @@ class Detection:
     """One person found by the pose detector (pixels of the frame)."""
 
     score: float
-    box: np.ndarray  # (4,) x0, y0, x1, y1
+    box: np.ndarray  # (4,) x0, y0, x1, y1 of the face (BlazePose's detector box)
     keypoints: np.ndarray  # (4, 2) hip centre, full-body scale point, shoulder centre, upper-body scale point
 
     @property

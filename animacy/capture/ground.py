@@ -153,40 +153,35 @@ def _frame_matrix(normal: np.ndarray, offset: float, camera_joints: np.ndarray) 
     return m
 
 
-def lock_feet(world: np.ndarray, contacts: np.ndarray) -> np.ndarray:
-    """Translate the whole body so planted feet stay where they were put down.
+def lock_feet(world: np.ndarray, contacts: np.ndarray, fps: float, recovery_time: float = 1.0) -> np.ndarray:
+    """Translate the whole body so planted feet do not slide.
 
-    For each contact the foot (toe tip) is anchored at its mean horizontal position
-    over the contact and on the ground (y = 0); each frame is shifted by the mean
-    offset of its planted feet to their anchors, and frames with no planted foot by an
-    offset interpolated between their neighbours. The pose itself is unchanged.
+    Each frame the body is moved horizontally against the mean horizontal motion of the
+    toe tips planted in both this frame and the previous one; the accumulated shift
+    decays with time constant ``recovery_time`` so the body cannot wander far from
+    where the images put it (the pose itself is unchanged).
 
     Parameters
     ----------
     world : (F, 19, 3) float
-        y-up joints, ground at y = 0.
+        y-up joints.
     contacts : (F, 2) bool
+    fps : float
+    recovery_time : float, default 1.0
+        Seconds; larger locks harder, smaller stays nearer the unlocked trajectory.
 
     Returns
     -------
     (F, 19, 3) float
     """
     frames = len(world)
-    total = np.zeros((frames, 3))
-    count = np.zeros(frames)
-    for side in range(2):
-        toe = world[:, _TOES[side]]
-        for start, stop in _runs(contacts[:, side]):
-            anchor = toe[start:stop].mean(axis=0)
-            anchor[1] = 0.0
-            total[start:stop] += anchor - toe[start:stop]
-            count[start:stop] += 1
-    if not count.any():
-        return world.copy()
-    have = count > 0
+    toes = world[:, _TOES][..., [0, 2]]  # (F, 2, 2) horizontal
+    keep = np.exp(-1.0 / (max(recovery_time, 1e-6) * fps))
     shift = np.zeros((frames, 3))
-    shift[have] = total[have] / count[have, None]
-    t = np.arange(frames)
-    for c in range(3):
-        shift[:, c] = np.interp(t, t[have], shift[have, c])
+    for t in range(1, frames):
+        planted = contacts[t] & contacts[t - 1]
+        shift[t] = keep * shift[t - 1]
+        if planted.any():
+            slide = (toes[t, planted] - toes[t - 1, planted]).mean(axis=0)
+            shift[t, [0, 2]] -= slide
     return world + shift[:, None]

@@ -109,6 +109,15 @@ class InferenceParams:
     smooth : float, default 3.0
         Penalty on squared second differences (px/frame²) in the final smoothing, at
         30 fps (scaled so that the cut-off stays the same in seconds at other rates).
+    sigma_acceleration : float, default 0.015
+        Typical joint acceleration per (1/30 s)², fraction of the person's height, in the
+        left/right relabelling pass (:func:`relabel_swaps`).
+    cap_acceleration : float, default 50.0
+        Truncation of each joint's squared acceleration residual there.
+    swap_cost : float, default 1.0
+        Cost per frame of overriding the detector's left/right labels of a limb group.
+    switch_cost : float, default 10.0
+        Cost of each change of that decision between consecutive frames.
     """
 
     w_heatmap: float = 1.0
@@ -130,6 +139,10 @@ class InferenceParams:
     iterations: int = 30
     damping: float = 0.5
     smooth: float = 3.0
+    sigma_acceleration: float = 0.015
+    cap_acceleration: float = 50.0
+    swap_cost: float = 1.0
+    switch_cost: float = 10.0
 
 
 @dataclass
@@ -352,6 +365,94 @@ class SequenceModel:
         return np.where(count >= 5, np.maximum(rms, 10.0), 40.0)
 
 
+# --------------------------------------------------------------------------- left/right relabelling
+_HANDS = {"left_pinky": 17, "right_pinky": 18, "left_index": 19, "right_index": 20, "left_thumb": 21, "right_thumb": 22}
+
+
+def _side_pairs(names: list[str]) -> np.ndarray:
+    index = {**MP, **_HANDS}
+    return np.array([[index["left_" + n], index["right_" + n]] for n in names])
+
+
+#: Limb groups whose left/right labels are decided together: (all landmark pairs swapped,
+#: landmark pairs whose acceleration is scored).
+SWAP_GROUPS: list[tuple[np.ndarray, np.ndarray]] = [
+    (_side_pairs(["hip", "knee", "ankle", "heel", "foot_index"]), _side_pairs(["knee", "ankle", "foot_index"])),
+    (_side_pairs(["shoulder", "elbow", "wrist", "pinky", "index", "thumb"]), _side_pairs(["elbow", "wrist"])),
+]
+
+
+def relabel_swaps(landmarks: np.ndarray, fixed: np.ndarray, height: float, params: InferenceParams,
+                  fps: float = 30.0) -> np.ndarray:
+    """Which frames' left/right limb labels to exchange, by motion continuity.
+
+    A label error of the detector usually starts where two limbs cross (side views,
+    walking): there the positions cannot tell left from right, but the velocities can
+    — the swing foot keeps moving, the stance foot keeps still. This is a second-order
+    (three-frame) term, so it is solved exactly, per limb group, by a Viterbi pass over
+    states ``(s[t-1], s[t])``, ``s = 1`` meaning "exchange left and right": the energy is
+    the robust squared acceleration of the group's joints under the labels, plus
+    ``swap_cost`` per exchanged frame and ``switch_cost`` per change of ``s``.
+
+    Parameters
+    ----------
+    landmarks : (T, 33, 2) float
+        Consecutive frames (one run without gaps), px.
+    fixed : (T,) bool
+        Frames whose labels must stay (already emitted).
+    height : float
+        Person's height, px.
+    params : InferenceParams
+    fps : float, default 30
+
+    Returns
+    -------
+    (T, len(SWAP_GROUPS)) bool
+    """
+    t_count = len(landmarks)
+    out = np.zeros((t_count, len(SWAP_GROUPS)), bool)
+    if t_count < 3:
+        return out
+    sigma = params.sigma_acceleration * height * (30.0 / fps) ** 2
+    for g, (_, scored) in enumerate(SWAP_GROUPS):
+        # pos[t, s] = the scored joints of frame t under label choice s: (T, 2, P, 2 sides, 2).
+        keep = landmarks[:, scored]
+        pos = np.stack([keep, keep[:, :, ::-1]], axis=1)
+        # acc[t, a, b, c] for the triple (t-1, t, t+1), t = 1 .. T-2.
+        acc = (pos[:-2, :, None, None] - 2 * pos[1:-1, None, :, None] + pos[2:, None, None, :])
+        cost = np.minimum((acc ** 2).sum(-1) / sigma ** 2, params.cap_acceleration).sum(axis=(-1, -2))
+        unary = np.where(fixed[:, None], [0.0, _BIG], [0.0, params.swap_cost])  # (T, 2)
+        switch = params.switch_cost * (1.0 - np.eye(2))
+        # Viterbi over pair states (a, b) = (s[t-1], s[t]).
+        score = unary[0][:, None] + unary[1][None, :] + switch  # (2, 2) at t = 1
+        back = np.zeros((t_count, 2, 2), int)
+        for t in range(1, t_count - 1):
+            # new[b, c] = min_a score[a, b] + cost[t-1, a, b, c] + unary[t+1, c] + switch[b, c]
+            total = score[:, :, None] + cost[t - 1]
+            back[t + 1] = total.argmin(axis=0)
+            score = total.min(axis=0) + unary[t + 1][None, :] + switch
+        b, c = np.unravel_index(np.argmin(score), score.shape)
+        labels = np.zeros(t_count, int)
+        labels[-1], labels[-2] = c, b
+        for t in range(t_count - 1, 1, -1):
+            a = back[t, labels[t - 1], labels[t]]
+            labels[t - 2] = a
+        out[:, g] = labels.astype(bool)
+    return out
+
+
+def _exchange(values: np.ndarray, swap: np.ndarray) -> np.ndarray:
+    """Exchange the left/right landmarks of the swapped groups: ``values (T, 33, D)``,
+    ``swap (T, G)``."""
+    out = values.copy()
+    for g, (pairs, _) in enumerate(SWAP_GROUPS):
+        rows = np.nonzero(swap[:, g])[0]
+        if len(rows):
+            out[np.ix_(rows, pairs[:, 0])] = values[np.ix_(rows, pairs[:, 1])]
+            out[np.ix_(rows, pairs[:, 1])] = values[np.ix_(rows, pairs[:, 0])]
+    return out
+
+
 # --------------------------------------------------------------------------- one window
 def infer_window(frames: list[FrameObservation], params: InferenceParams, model: SequenceModel,
                  clamped: int = 0, fps: float = 30.0) -> list[FrameEstimate]:
@@ -463,6 +564,8 @@ def infer_window(frames: list[FrameObservation], params: InferenceParams, model:
         if t == t_count or det[t] != det[t - 1] + 1:
             seg = slice(run_start, t)
             n = t - run_start
+            swap = relabel_swaps(lms[seg], is_clamped[seg], height, params, fps)
+            lms[seg], world[seg], vis[seg] = (_exchange(v[seg], swap) for v in (lms, world, vis))
             flat = np.concatenate([lms[seg].reshape(n, -1), world[seg].reshape(n, -1)], axis=1)
             sm = smooth_trajectories(flat, weights[seg], penalty)
             lms[seg] = sm[:, :66].reshape(n, 33, 2)

@@ -95,12 +95,12 @@ class LiftParams:
         triple product for the hinges).
     torso_radius : float, default 0.08
         Radius (metres, for a 1.70 m person) of the capsule limbs must stay out of.
-    sigma_accel : float, default 4.0
+    sigma_accel : float, default 10.0
         Acceleration prior of the pelvis-relative joints, m/s² (converted to m/frame²
         with the track's fps).
     sigma_root_accel : float, default 2.0
         Acceleration prior of the pelvis (the body's trajectory), m/s².
-    sigma_prior : float, default 0.10
+    sigma_prior : float, default 0.05
         Weak prior tying each bone to MediaPipe's world-landmark direction for it:
         metres of offset of the bone's end (at the estimated bone length).
     sigma_log_focal : float, default 0.5
@@ -113,6 +113,8 @@ class LiftParams:
         Frames used to estimate the focal length and bone lengths.
     max_nfev : int, default 30
         Iteration cap of each least-squares solve.
+    foot_lock_time : float, default 1.0
+        Recovery time (s) of foot locking (:func:`animacy.capture.ground.lock_feet`).
     """
 
     sigma_px: float = 0.012
@@ -120,14 +122,15 @@ class LiftParams:
     sigma_perpendicular: float = 0.05
     sigma_limit: float = 0.02
     torso_radius: float = 0.08
-    sigma_accel: float = 4.0
+    sigma_accel: float = 10.0
     sigma_root_accel: float = 2.0
-    sigma_prior: float = 0.10
+    sigma_prior: float = 0.05
     sigma_log_focal: float = 0.5
     window: int = 64
     overlap: int = 16
     calibration_frames: int = 40
     max_nfev: int = 30
+    foot_lock_time: float = 1.0
 
 
 @dataclass
@@ -391,7 +394,7 @@ class _Problem:
         return levenberg_marquardt(self.residuals, self.jacobian, z0, self.p.max_nfev)
 
 
-def levenberg_marquardt(fun, jac, z0: np.ndarray, max_iterations: int = 30, tolerance: float = 1e-4) -> np.ndarray:
+def levenberg_marquardt(fun, jac, z0: np.ndarray, max_iterations: int = 30, tolerance: float = 1e-3) -> np.ndarray:
     """Minimise ``|fun(z)|²`` by Levenberg–Marquardt with a sparse Cholesky solve.
 
     Parameters
@@ -401,7 +404,7 @@ def levenberg_marquardt(fun, jac, z0: np.ndarray, max_iterations: int = 30, tole
     z0 : (N,) float
     max_iterations : int, default 30
         Jacobian evaluations.
-    tolerance : float, default 1e-4
+    tolerance : float, default 1e-3
         Stop when an accepted step lowers the cost by less than this fraction.
 
     Returns
@@ -434,7 +437,7 @@ def levenberg_marquardt(fun, jac, z0: np.ndarray, max_iterations: int = 30, tole
             damped = (normal + damping * scale).tocsc()
             damped.sort_indices()
             if cholesky is not None:
-                step = cholesky(damped)(-gradient)
+                step = cholesky(damped, mode="simplicial")(-gradient)
             else:
                 step = spla.splu(damped, permc_spec="MMD_AT_PLUS_A").solve(-gradient)
             trial = z + step
@@ -661,13 +664,14 @@ def lift_track(track: PoseTrack, height: float = 1.70, **params) -> tuple[PoseTr
     unknown = set(params) - set(LiftParams.__dataclass_fields__)
     if unknown:
         raise InputError("lift_track", f"unknown parameter(s): {', '.join(sorted(unknown))}")
-    fit = lift_joints(track, height, LiftParams(**params))
+    settings = LiftParams(**params)
+    fit = lift_joints(track, height, settings)
     cam = fit["joints"]
     world_from_camera = ground.world_frame(cam, track.fps)
     world = ground.transform(world_from_camera, cam)
     contacts = ground.foot_contacts(world, track.fps)
     if lock:
-        world = ground.lock_feet(world, contacts)
+        world = ground.lock_feet(world, contacts, track.fps, settings.foot_lock_time)
     skeleton = human_skeleton(fit["lengths"])
     motion = motion_from_positions(world, track.fps, skeleton)
     world_fk = motion.world_positions()

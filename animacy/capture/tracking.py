@@ -139,8 +139,8 @@ class PersonFollower:
             return None
         if self._last is None:
             if self.person is not None:
-                p = np.asarray(self.person, float)
-                return min(dets, key=lambda d: np.hypot(*(d.roi.box()[:2] / 2 + d.roi.box()[2:] / 2 - p)) / d.roi.size)
+                px, py = self.person
+                return min(dets, key=lambda d: np.hypot(d.roi.x - px, d.roi.y - py) / d.roi.size)
             return max(dets, key=lambda d: d.roi.size * d.score)
         last = np.array([self._last.x, self._last.y])
         dist = [np.hypot(*(np.array([d.roi.x, d.roi.y]) - last)) / self._last.size for d in dets]

@@ -8,9 +8,12 @@ mesh's mirror symmetry alone:
    mesh, never the up axis) through the centroid that best maps the mesh onto itself.
 2. Joints are grouped into *clusters*: RigNet's ``NAME_dup_N`` copies and zero-length
    links join their parent's cluster. A cluster is *central* when its mirror image is
-   closer to itself than to any other cluster.
+   closer to itself than to any other cluster; so is a joint whose subtree reaches far
+   into both sides (and its ancestors), for poses that are not quite symmetric.
 3. Every subtree hanging off a central cluster into one side is a *side chain* (its
-   longest root-to-leaf path); side chains are paired left/right by mirroring.
+   longest root-to-leaf path); side chains are paired left/right one-to-one by their
+   mirrored ends and attachments (Hungarian assignment, at most a quarter of the height
+   apart).
    Central leaves give the head (the highest end) and tails.
 4. Pairs that reach down to the ground (more down than sideways) are legs, the others arms (or wings/fins). With two leg
    pairs, the one nearer the head is the front legs. The character faces the head end
@@ -26,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from animacy.rigging.skinning import is_duplicate_link
@@ -197,6 +201,22 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None) -> Cha
     central = np.array([cluster[j] in central_cluster for j in range(skeleton.num_joints)])
     central[skeleton.root] = True
     parents = skeleton.parents
+    # A joint whose subtree reaches well into both sides is on the body's midline even
+    # when the mirror test misses it (an asymmetric pose tilts the plane).
+    reach = 0.1 * height
+    far_pos = signed > reach
+    far_neg = signed < -reach
+    for j in skeleton.order[::-1]:
+        p = parents[j]
+        if p >= 0:
+            far_pos[p] |= far_pos[j]
+            far_neg[p] |= far_neg[j]
+    spans_both = far_pos & far_neg
+    for j in np.flatnonzero(spans_both):  # and so are its ancestors
+        while j >= 0 and not central[j]:
+            central[j] = True
+            j = parents[j]
+    central_cluster |= {int(cluster[j]) for j in np.flatnonzero(central)}
 
     # Side chains: subtrees whose top joint is off-plane and whose parent is central.
     side_chains: list[list[int]] = []
@@ -225,18 +245,16 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None) -> Cha
     pos_side = [c for c in side_chains if end_sign(c) > 0]
     neg_side = [c for c in side_chains if end_sign(c) < 0]
     pairs: list[tuple[list[int], list[int]]] = []
-    used: set[int] = set()
-    for a in pos_side:
-        if not neg_side:
-            break
-        dists = [np.linalg.norm(reflected[a[-1]] - rest[b[-1]]) if i not in used else np.inf
-                 for i, b in enumerate(neg_side)]
-        i = int(np.argmin(dists))
-        if np.isfinite(dists[i]):
-            used.add(i)
-            pairs.append((a, neg_side[i]))
-    unpaired = [c for c in pos_side if all(c is not p[0] for p in pairs)] + \
-               [c for i, c in enumerate(neg_side) if i not in used]
+    if pos_side and neg_side:
+        # One-to-one pairing by mirrored end and attachment positions; pairs farther
+        # apart than a quarter of the height are not mirror images.
+        cost = np.array([[np.linalg.norm(reflected[a[-1]] - rest[b[-1]]) + np.linalg.norm(reflected[a[0]] - rest[b[0]])
+                          for b in neg_side] for a in pos_side])
+        for i, k in zip(*linear_sum_assignment(cost)):
+            if cost[i, k] < 0.25 * height:
+                pairs.append((pos_side[i], neg_side[k]))
+    paired = [id(c) for p in pairs for c in p]
+    unpaired = [c for c in pos_side + neg_side if id(c) not in paired]
     if unpaired:
         notes.append(f"{len(unpaired)} side chain(s) without a mirror partner left unmapped")
 

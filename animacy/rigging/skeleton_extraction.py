@@ -3,9 +3,11 @@
 Two methods share the mesh clean-up, the paper's node-merging cost and the final tree:
 
 ``method="default"`` (volumetric curve skeleton)
-    1. the mesh (all of its parts, open or closed) is turned into an occupancy grid:
-       voxel centres with generalised winding number > 0.5 plus every voxel the surface
-       passes through, so thin sheets (wings, ears, fins) survive;
+    1. the mesh (all of its parts, open or closed) is turned into an occupancy grid of
+       a fixed voxel budget: voxel centres with generalised winding number > 0.5 plus
+       every voxel the surface passes through, so thin sheets (wings, ears, fins)
+       survive; closed, cavities filled, and, for a mirror-symmetric character, made
+       symmetric (:func:`symmetrize`);
     2. the grid is thinned to a one-voxel curve skeleton (Lee's 3-D thinning,
        :func:`skimage.morphology.skeletonize`); voxels become graph nodes, 26-neighbours
        edges; short cycles are cut by a minimum spanning tree and spurs shorter than the
@@ -58,7 +60,7 @@ _OFFSETS = np.array(
 
 # ---------------------------------------------------------------------------- mesh prep
 def clean_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Merge duplicate vertices and drop degenerate or out-of-range faces.
+    """Check a mesh, merge duplicate vertices and drop degenerate faces.
 
     Parameters
     ----------
@@ -69,16 +71,11 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.
     -------
     vertices : (V', 3) float, faces : (T', 3) int
     """
+    from animacy.io.mesh import check_mesh
+
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
-    if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) < 3:
-        raise InputError("mesh", f"needs (V, 3) vertices with V ≥ 3, got shape {vertices.shape}")
-    if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) == 0:
-        raise InputError("mesh", f"needs (T, 3) triangles, got shape {faces.shape}")
-    if not np.all(np.isfinite(vertices)):
-        raise InputError("mesh", "vertices contain NaN or Inf")
-    if faces.min() < 0 or faces.max() >= len(vertices):
-        raise InputError("mesh", "a face index is out of range")
+    check_mesh(vertices, faces)
     mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
     mesh.merge_vertices(merge_tex=True, merge_norm=True)
     keep = mesh.nondegenerate_faces(height=1e-12 * max(mesh.scale, 1e-300))
@@ -87,6 +84,19 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.
     if len(mesh.faces) == 0:
         raise InputError("mesh", "has no non-degenerate faces")
     return np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def cluster_vertices(vertices: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertex clustering: vertices in the same ``cell``-sized grid cube become one (their
+    mean); faces that lose a corner are dropped. Linear-time coarse decimation for very
+    large meshes (duplicate vertices merge on the way). Shapes as in :func:`clean_mesh`."""
+    keys = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
+    _, cluster, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    cluster = cluster.ravel()
+    merged = np.stack([np.bincount(cluster, weights=vertices[:, d]) for d in range(3)], axis=1) / counts[:, None]
+    new_faces = cluster[faces]
+    keep = (new_faces[:, 0] != new_faces[:, 1]) & (new_faces[:, 1] != new_faces[:, 2]) & (new_faces[:, 0] != new_faces[:, 2])
+    return merged, new_faces[keep]
 
 
 def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> tuple[np.ndarray, np.ndarray]:
@@ -101,6 +111,28 @@ def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> tu
         np.ascontiguousarray(vertices, dtype=np.float32), np.ascontiguousarray(faces, dtype=np.int32), reduction
     )
     return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)
+
+
+def reduce_mesh(vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> tuple[np.ndarray, np.ndarray]:
+    """A clean mesh of at most about ``max_faces`` triangles: :func:`clean_mesh`, then
+    :func:`simplify_mesh`; a mesh over four times that size is first coarsened by
+    :func:`cluster_vertices` with cells sized (from a sample of its triangles' area) to
+    leave about ``2·max_faces`` faces, so the cost stays near-linear at a million faces.
+    Shapes as in :func:`clean_mesh`."""
+    from animacy.io.mesh import check_mesh
+
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    check_mesh(vertices, faces)
+    if len(faces) > 4 * max_faces:
+        sample = faces[np.random.default_rng(0).choice(len(faces), size=20_000, replace=False)]
+        corner = vertices[sample]
+        area = 0.5 * np.linalg.norm(np.cross(corner[:, 1] - corner[:, 0], corner[:, 2] - corner[:, 0]), axis=1)
+        total_area = float(area.mean()) * len(faces)
+        # A grid of cell c over area A leaves about A / c² vertices, 2A / c² faces.
+        vertices, faces = cluster_vertices(vertices, faces, np.sqrt(total_area / max_faces))
+    vertices, faces = clean_mesh(vertices, faces)
+    return simplify_mesh(vertices, faces, max_faces)
 
 
 def inside_volume(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -429,12 +461,91 @@ def smooth_chains(positions: np.ndarray, edges: np.ndarray, iterations: int = 3)
     return out
 
 
+def symmetrize(occupied: np.ndarray, min_overlap: float = 0.8, opening: int = 1) -> np.ndarray:
+    """Make a grid mirror-symmetric about the best of its three mid-planes, if any.
+
+    The grid is centred on the mesh's bounding box, so a left-right symmetric character
+    flips onto itself along one axis. When the flipped grid's overlap (intersection over
+    union) with the original reaches ``min_overlap``, the voxels both sides share are
+    kept, plus the one-sided voxels that survive ``opening`` iterations of
+    morphological opening (a raised arm, a prop), so that thinning sees paired limbs
+    alike and one-sided skins (clothes, noise) do not grow branches.
+
+    Parameters
+    ----------
+    occupied : (X, Y, Z) bool
+    min_overlap : float, default 0.8
+    opening : int, default 1
+
+    Returns
+    -------
+    (X, Y, Z) bool
+    """
+    best, best_axis = 0.0, -1
+    for axis in range(3):
+        flipped = np.flip(occupied, axis)
+        overlap = np.logical_and(occupied, flipped).sum() / max(np.logical_or(occupied, flipped).sum(), 1)
+        if overlap > best:
+            best, best_axis = overlap, axis
+    if best < min_overlap:
+        return occupied
+    mirrored = np.flip(occupied, best_axis)
+    # Keep what both sides share, plus asymmetric parts thick enough to survive an
+    # opening (a posed arm, a prop), but not one-sided skins of noise.
+    one_sided = ndimage.binary_opening(occupied & ~mirrored, structure=np.ones((3, 3, 3)), iterations=opening)
+    return (occupied & mirrored) | one_sided
+
+
+def narrow_points(
+    edges: np.ndarray, radius: np.ndarray, window: int = 4, prominence: float = 0.15, smoothing: int = 2
+) -> np.ndarray:
+    """Chain nodes where the limb is locally narrowest (wrists, elbows, knees, ankles,
+    necks: where animators put joints even on a straight limb).
+
+    The radius is smoothed along the forest, then a node with exactly two neighbours is
+    kept when its radius is the minimum within ``window`` hops and at least
+    ``prominence`` × its radius below the widest node on each side within that window.
+
+    Parameters
+    ----------
+    edges : (E, 2) int, a forest over N nodes
+    radius : (N,) float, distance to the surface at each node
+    window : int, default 4
+    prominence : float, default 0.15
+    smoothing : int, default 2
+
+    Returns
+    -------
+    (K,) int node indices
+    """
+    n = len(radius)
+    adjacency = _graph_matrix(n, edges, np.ones(len(edges)))
+    degree = np.asarray(adjacency.sum(axis=1)).ravel()
+    r = np.asarray(radius, dtype=np.float64).copy()
+    for _ in range(smoothing):
+        r = 0.5 * r + 0.5 * (adjacency @ r) / np.maximum(degree, 1)
+    hops = dijkstra(adjacency, directed=False, limit=window + 0.5)
+    found = []
+    for node in np.flatnonzero(degree == 2):
+        near = np.flatnonzero(np.isfinite(hops[node]))
+        if r[node] > r[near].min():
+            continue
+        # The widest node on each side: split the window by which neighbour leads there.
+        a, b = adjacency[node].indices
+        side_a = near[hops[a, near] < hops[node, near]]
+        side_b = near[hops[b, near] < hops[node, near]]
+        if len(side_a) and len(side_b) and min(r[side_a].max(), r[side_b].max()) >= (1 + prominence) * r[node]:
+            found.append(node)
+    return np.array(found, dtype=np.int64)
+
+
 def _default_skeleton(
     vertices: np.ndarray,
     faces: np.ndarray,
     voxels: int = 100_000,
     max_resolution: int = 160,
     closing: int = 1,
+    symmetry: float = 0.8,
     spur_factor: float = 1.5,
     min_branch_length: float = 0.1,
     merge_cost_limit: float = 1e-2,
@@ -442,44 +553,54 @@ def _default_skeleton(
     min_bone_length: float = 0.04,
     tip_retraction: float = 1.5,
     smoothing: int = 8,
+    narrow_window: int = 4,
+    narrow_prominence: float = 0.15,
     min_part_fraction: float = 0.01,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Joint positions and edges of the volumetric method, in unit-box coordinates."""
+    """Joint positions and edges of the volumetric method, in unit-box coordinates.
+
+    Everything after voxelisation runs in voxel units on integer-derived positions, so
+    the result does not depend on the mesh's scale or placement (no float tie-breaks)."""
     from skimage.morphology import skeletonize
 
     occupied, origin, pitch = occupancy_grid(vertices, faces, voxels, max_resolution, closing)
+    if symmetry:
+        occupied = symmetrize(occupied, symmetry)
     labels, _ = ndimage.label(occupied, structure=np.ones((3, 3, 3)))
     sizes = np.bincount(labels.ravel())[1:]
     occupied &= np.isin(labels, 1 + np.flatnonzero(sizes >= min_part_fraction * sizes.max()))
-    radius_grid = ndimage.distance_transform_edt(occupied) * pitch
+    radius_grid = ndimage.distance_transform_edt(occupied)
     thin = skeletonize(occupied).astype(bool)
     cells, edges = voxel_curve_graph(thin)
-    positions = origin + pitch * cells
+    positions = cells.astype(np.float64)
     radius = radius_grid[tuple(cells.T)]
+    max_bone, min_bone = max_bone_length / pitch, min_bone_length / pitch
     lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
     forest = minimum_spanning_tree(_graph_matrix(len(cells), edges, lengths)).tocoo()
     edges = np.stack([forest.row, forest.col], axis=1)
-    keep = prune_spurs(positions, edges, radius, spur_factor, min_branch_length)
+    keep = prune_spurs(positions, edges, radius, spur_factor, min_branch_length / pitch)
     index = -np.ones(len(keep), dtype=np.int64)
     index[keep] = np.arange(int(keep.sum()))
     edges = index[edges]
     edges = edges[(edges >= 0).all(axis=1)]
     positions = positions[keep]
     positions = smooth_chains(positions, edges, smoothing)
+    radius = radius[keep]
+    anchors = set(narrow_points(edges, radius, narrow_window, narrow_prominence).tolist()) if narrow_window else set()
 
     def chain_node(neighbours: list[set[int]], i: int, j: int) -> bool:
         # Only interior chain nodes disappear (tips and junctions stay), and no bone
         # grows longer than max_bone_length, so long limbs keep several joints.
-        return len(neighbours[i]) == 2 and all(
-            np.linalg.norm(positions[k] - positions[j]) <= max_bone_length for k in neighbours[i] if k != j
+        return len(neighbours[i]) == 2 and i not in anchors and all(
+            np.linalg.norm(positions[k] - positions[j]) <= max_bone for k in neighbours[i] if k != j
         )
 
-    kept, edges = merge_nodes(positions, edges, chain_node, max_cost=merge_cost_limit)
+    kept, edges = merge_nodes(positions, edges, chain_node, max_cost=merge_cost_limit / pitch**2)
     positions, radius = positions[kept], radius[kept]
 
     def short_bone(neighbours: list[set[int]], i: int, j: int) -> bool:
         # Junction clusters and stubs: fold the less connected end into the other.
-        return len(neighbours[i]) <= len(neighbours[j]) and np.linalg.norm(positions[i] - positions[j]) < min_bone_length
+        return len(neighbours[i]) <= len(neighbours[j]) and np.linalg.norm(positions[i] - positions[j]) < min_bone
 
     kept, edges = merge_nodes(positions, edges, short_bone)
     positions, radius = positions[kept].copy(), radius[kept]
@@ -493,7 +614,7 @@ def _default_skeleton(
                 length = float(np.linalg.norm(bone))
                 if length > 0:
                     positions[tip] += bone / length * min(tip_retraction * radius[base], 0.5 * length)
-    return positions, edges
+    return origin + pitch * positions, edges
 
 
 # ---------------------------------------------------------------------------- paper method
@@ -676,7 +797,7 @@ def extract_skeleton(
     **params
         Method parameters (lengths in units of the bounding box's longest side).
         Default: ``voxels`` (100000 in the bounding box), ``max_resolution`` (160),
-        ``closing`` (1), ``spur_factor`` (1.5 ×
+        ``closing`` (1), ``symmetry`` (0.8 minimum mirror overlap; 0 turns it off), ``spur_factor`` (1.5 ×
         local radius), ``min_branch_length`` (0.1), ``smoothing`` (8 iterations),
         ``merge_cost_limit`` (0.01), ``max_bone_length`` (0.1), ``min_bone_length``
         (0.04), ``tip_retraction`` (1.5 × limb radius), ``min_part_fraction`` (0.01 of
@@ -687,8 +808,7 @@ def extract_skeleton(
     Skeleton, a single tree with ≥ 2 joints, in the mesh's coordinates.
     """
     _check_method(method)
-    vertices, faces = clean_mesh(vertices, faces)
-    vertices, faces = simplify_mesh(vertices, faces, max_faces)
+    vertices, faces = reduce_mesh(vertices, faces, max_faces)
     low, high = vertices.min(axis=0), vertices.max(axis=0)
     size = float(np.max(high - low))
     if size <= 0:
@@ -702,8 +822,38 @@ def extract_skeleton(
         raise InputError("params", str(err)) from None
     if len(positions) < 2:
         positions, edges = _principal_bone(unit, faces)
+    positions = pull_inside(unit, faces, positions)
     edges = connect_components(positions, edges)
     return tree_skeleton(positions * size + centre, edges)
+
+
+def pull_inside(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, depth: float = 0.005) -> np.ndarray:
+    """Move points that lie outside the volume (winding number < 0.5: closing bridged a
+    gap, smoothing cut a corner) to the nearest surface point, then ``depth`` further
+    on, inside, when that is inside. Points already inside are unchanged.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (T, 3) int
+    points : (P, 3) float
+    depth : float, default 0.005 (mesh units)
+
+    Returns
+    -------
+    (P, 3) float
+    """
+    points = np.array(points, dtype=np.float64)
+    outside = np.flatnonzero(inside_volume(vertices, faces, points) < 0.5)
+    if len(outside) == 0:
+        return points
+    mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    surface, distance, _ = trimesh.proximity.closest_point(mesh, points[outside])
+    direction = (surface - points[outside]) / np.maximum(distance, 1e-30)[:, None]
+    deeper = surface + depth * direction
+    inside = inside_volume(vertices, faces, deeper) > 0.5
+    points[outside] = np.where(inside[:, None], deeper, surface)
+    return points
 
 
 def _check_method(method: str) -> None:

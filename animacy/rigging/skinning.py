@@ -149,7 +149,8 @@ def _closest_on_segment(points: np.ndarray, start: np.ndarray, end: np.ndarray) 
 
 
 def weld_vertices(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e-7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Merge vertices closer than ``tolerance`` × the bounding-box diagonal.
+    """Merge vertices that round to the same point of a grid of ``tolerance`` × the
+    bounding-box diagonal (exact duplicates always merge).
 
     Meshes split along UV or normal seams fall apart into pieces that heat cannot cross;
     welding joins them again.
@@ -198,6 +199,7 @@ def nearest_visible_bone(
     distances : pair of (V, B) float, optional
         :func:`bone_distances` of ``vertices`` (with normals) when already computed.
     max_candidates : int, optional
+        Most bones tried per vertex; all if None.
 
     Returns
     -------

@@ -210,7 +210,7 @@ def _gait_feet(t, pelvis_xz, heading, body, period, stance, lead, lift, phase0=0
 
 
 # ---------------------------------------------------------------------------- assembly
-def _arms(pose, chest_R, t_shape, left_dirs, right_dirs):
+def _arms(pose, chest_R, left_dirs, right_dirs):
     """Set shoulder and elbow world rotations from upper-arm and forearm directions given
     in the chest frame: ``*_dirs = (upper (F, 3), forearm (F, 3))``."""
     left_axis = chest_R[:, :, 0]
@@ -309,13 +309,13 @@ def _walk(t, body, rng, speed=None, turn_rate=0.0, heading0=0.0, in_place=False,
     _legs(pose, body, pelvis, Rp, feet)
     amp = rng.uniform(0.3, 0.5) if not in_place else 0.12
     swing = amp * np.cos(cyc)  # each arm swings back as its own leg reaches forward
-    _arms(pose, chest, t,
+    _arms(pose, chest,
           (_arm_dir(-swing, 0.1, 1.0), _arm_dir(-swing + 0.25 + 0.25 * np.maximum(-swing, 0), 0.08, 1.0)),
           (_arm_dir(swing, 0.1, -1.0), _arm_dir(swing + 0.25 + 0.25 * np.maximum(swing, 0), 0.08, -1.0)))
     return pose, pelvis
 
 
-def _stand(t, body, rng, pelvis_drop, pelvis_back, lean, feet_lift=None):
+def _stand(t, body, pelvis_drop, pelvis_back, feet_lift=None):
     """Feet planted side by side (optionally lifted (F,)), pelvis lowered/moved back (F,)."""
     F = len(t)
     h = body.height
@@ -336,7 +336,7 @@ def _wave(t, body, rng):
     F = len(t)
     rate = rng.uniform(1.2, 1.8)
     shift = 0.012 * body.height * np.sin(2 * np.pi * 0.25 * t)
-    pelvis, feet, heading = _stand(t, body, rng, np.zeros(F), np.zeros(F), 0.0)
+    pelvis, feet, heading = _stand(t, body, np.zeros(F), np.zeros(F))
     pelvis[:, 0] += shift
     pose = _Pose(F)
     Rp, chest = _trunk(pose, heading, 0.05 * np.sin(2 * np.pi * 0.25 * t), np.zeros(F), 0.03 * np.sin(2 * np.pi * 0.25 * t),
@@ -348,7 +348,7 @@ def _wave(t, body, rng):
                     + raise_s[:, None] * np.array([-0.9, 0.35, 0.25]))
     fore_r = _unit((1 - raise_s)[:, None] * _arm_dir(np.full(F, 0.2), 0.08, -1.0)
                    + raise_s[:, None] * np.stack([-0.1 - 0.45 * wave, np.ones(F), 0.3 * np.ones(F)], -1))
-    _arms(pose, chest, t, (_arm_dir(np.zeros(F), 0.12, 1.0), _arm_dir(np.full(F, 0.25), 0.1, 1.0)), (upper_r, fore_r))
+    _arms(pose, chest, (_arm_dir(np.zeros(F), 0.12, 1.0), _arm_dir(np.full(F, 0.25), 0.1, 1.0)), (upper_r, fore_r))
     return pose, pelvis
 
 
@@ -357,12 +357,12 @@ def _crouch(t, body, rng):
     period = rng.uniform(2.2, 3.0)
     depth = rng.uniform(0.2, 0.26) * body.height
     s = 0.5 - 0.5 * np.cos(2 * np.pi * np.clip(t - 0.3, 0, None) / period)
-    pelvis, feet, heading = _stand(t, body, rng, depth * s, 0.07 * body.height * s, 0.0)
+    pelvis, feet, heading = _stand(t, body, depth * s, 0.07 * body.height * s)
     pose = _Pose(F)
     Rp, chest = _trunk(pose, heading, np.zeros(F), 0.45 * s, np.zeros(F), lean=0.2 * s, head_pitch=-0.1 * s)
     _legs(pose, body, pelvis, Rp, feet)
     flex = 1.3 * s
-    _arms(pose, chest, t, (_arm_dir(flex, 0.1, 1.0), _arm_dir(flex + 0.2, 0.05, 1.0)),
+    _arms(pose, chest, (_arm_dir(flex, 0.1, 1.0), _arm_dir(flex + 0.2, 0.05, 1.0)),
           (_arm_dir(flex, 0.1, -1.0), _arm_dir(flex + 0.2, 0.05, -1.0)))
     return pose, pelvis
 
@@ -382,7 +382,7 @@ def _jump(t, body, rng):
     air = np.clip(u - t_push, 0, flight) * (u < t_land)
     rise = np.where(air > 0, (flight / 2) ** 2 * g / 2 - g / 2 * (air - flight / 2) ** 2, 0.0)
     lift = np.maximum(rise - 0.02 * h, 0)
-    pelvis, feet, heading = _stand(t, body, rng, dip - rise, 0.03 * h * (dip > 0), 0.0, feet_lift=lift)
+    pelvis, feet, heading = _stand(t, body, dip - rise, 0.03 * h * (dip > 0), feet_lift=lift)
     for side in feet:  # toes point down in the air
         ankle, R, ph = feet[side]
         feet[side] = (ankle, np.einsum("fij,fjk->fik", R, _rx(0.6 * np.clip(lift / (0.05 * h), 0, 1))), ph)
@@ -392,7 +392,7 @@ def _jump(t, body, rng):
     _legs(pose, body, pelvis, Rp, feet)
     arm = np.where(u < t_push, -0.8 * crouch, 2.4 * np.clip((u - t_push) / 0.15, 0, 1) * (u < t_land)
                    + 2.4 * (1 - _smooth((u - t_land) / 0.5)) * (u >= t_land))
-    _arms(pose, chest, t, (_arm_dir(arm, 0.15, 1.0), _arm_dir(arm + 0.2, 0.12, 1.0)),
+    _arms(pose, chest, (_arm_dir(arm, 0.15, 1.0), _arm_dir(arm + 0.2, 0.12, 1.0)),
           (_arm_dir(arm, 0.15, -1.0), _arm_dir(arm + 0.2, 0.12, -1.0)))
     return pose, pelvis
 

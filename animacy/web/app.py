@@ -35,6 +35,7 @@ import logging
 import math
 import re
 import time
+from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -132,17 +133,28 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """The FastAPI app; ``settings`` defaults to :class:`Settings`."""
     settings = settings or Settings()
     store = JobStore(settings.jobs_root, settings.job_ttl, settings.workers)
-    app = FastAPI(title="animacy", docs_url=None, redoc_url=None, openapi_url=None)
+
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI):
+        async def sweeper() -> None:  # expired jobs go even when no new job is made
+            while True:
+                await asyncio.sleep(min(60.0, settings.job_ttl / 2))
+                await asyncio.to_thread(store.sweep)
+
+        task = asyncio.create_task(sweeper())
+        try:
+            yield
+        finally:
+            task.cancel()
+            store.close()
+
+    app = FastAPI(title="animacy", docs_url=None, redoc_url=None, openapi_url=None, lifespan=lifespan)
     app.state.settings = settings
     app.state.store = store
     if settings.cors_origins:
         from fastapi.middleware.cors import CORSMiddleware
 
         app.add_middleware(CORSMiddleware, allow_origins=list(settings.cors_origins), allow_methods=["*"], allow_headers=["*"])
-
-    @app.on_event("shutdown")
-    def _shutdown() -> None:
-        store.close()
 
     def job_of(job_id: str) -> Job:
         if not _JOB_ID.match(job_id):

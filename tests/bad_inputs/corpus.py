@@ -244,7 +244,7 @@ def map_unknown(folder: Path) -> Path:
 
 @kind("map with duplicate pairs")
 def map_duplicate(folder: Path) -> Path:
-    return _write(folder, "dup_map.json", '{"pairs": [["left_wrist", "j1"], ["left_wrist", "j1"]], "keyframe": 0}')
+    return _write(folder, "dup_map.json", '{"pairs": [["left_wrist", "tip"], ["left_wrist", "tip"]], "keyframe": 0}')
 
 
 @kind("map that is not JSON")
@@ -325,3 +325,331 @@ def gltf_no_skin(folder: Path) -> Path:
     path = folder / "no_skin.glb"
     trimesh.creation.box().export(path)
     return path
+
+
+# ----------------------------------------------------------------------------- rendered people
+def _performers(count: int, seconds: float, fps: float, spacing: float = 1.0, seed: int = 0):
+    """``count`` mannequins with procedural motions, side by side along x (the middle
+    one 1.5 m nearer the camera, so it is unambiguously the most prominent).
+
+    Returns a list of ``(Mannequin, joints (F, 19, 3))``.
+    """
+    from animacy.capture.schema import schema_positions
+    from animacy.synth.motions import generate_motion
+    from animacy.synth.performer import Appearance, Mannequin
+
+    rng = np.random.default_rng(seed)
+    people = []
+    for k in range(count):
+        motion = generate_motion("wave" if k % 2 == 0 else "crouch", seconds=seconds, fps=fps, seed=seed + k)
+        shift = np.array([(k - (count - 1) / 2) * spacing, 0.0, 1.5 if k == count // 2 else 0.0])
+        people.append((Mannequin(1.7, Appearance.random(rng)), schema_positions(motion) + shift))
+    return people
+
+
+def _render_people(people, size: tuple[int, int], eye=(0.0, 1.0, 6.0), fov: float = 45.0):
+    """Yield ``(camera, (H, W, 3) uint8)`` for each frame of the performers."""
+    from animacy.render import Camera, Lighting, Renderer
+
+    camera = Camera.look_at(np.array(eye), np.array([0.0, 0.9, 0.0]), size[0], size[1], fov_y=fov)
+    frames = len(people[0][1])
+    with Renderer(size[0], size[1]) as renderer:
+        for f in range(frames):
+            image = renderer.render([man.mesh(joints[f]) for man, joints in people], camera, (0.75, 0.78, 0.8), Lighting())
+            yield camera, np.ascontiguousarray(image)
+
+
+def _encode(path: Path, images, fps: float = 30, times=None, display_rotation: int | None = None) -> Path:
+    """H.264 MP4 of ``images``; ``times`` (s, one per image) give variable frame timing;
+    ``display_rotation`` (counter-clockwise degrees) writes a display matrix as phones do."""
+    import av
+    from fractions import Fraction
+
+    with av.open(str(path), "w") as out:
+        stream = None
+        for i, img in enumerate(images):
+            if stream is None:
+                stream = out.add_stream("libx264", rate=fps)
+                stream.height, stream.width = img.shape[:2]
+                stream.pix_fmt = "yuv420p"
+                if display_rotation is not None:
+                    stream.set_display_rotation(display_rotation)
+                if times is not None:
+                    stream.codec_context.time_base = Fraction(1, 1000)
+            frame = av.VideoFrame.from_ndarray(img, format="rgb24")
+            if times is not None:
+                frame.pts, frame.time_base = int(round(times[i] * 1000)), Fraction(1, 1000)
+            for packet in stream.encode(frame):
+                out.mux(packet)
+        for packet in stream.encode():
+            out.mux(packet)
+    return path
+
+
+def truth_pixels(path: Path) -> np.ndarray:
+    """The exact 2D joints ``(F, 19, 2)`` of the performer a rendered kind means to be
+    tracked (written beside it as ``<name>.truth.npy``), in displayed-image pixels."""
+    return np.load(path.with_suffix(".truth.npy"))
+
+
+def _people_clip(path: Path, count: int, size: tuple[int, int], frames: int, fps: float = 30, times=None,
+                 portrait: bool = False, distance: float = 3.6, spacing: float = 0.8) -> Path:
+    """A clip of ``count`` performers seen from ``distance`` m; the middle one's exact
+    2D joints are saved beside it (:func:`truth_pixels`)."""
+    people = _performers(count, seconds=frames / fps, fps=fps, spacing=spacing)
+    people = [(man, joints[:frames]) for man, joints in people]
+    eye = (0.0, 1.0, distance)
+    rendered = list(_render_people(people, size, eye=eye))
+    camera = rendered[0][0]
+    tracked = people[count // 2][1]
+    np.save(path.with_suffix(".truth.npy"), camera.project(tracked.reshape(-1, 3)).reshape(len(tracked), -1, 2))
+    images = [img for _, img in rendered]
+    if portrait:  # stored landscape, turned upright by the display matrix (-90° = 90° clockwise)
+        images = [np.ascontiguousarray(np.rot90(img, k=1)) for img in images]
+    return _encode(path, images, fps=fps, times=times, display_rotation=-90 if portrait else None)
+
+
+@kind("five people")
+def five_people(folder: Path) -> Path:
+    return _people_clip(folder / "five_people.mp4", 5, (640, 360), frames=8, distance=4.5)
+
+
+@kind("five people, far (6 m)")
+def five_people_far(folder: Path) -> Path:
+    # The same five people a little further away (about 150 px tall): each alone is tracked.
+    return _people_clip(folder / "five_people_far.mp4", 5, (640, 360), frames=8, distance=6.0, spacing=1.0)
+
+
+@kind("4K clip")
+def clip_4k(folder: Path) -> Path:
+    return _people_clip(folder / "clip_4k.mp4", 1, (3840, 2160), frames=3)
+
+
+@kind("portrait clip with rotation metadata")
+def portrait_rotated(folder: Path) -> Path:
+    return _people_clip(folder / "portrait.mp4", 1, (360, 640), frames=8, portrait=True)
+
+
+@kind("variable frame rate")
+def variable_frame_rate(folder: Path) -> Path:
+    # Frame intervals alternate 20 ms and 50 ms (a phone dropping frames), 10 frames.
+    times = np.cumsum([0.0] + [0.02 if i % 2 else 0.05 for i in range(9)])
+    return _people_clip(folder / "vfr.mp4", 1, (320, 240), frames=10, times=times)
+
+
+# ----------------------------------------------------------------------------- glTF edits
+def small_rig():
+    """A 2-joint rig: a 40-vertex tube along y, weights blended along its length."""
+    import scipy.sparse as sp
+
+    from animacy.rig import Rig
+    from animacy.skeleton import Skeleton
+
+    angles = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    heights = np.linspace(0.0, 1.0, 5)
+    vertices = np.concatenate([np.c_[0.1 * np.cos(angles), np.full(8, y), 0.1 * np.sin(angles)] for y in heights])
+    faces = [[r * 8 + k, r * 8 + (k + 1) % 8, r * 8 + k + 8] for r in range(4) for k in range(8)]
+    faces += [[r * 8 + (k + 1) % 8, r * 8 + (k + 1) % 8 + 8, r * 8 + k + 8] for r in range(4) for k in range(8)]
+    skeleton = Skeleton(["base", "tip"], np.array([-1, 0]), np.array([[0.0, 0.0, 0.0], [0.0, 0.5, 0.0]]))
+    u = vertices[:, 1]
+    weights = sp.csr_matrix(np.c_[1 - u, u])
+    return Rig(vertices, np.array(faces), skeleton, weights)
+
+
+def _rig_gltf_json(folder: Path) -> dict:
+    """:func:`small_rig` written by our glb writer, as glTF JSON with embedded buffers."""
+    import json
+
+    import pygltflib
+
+    from animacy.io.gltf import write_glb
+
+    glb = folder / ".small_rig.glb"
+    write_glb(glb, small_rig())
+    doc = pygltflib.GLTF2().load(str(glb))
+    glb.unlink()
+    doc.convert_buffers(pygltflib.BufferFormat.DATAURI)
+    return json.loads(doc.to_json())
+
+
+def _add_blob(doc: dict, blob: bytes) -> int:
+    """Append ``blob`` as a new embedded buffer and buffer view; returns the view's index."""
+    import base64
+
+    doc["buffers"].append({"byteLength": len(blob), "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()})
+    doc["bufferViews"].append({"buffer": len(doc["buffers"]) - 1, "byteOffset": 0, "byteLength": len(blob)})
+    return len(doc["bufferViews"]) - 1
+
+
+@kind("glTF with two skins")
+def gltf_two_skins(folder: Path) -> Path:
+    # A second mesh node bound by a second skin whose bind pose disagrees with the first
+    # (tip bound one unit higher): it cannot share one bind pose, so it is dropped with a warning.
+    import json
+
+    doc = _rig_gltf_json(folder)
+    matrices = np.tile(np.eye(4, dtype=np.float32), (2, 1, 1))
+    matrices[1, 1, 3] = -1.5
+    view = _add_blob(doc, matrices.transpose(0, 2, 1).tobytes())  # column-major
+    doc["accessors"].append({"bufferView": view, "componentType": 5126, "count": 2, "type": "MAT4"})
+    doc["skins"].append({"inverseBindMatrices": len(doc["accessors"]) - 1, "joints": list(doc["skins"][0]["joints"])})
+    mesh_node = next(i for i, n in enumerate(doc["nodes"]) if "mesh" in n)
+    doc["nodes"].append({"mesh": doc["nodes"][mesh_node]["mesh"], "skin": 1, "name": "second"})
+    doc["scenes"][doc.get("scene", 0)]["nodes"].append(len(doc["nodes"]) - 1)
+    return _write(folder, "two_skins.gltf", json.dumps(doc))
+
+
+@kind("glTF with sparse accessors")
+def gltf_sparse(folder: Path) -> Path:
+    # POSITION as a sparse accessor on a zero base: every vertex but 0 substituted; vertex 0
+    # is moved to the origin first, so the file means exactly `sparse_expected_vertices`.
+    import json
+
+    doc = _rig_gltf_json(folder)
+    position = doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+    values = small_rig().vertices.astype(np.float32)
+    rows = np.arange(1, len(values), dtype=np.uint32)
+    view = _add_blob(doc, rows.tobytes() + values[1:].tobytes())
+    doc["bufferViews"][view]["byteLength"] = rows.nbytes
+    doc["bufferViews"].append({"buffer": doc["bufferViews"][view]["buffer"], "byteOffset": rows.nbytes,
+                               "byteLength": values[1:].nbytes})
+    accessor = doc["accessors"][position]
+    accessor.pop("bufferView")
+    accessor.pop("byteOffset", None)
+    accessor["min"] = np.minimum(values.min(axis=0), 0).tolist()
+    accessor["sparse"] = {"count": len(rows), "indices": {"bufferView": view, "componentType": 5125},
+                          "values": {"bufferView": view + 1}}
+    return _write(folder, "sparse.gltf", json.dumps(doc))
+
+
+def sparse_expected_vertices() -> np.ndarray:
+    """The vertices ``(40, 3)`` the sparse-accessor kind describes (vertex 0 at the origin)."""
+    vertices = small_rig().vertices.copy()
+    vertices[0] = 0.0
+    return vertices
+
+
+# ----------------------------------------------------------------------------- more files users bring
+@kind("missing file")
+def missing_file(folder: Path) -> Path:
+    return folder / "not_there.obj"
+
+
+@kind("folder instead of a file")
+def folder_input(folder: Path) -> Path:
+    path = folder / "a_folder.obj"
+    path.mkdir(exist_ok=True)
+    return path
+
+
+@kind("unknown suffix")
+def unknown_suffix(folder: Path) -> Path:
+    return _write(folder, "model.xyz", "v 0 0 0\n")
+
+
+@kind("UTF-16 obj")
+def utf16_obj(folder: Path) -> Path:
+    return _write(folder, "utf16.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n".encode("utf-16"))
+
+
+@kind("random bytes .ply")
+def random_ply(folder: Path) -> Path:
+    return _write(folder, "noise.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 99999999\n" + _random_bytes(seed=4))
+
+
+@kind("BVH nested 5000 levels deep")
+def bvh_deep(folder: Path) -> Path:
+    depth = 5000
+    lines = ["HIERARCHY", "ROOT j0", "{", "OFFSET 0 0 0", "CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation"]
+    for i in range(1, depth):
+        lines += [f"JOINT j{i}", "{", "OFFSET 0 0.01 0", "CHANNELS 3 Zrotation Yrotation Xrotation"]
+    lines += ["End Site", "{", "OFFSET 0 0.01 0", "}"] + ["}"] * depth
+    values = " ".join(["0"] * (6 + 3 * (depth - 1)))
+    return _write(folder, "deep.bvh", "\n".join(lines) + f"\nMOTION\nFrames: 1\nFrame Time: 0.033\n{values}\n")
+
+
+@kind("BVH claiming a billion frames")
+def bvh_billion(folder: Path) -> Path:
+    return _write(folder, "billion.bvh", _BVH_HEAD + "MOTION\nFrames: 1000000000\nFrame Time: 0.033\n0 0 0 0 0 0 1 2 3\n")
+
+
+@kind("BVH with zero frame time")
+def bvh_zero_time(folder: Path) -> Path:
+    return _write(folder, "zero_time.bvh", _BVH_HEAD + "MOTION\nFrames: 1\nFrame Time: 0\n0 0 0 0 0 0 1 2 3\n")
+
+
+@kind("TGF with a bone out of range")
+def tgf_out_of_range(folder: Path) -> Path:
+    return _write(folder, "bad_bone.tgf", "1 0 0 0\n2 0 1 0\n#\n1 2\n2 9\n#\n")
+
+
+@kind("skeleton JSON that is a list")
+def skeleton_json_list(folder: Path) -> Path:
+    return _write(folder, "list_skeleton.json", "[1, 2, 3]")
+
+
+@kind("tracking JSON truncated")
+def tracking_truncated(folder: Path) -> Path:
+    return _write(folder, "truncated_track.json", '{"fps": 30, "width": 640, "height": 480, "joints": ["pelvis"], "frames": [{"time": 0,')
+
+
+@kind("tracking JSON with wrong shapes")
+def tracking_wrong_shapes(folder: Path) -> Path:
+    import json
+
+    from animacy.human import JOINTS
+
+    frame = {"time": 0.0, "detected": True, "keypoints2d": [[1.0, 2.0]] * 3}
+    return _write(folder, "shapes_track.json", json.dumps({"fps": 30, "width": 640, "height": 480, "joints": list(JOINTS), "frames": [frame]}))
+
+
+@kind("video with only an audio stream")
+def audio_only(folder: Path) -> Path:
+    import av
+
+    path = folder / "audio_only.mp4"
+    with av.open(str(path), "w") as out:
+        stream = out.add_stream("aac", rate=8000)
+        samples = np.zeros((1, 1024), np.float32)
+        for i in range(8):
+            frame = av.AudioFrame.from_ndarray(samples, format="fltp", layout="mono")
+            frame.sample_rate, frame.pts = 8000, i * 1024
+            for packet in stream.encode(frame):
+                out.mux(packet)
+        for packet in stream.encode():
+            out.mux(packet)
+    return path
+
+
+# ----------------------------------------------------------------------------- good companions
+def good_motion(folder: Path) -> Path:
+    """A valid 1-second human motion (``wave``, schema skeleton) as BVH."""
+    from animacy.io.bvh import write_bvh
+    from animacy.synth.motions import generate_motion
+
+    path = folder / "good_motion.bvh"
+    write_bvh(generate_motion("wave", seconds=1.0, fps=30), path)
+    return path
+
+
+def good_character(folder: Path) -> Path:
+    """:func:`small_rig` as a skinned ``.glb`` (joints ``base`` and ``tip``)."""
+    from animacy.io.gltf import write_glb
+
+    path = folder / "good_character.glb"
+    write_glb(path, small_rig())
+    return path
+
+
+def good_mesh(folder: Path) -> Path:
+    """A closed capsule standing on y (1.0 m tall), as OBJ."""
+    import trimesh
+
+    capsule = trimesh.creation.capsule(height=0.8, radius=0.1, count=[16, 8])
+    capsule.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
+    return _obj(folder, "good_capsule.obj", capsule.vertices, capsule.faces)
+
+
+def good_map(folder: Path) -> Path:
+    """A valid map for :func:`good_character`."""
+    return _write(folder, "good_map.json", '{"pairs": [["left_wrist", "tip"]], "keyframe": 0}')
