@@ -374,7 +374,12 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         track, human = lift_track(track, height)
         note[0] = f"{human.num_frames} frames, 3D"
     with log.stage("skeleton", console) as note:
-        skeleton = extract_skeleton(vertices, faces)
+        try:
+            skeleton = extract_skeleton(vertices, faces)
+        except InputError as err:
+            if err.source != "mesh" or mesh_arrays is not None:
+                raise
+            raise InputError(mesh, err.problem) from None  # name the user's file
         note[0] = f"{skeleton.num_joints} joints"
     with log.stage("skin", console) as note:
         weights = bone_heat_weights(vertices, faces, skeleton)

@@ -39,7 +39,8 @@ from animacy.eval.skeleton import drop_duplicate_joints  # noqa: E402
 from animacy.io.bvh import read_bvh  # noqa: E402
 from animacy.io.rignet import read_rig_txt  # noqa: E402
 from animacy.retarget.chains import detect_chains, propose_map  # noqa: E402
-from animacy.retarget.transfer import bone_direction_errors, heading, plan_transfer, retarget  # noqa: E402
+from animacy import rotations  # noqa: E402
+from animacy.retarget.transfer import yaw_rotation, bone_direction_errors, heading, plan_transfer, retarget  # noqa: E402
 from animacy.rig import Rig, Skinner, deform  # noqa: E402
 
 IDS = ["17364", "8210", "8330", "15446", "2982", "3318", "8338", "1347", "17872", "8184", "9000", "11814"]
@@ -196,15 +197,15 @@ def pipeline() -> None:
     print(f"| **animate wall-clock** | {wall:.2f} | target ≤ 15 s on 2 cores |")
 
     print("\n## Whole pipeline vs ground truth (synthetic clip → track → lift → retarget)")
-    print("| rig | body | bone err mean / median / p90 (°) |")
-    print("|---|---|---|")
+    print("| rig | body | bone err mean / median / p90 (°), world | same, heading change removed |")
+    print("|---|---|---|---|")
     lifted = res["human"]
     gt_pos = truth.world_positions()
     human_err, heading_err = human_errors(gt_pos, lifted.world_positions())
-    print(f"| (performer itself: lifted vs truth, each in its heading frame) | human | "
+    print(f"| (performer itself: lifted vs truth, each in its heading frame) | human | | "
           f"{human_err.mean():.1f} / {np.median(human_err):.1f} / {np.percentile(human_err, 90):.1f} |")
     print(f"| (performer heading change: lifted vs truth) | human | {np.abs(heading_err).mean():.1f} / "
-          f"{np.median(np.abs(heading_err)):.1f} / {np.percentile(np.abs(heading_err), 90):.1f} |")
+          f"{np.median(np.abs(heading_err)):.1f} / {np.percentile(np.abs(heading_err), 90):.1f} | |")
     previews = {"17364": "humanoid", "15446": "quadruped", "9000": "butterfly"}
     for ident in IDS:
         skeleton, weights, verts, tris = character(ident)
@@ -217,9 +218,13 @@ def pipeline() -> None:
         da = np.stack([pa[:, l.child] - pa[:, l.owner] for l in links], axis=1)
         db = np.stack([pb[:, l.child] - pb[:, l.owner] for l in links], axis=1)
         n = min(len(da), len(db))
-        cos = np.sum(da[:n] * db[:n], -1) / (np.linalg.norm(da[:n], axis=-1) * np.linalg.norm(db[:n], axis=-1))
-        ang = np.degrees(np.arccos(np.clip(cos, -1, 1)))
-        print(f"| {ident} | {chains.body} | {ang.mean():.1f} / {np.median(ang):.1f} / {np.percentile(ang, 90):.1f} |")
+        ang = angles(da[:n], db[:n])
+        # The same with each result turned back by its performer's heading change.
+        ha, hb = heading(gt_pos)[:n], heading(lifted.world_positions())[:n]
+        turned = angles(rotations.apply(yaw_rotation(-(ha - ha[0]))[:, None], da[:n]),
+                        rotations.apply(yaw_rotation(-(hb - hb[0]))[:, None], db[:n]))
+        print(f"| {ident} | {chains.body} | {ang.mean():.1f} / {np.median(ang):.1f} / {np.percentile(ang, 90):.1f} "
+              f"| {turned.mean():.1f} / {np.median(turned):.1f} / {np.percentile(turned, 90):.1f} |")
         if ident in previews:
             rig = Rig(verts, tris, skeleton, weights)
             path = OUT / f"preview_{previews[ident]}.mp4"
@@ -228,24 +233,28 @@ def pipeline() -> None:
     print(f"previews and frames in {OUT}")
 
 
+def angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angles (°) between direction arrays ``(..., 3)``."""
+    cos = np.sum(a * b, -1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
+    return np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+
 def human_errors(truth: np.ndarray, lifted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame, per-bone angle (°) between truth and lifted schema bones, each pose turned
     to face +z by its own heading; and the difference of heading changes since frame 0 (°)."""
-    from animacy import human, rotations
-    from animacy.retarget.transfer import _yaw
+    from animacy import human
 
     def facing(p):
-        return rotations.apply(_yaw(-heading(p))[:, None], p - p[:, :1])
+        return rotations.apply(yaw_rotation(-heading(p))[:, None], p - p[:, :1])
 
     child = np.flatnonzero(human.PARENTS >= 0)
     a, b = facing(truth), facing(lifted)
     n = min(len(a), len(b))
     da = a[:n, child] - a[:n, human.PARENTS[child]]
     db = b[:n, child] - b[:n, human.PARENTS[child]]
-    cos = np.sum(da * db, -1) / (np.linalg.norm(da, axis=-1) * np.linalg.norm(db, axis=-1))
     pa, pb = heading(truth)[:n], heading(lifted)[:n]
     turn = np.degrees(np.angle(np.exp(1j * ((pb - pb[0]) - (pa - pa[0])))))
-    return np.degrees(np.arccos(np.clip(cos, -1, 1))), turn
+    return angles(da, db), turn
 
 
 def save_frames(video: Path, stem: Path, indices: list[int]) -> None:

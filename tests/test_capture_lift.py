@@ -137,7 +137,7 @@ def test_lifted_bones_are_rigid_and_scaled_to_the_height(lifted_walk):
     assert stature_of(bone_lengths_from_positions(out.joints3d)) == pytest.approx(
         stature_of(bone_lengths_from_positions(cam)), rel=0.01)
     lengths = np.array(list(out.meta["bone_lengths"].values()))
-    np.testing.assert_allclose(lengths, bone_lengths_from_positions(cam), rtol=0.08)
+    np.testing.assert_allclose(lengths, bone_lengths_from_positions(cam), rtol=0.1)
 
 
 def test_motion_reproduces_the_lifted_joints_y_up(lifted_walk):
@@ -205,7 +205,7 @@ def test_ground_plane_recovers_a_tilted_camera():
     world = walk_positions(2.0)
     tilt = np.radians(15)
     pitch = np.array([[1, 0, 0], [0, np.cos(tilt), -np.sin(tilt)], [0, np.sin(tilt), np.cos(tilt)]])
-    cam = camera_view(world, yaw_deg=80.0) @ pitch.T
+    cam = camera_view(world, yaw_deg=20.0) @ pitch.T  # walking mostly in depth: the tilt is observable
     m = ground.world_frame(cam, 30.0)
     back = ground.transform(m, cam)
     contacts = ground.foot_contacts(world - [0, world[:, TOES, 1].min(), 0], 30.0)

@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 class Case:
     """One row: ``argv`` may use ``{in}`` (the kind's file), ``{out}`` (an empty folder for
     outputs) and the good companions ``{motion}``, ``{character}``, ``{mesh}``,
-    ``{skeleton}``, ``{map}``."""
+    ``{skeleton}``, ``{map}``, ``{video}`` (one person, 10 frames)."""
 
     kind: str
     argv: tuple[str, ...]
@@ -93,6 +93,15 @@ def rig_out(min_joints: int = 2):
         slack = 0.05 * np.max(high - low)
         assert np.all(skeleton.rest_positions >= low - slack) and np.all(skeleton.rest_positions <= high + slack)
     return check
+
+
+def skin_out(out: Path, src: Path, _run) -> None:
+    from animacy.io.mesh import load_mesh
+    from animacy.io.rignet import read_rig_txt
+
+    vertices, _ = load_mesh(src)
+    _, weights = read_rig_txt(out / "rig.txt", num_vertices=len(vertices))
+    np.testing.assert_allclose(np.asarray(weights.sum(axis=1)).ravel(), 1.0, atol=1e-3)
 
 
 def track_out(frames: int, detected_at_least: int = 0, size: tuple[int, int] | None = None,
@@ -158,7 +167,7 @@ RETARGET_MOTION = ("retarget", "{in}", "{character}", "-o", "{out}/anim.glb", "-
 RETARGET_CHARACTER = ("retarget", "{motion}", "{in}", "-o", "{out}/anim.glb")
 RETARGET_MAP = ("retarget", "{motion}", "{character}", "-o", "{out}/anim.glb", "--map", "{in}")
 ANIMATE_VIDEO = ("animate", "{in}", "{mesh}", "-o", "{out}/anim.glb")
-ANIMATE_MESH = ("animate", "{motion}", "{in}", "-o", "{out}/anim.glb")  # the mesh is checked before the video
+ANIMATE_MESH = ("animate", "{video}", "{in}", "-o", "{out}/anim.glb")
 SYNTH = ("synth", "{in}", "-o", "{out}/clip", "--size", "64x48")
 
 FAR_FIVE = ("the tracker loses a ~150 px tall person among four others (1/8 frames, on the wrong person), "
@@ -210,6 +219,9 @@ CASES = [
     Case("mesh with out-of-range face indices", RIG, "error"),
     Case("single triangle", CONVERT_PLY, "ok", same_mesh("mesh.ply")),
     Case("single triangle", RIG, "error"),
+    Case("mesh whose faces are all zero-area", RIG, "error"),
+    Case("mesh whose faces are all zero-area", SKIN_MESH, "ok", skin_out),
+    Case("mesh whose faces are all zero-area", ANIMATE_MESH, "error", after_work=True),
     Case("point cloud with no faces", CONVERT_PLY, "error"),
     Case("point cloud with no faces", RIG, "error"),
     Case("non-numeric obj", CONVERT_PLY, "error"),
@@ -283,6 +295,7 @@ class Runner:
         skeleton = companions / "capsule_rig.txt"
         skeleton.write_text("joints base 0 0.1 0\njoints tip 0 0.6 0\nroot base\nhier base tip\n")
         self.fill = {
+            "video": str(self.make("variable frame rate")),
             "motion": str(corpus.good_motion(companions)),
             "character": str(corpus.good_character(companions)),
             "mesh": str(corpus.good_mesh(companions)),

@@ -192,3 +192,28 @@ def test_foot_locking_reduces_planted_foot_slide(data_dir, walk):
     step = np.linalg.norm(np.diff(pos[..., [0, 2]], axis=0), axis=-1)
     planted = (contacts[1:, columns] & contacts[:-1, columns])
     assert np.max(step[single[:, None] & planted]) < 1e-9
+
+
+def test_retarget_command_writes_animated_glb_and_bvh(data_dir, tmp_path):
+    from animacy.cli import main
+    from animacy.io.bvh import read_bvh as read_motion
+    from animacy.io.gltf import read_gltf
+
+    rignet = data_dir / "rignet"
+    out, bvh, written_map = tmp_path / "fox.glb", tmp_path / "fox.bvh", tmp_path / "map.json"
+    code = main(["retarget", str(data_dir / "mocap" / "cmu_131_02_scaled.bvh"), str(rignet / "2982_ori.obj"),
+                 "--rig", str(rignet / "2982_ori_rig.txt"), "-o", str(out), "--bvh", str(bvh),
+                 "--write-map", str(written_map)])
+    assert code == 0
+    rig, clips = read_gltf(out)
+    (motion,) = clips.values()
+    source = read_motion(data_dir / "mocap" / "cmu_131_02_scaled.bvh")
+    assert motion.num_frames == source.num_frames and motion.fps == pytest.approx(source.fps)
+    assert np.all(np.isfinite(motion.world_positions()))
+    assert read_motion(bvh).num_frames == source.num_frames
+    pairs, _ = read_map(written_map, rig.skeleton)
+    assert {h for h, _ in pairs} >= {"left_wrist", "right_wrist", "left_foot", "right_foot"}
+    # A mesh without --rig is refused in one line (exit code 2), leaving no file behind.
+    assert main(["retarget", str(data_dir / "mocap" / "cmu_131_02_scaled.bvh"), str(rignet / "2982_ori.obj"),
+                 "-o", str(tmp_path / "no.glb")]) == 2
+    assert not (tmp_path / "no.glb").exists()

@@ -135,6 +135,8 @@ def test_bad_input_raises_input_error():
         extract_skeleton(box.vertices, box.faces, method="nonsense")
     with pytest.raises(InputError):
         extract_skeleton(box.vertices, box.faces + 100)
+    with pytest.raises(InputError, match="no parameter"):
+        extract_skeleton(box.vertices, box.faces, n_regions=10)  # a paper-method parameter
 
 
 # ---------------------------------------------------------------- metrics on hand-checked cases
@@ -228,6 +230,53 @@ def test_rig_command_writes_skinned_txt_and_json(tmp_path, data_dir):
     assert (tmp_path / "rig.json").stat().st_size > 0
 
 
+def test_rig_command_writes_a_skinned_glb(tmp_path, data_dir):
+    from animacy.io.gltf import read_gltf
+
+    out = tmp_path / "rig.glb"
+    assert main(["rig", str(data_dir / "rignet" / "8184_ori.obj"), "-o", str(out)]) == 0
+    rig, clips = read_gltf(out)
+    assert rig.skeleton.num_joints >= 2 and not clips
+    np.testing.assert_allclose(np.asarray(rig.weights.sum(axis=1)).ravel(), 1.0, atol=1e-4)
+
+
 def test_rig_command_rejects_bad_suffix(tmp_path, data_dir):
     assert main(["rig", str(data_dir / "rignet" / "8184_ori.obj"), "-o", str(tmp_path / "rig.abc")]) == 2
     assert not (tmp_path / "rig.abc").exists()
+
+
+# ---------------------------------------------------------------- building blocks
+def test_narrow_points_finds_the_waist_of_a_chain():
+    from animacy.rigging.skeleton_extraction import narrow_points
+
+    # A 21-node chain whose radius dips at node 10 (an elbow), plus a flat stretch.
+    edges = np.stack([np.arange(20), np.arange(1, 21)], axis=1)
+    radius = np.full(21, 4.0)
+    radius[7:14] = [3.6, 3.2, 2.8, 2.5, 2.8, 3.2, 3.6]
+    assert narrow_points(edges, radius, window=6, prominence=0.3).tolist() == [10]
+    assert narrow_points(edges, np.full(21, 4.0), window=6, prominence=0.3).size == 0
+
+
+def test_pull_inside_moves_only_outside_points():
+    from animacy.rigging.skeleton_extraction import pull_inside
+
+    box = trimesh.creation.box(extents=(2, 2, 2))
+    points = np.array([[0.0, 0, 0], [1.5, 0, 0], [0, -3, 0]])
+    moved = pull_inside(box.vertices, box.faces, points, depth=0.1)
+    np.testing.assert_allclose(moved[0], [0, 0, 0])
+    np.testing.assert_allclose(moved[1], [0.9, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(moved[2], [0, -0.9, 0], atol=1e-9)
+
+
+def test_very_large_mesh_is_clustered_then_decimated(stick_figure):
+    from animacy.rigging.skeleton_extraction import reduce_mesh
+
+    vertices, faces = stick_figure
+    dense_v, dense_f = trimesh.remesh.subdivide(vertices, faces)
+    dense_v, dense_f = trimesh.remesh.subdivide(dense_v, dense_f)
+    small_v, small_f = reduce_mesh(dense_v, dense_f, max_faces=1500)  # > 4× over: clustering path
+    assert 500 < len(small_f) <= 1600
+    skeleton = extract_skeleton(dense_v, dense_f, max_faces=1500)
+    _check_valid(skeleton, vertices, faces)
+    near_tip = np.linalg.norm(skeleton.rest_positions[None] - TIPS[:, None], axis=-1).min(axis=1)
+    assert np.all(near_tip < 0.25), near_tip

@@ -116,6 +116,9 @@ def test_cors_off_by_default(client):
 
 def test_bad_skeleton_and_map_are_rejected(client):
     job = new_job(client)
+    assert client.post(f"/api/jobs/{job}/example", json={"mesh": "../../etc/passwd"}).status_code == 400
+    assert client.post(f"/api/jobs/{job}/example", json={"video": "nope"}).status_code == 400
+    assert client.post(f"/api/jobs/{job}/example", content=b"[1, 2]").status_code == 400
     assert client.put(f"/api/jobs/{job}/map", json={"pairs": [["head", "j1"]]}).status_code == 400
     assert client.put(f"/api/jobs/{job}/skeleton", json={"joints": []}).status_code in (400, 409)
     assert client.post(f"/api/jobs/{job}/start").status_code == 400
@@ -221,3 +224,40 @@ def test_full_run_upload_rig_map_preview_export(client, performer_clip, tmp_path
     rig2 = client.get(f"/api/jobs/{job}/rig").json()
     assert removed not in [j["name"] for j in rig2["skeleton"]["joints"]]
     assert all(c != removed for _, c in client.get(f"/api/jobs/{job}/map").json()["pairs"])
+
+
+@pytest.mark.slow
+def test_built_in_examples_run(client):
+    job = new_job(client)
+    assert client.post(f"/api/jobs/{job}/example", json={"video": "walk", "mesh": "creature"}).status_code == 200
+    assert client.post(f"/api/jobs/{job}/start").status_code == 200
+    status = _wait(client, job, lambda s: s["motion_ready"])
+    assert status["frames"] == 90
+    assert client.get(f"/api/jobs/{job}/export/glb").content[:4] == b"glTF"
+
+
+def test_concurrent_jobs_keep_their_own_results(client, performer_clip, tmp_path):
+    """Two jobs rigging at once (a creature and the same creature twice as big) each get
+    the skeleton of their own mesh."""
+    from animacy.io.mesh import save_mesh
+    from animacy.retarget.creature import make_creature
+
+    client.app.state.settings.max_upload_bytes = 50 * 1024 * 1024
+    vertices, faces = make_creature()
+    jobs = {}
+    for scale in (1.0, 2.0):
+        path = tmp_path / f"creature_{scale:g}.obj"
+        save_mesh(path, vertices * scale, faces)
+        job = new_job(client)
+        assert client.put(f"/api/jobs/{job}/mesh", content=path.read_bytes()).status_code == 200
+        assert client.put(f"/api/jobs/{job}/video", content=performer_clip.read_bytes()).status_code == 200
+        jobs[scale] = job
+    for job in jobs.values():
+        assert client.post(f"/api/jobs/{job}/start").status_code == 200
+    heights = {}
+    for scale, job in jobs.items():
+        _wait(client, job, lambda s: s["rig_ready"])
+        joints = client.get(f"/api/jobs/{job}/rig").json()["skeleton"]["joints"]
+        heights[scale] = np.ptp([j["position"][1] for j in joints])
+    assert heights[2.0] == pytest.approx(2 * heights[1.0], rel=0.05)
+    assert client.get(f"/api/jobs/{jobs[1.0]}/character.glb").content != client.get(f"/api/jobs/{jobs[2.0]}/character.glb").content

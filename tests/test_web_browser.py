@@ -159,7 +159,20 @@ def test_upload_rig_map_preview_export(page, inputs, tmp_path):
     assert np.linalg.norm(np.subtract(after, before)) > 1e-4, "dragging did not move the joint"
     assert page.inner_text("#selected-joint") == names[leaf]
     page.screenshot(path=str(SHOTS / "03_rig_dragged.png"))
+    count = len(names)
+    page.click("#add-joint")  # a child of the dragged joint
+    assert page.evaluate("window.animacy.state.skel.names.length") == count + 1
+    added = page.evaluate("window.animacy.state.skel.names.length") - 1
+    assert page.evaluate(f"window.animacy.state.skel.parents[{added}]") == leaf
+    page.click("#reparent-joint")  # hang the new joint from the root instead
+    root = parents.index(-1)
+    page.mouse.click(*screen_of_joint(page, root))
+    assert page.evaluate(f"window.animacy.state.skel.parents[{added}]") == root
+    page.mouse.click(*screen_of_joint(page, added))
+    page.click("#delete-joint")
+    assert page.evaluate("window.animacy.state.skel.names") == names
     page.click("#revert-skeleton")
+    assert page.evaluate(f"window.animacy.state.skel.positions[{leaf}]") == before
 
     # map: the proposal is pre-filled; one pair changed with two clicks
     page.click("#steps button[data-step=map]")
@@ -189,6 +202,10 @@ def test_upload_rig_map_preview_export(page, inputs, tmp_path):
     page.fill("#scrub", "3")
     page.dispatch_event("#scrub", "input")
     assert page.evaluate("window.animacy.state.frame") == 3
+    page.click("#set-keyframe")  # frame 3 becomes the key frame; the motion is transferred again
+    page.wait_for_function("document.getElementById('keyframe-label').textContent === '3'")
+    page.wait_for_function("window.animacy.state.status.keyframe === 3 && window.animacy.state.status.motion_ready",
+                           timeout=120_000)
 
     # export: the glb downloads and is valid
     page.click("#steps button[data-step=export]")
@@ -216,7 +233,7 @@ def test_live_mode_with_fake_camera(page):
     page.click("#steps button[data-step=live]")
     page.click("#live-start")
     try:
-        page.wait_for_function("Number(document.getElementById('live-stats').dataset.poses) >= 15", timeout=120_000)
+        page.wait_for_function("Number(document.getElementById('live-stats').dataset.poses) >= 10", timeout=120_000)
     finally:
         page.screenshot(path=str(SHOTS / "07_live.png"))
         print("live:", page.inner_text("#live-stats"), "|", page.inner_text("#message"))

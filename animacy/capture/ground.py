@@ -21,7 +21,7 @@ def transform(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.asarray(points) @ matrix[:3, :3].T + matrix[:3, 3]
 
 
-def fit_ground_plane(points: np.ndarray, up_hint: np.ndarray, regularisation: float = 0.02) -> tuple[np.ndarray, float]:
+def fit_ground_plane(points: np.ndarray, up_hint: np.ndarray, regularisation: float = 0.15) -> tuple[np.ndarray, float]:
     """Plane ``n · p = d`` through foot points on the ground.
 
     Parameters
@@ -31,9 +31,10 @@ def fit_ground_plane(points: np.ndarray, up_hint: np.ndarray, regularisation: fl
     up_hint : (3,) float
         Expected up direction; the normal leans towards it when the points do not span
         a plane (e.g. a walk along a straight line).
-    regularisation : float, default 0.02
-        Metres; how strongly the normal is kept near ``up_hint`` (a spread of this size
-        across the plane outweighs it).
+    regularisation : float, default 0.15
+        Metres; how strongly the normal is kept near ``up_hint``: the points must rise
+        consistently by more than this across their spread to tilt the plane (monocular
+        depth errors of feet are of the order of 0.1 m).
 
     Returns
     -------
@@ -50,8 +51,21 @@ def fit_ground_plane(points: np.ndarray, up_hint: np.ndarray, regularisation: fl
     return normal, float(normal @ centre)
 
 
-def foot_contacts(world: np.ndarray, fps: float, height_tolerance: float = 0.06,
-                  speed_tolerance: float = 0.5, min_duration: float = 0.06) -> np.ndarray:
+def _speed(points: np.ndarray, fps: float, reach: int = 2) -> np.ndarray:
+    """Speed ``(F,)`` of a trajectory ``(F, D)`` by central differences over ``±reach``
+    frames (so per-frame jitter averages out)."""
+    frames = len(points)
+    if frames < 2:
+        return np.zeros(frames)
+    idx = np.arange(frames)
+    ahead, behind = np.minimum(idx + reach, frames - 1), np.maximum(idx - reach, 0)
+    return np.linalg.norm(points[ahead] - points[behind], axis=-1) / (ahead - behind) * fps
+
+
+def foot_contacts(world: np.ndarray, fps: float, keypoints2d: np.ndarray | None = None,
+                  height_tolerance: float = 0.06, speed_tolerance: float = 0.5,
+                  image_height_tolerance: float = 0.25, image_speed_tolerance: float = 0.3,
+                  min_duration: float = 0.06) -> np.ndarray:
     """Which feet are planted in each frame.
 
     Parameters
@@ -59,12 +73,20 @@ def foot_contacts(world: np.ndarray, fps: float, height_tolerance: float = 0.06,
     world : (F, 19, 3) float
         Schema joints, y-up, ground at y = 0, metres.
     fps : float
+    keypoints2d : (F, 19, 2+) float, optional
+        The image keypoints (a static camera). When given, a foot is planted when it is
+        still *in the image* (far more reliable than monocular 3D, whose depth jitters)
+        and roughly low; otherwise when it is low and still in 3D.
     height_tolerance : float, default 0.06
-        A foot is low when its toe tip or ankle is within this of its lowest level
-        (the ankle's lowest level, not zero, so ankle height is allowed for).
+        3D test: a foot is low when its toe tip or ankle is within this (metres) of its
+        lowest level (the ankle's lowest level, not zero, so ankle height is allowed for).
     speed_tolerance : float, default 0.5
-        Horizontal speed (m/s) of the foot (mean of ankle and toe tip) below which a low
-        foot is planted.
+        3D test: horizontal speed (m/s) of the foot (mean of ankle and toe tip) below
+        which a low foot is planted.
+    image_height_tolerance : float, default 0.25
+        Image test: the looser lowness bound (metres) used with the image speed.
+    image_speed_tolerance : float, default 0.3
+        Image test: speed of the foot in the image, in person-heights per second.
     min_duration : float, default 0.06
         Contacts and gaps shorter than this (seconds) are removed / filled.
 
@@ -75,18 +97,22 @@ def foot_contacts(world: np.ndarray, fps: float, height_tolerance: float = 0.06,
     """
     frames = len(world)
     out = np.zeros((frames, 2), bool)
+    if keypoints2d is not None:
+        kp = np.asarray(keypoints2d, dtype=float)[..., :2]
+        span = np.nanmax(kp[..., 1], axis=1) - np.nanmin(kp[..., 1], axis=1)
+        person_px = float(np.nanmedian(span)) if np.isfinite(span).any() else 1.0
     for side in range(2):
         toe, ankle = world[:, _TOES[side]], world[:, _ANKLES[side]]
-        ankle_floor = np.percentile(ankle[:, 1], 5)
-        low = (toe[:, 1] < height_tolerance) | (ankle[:, 1] - ankle_floor < height_tolerance)
-        foot = 0.5 * (toe + ankle)
-        speed = np.zeros(frames)
-        if frames > 1:
-            step = np.linalg.norm(np.diff(foot[:, [0, 2]], axis=0), axis=1) * fps
-            speed[1:] = step
-            speed[:-1] = np.minimum(speed[:-1], step) if frames > 2 else step
-            speed[0] = step[0]
-        out[:, side] = _clean(low & (speed < speed_tolerance), max(int(round(min_duration * fps)), 1))
+        above = np.minimum(toe[:, 1], ankle[:, 1] - np.percentile(ankle[:, 1], 5))
+        if keypoints2d is None:
+            still = _speed(0.5 * (toe + ankle)[:, [0, 2]], fps) < speed_tolerance
+            low = above < height_tolerance
+        else:
+            foot_px = 0.5 * (kp[:, _TOES[side]] + kp[:, _ANKLES[side]])
+            with np.errstate(invalid="ignore"):
+                still = _speed(foot_px, fps) / max(person_px, 1.0) < image_speed_tolerance
+            low = above < image_height_tolerance
+        out[:, side] = _clean(low & still, max(int(round(min_duration * fps)), 1))
     return out
 
 
@@ -107,7 +133,7 @@ def _clean(mask: np.ndarray, shortest: int) -> np.ndarray:
     return out
 
 
-def world_frame(camera_joints: np.ndarray, fps: float) -> np.ndarray:
+def world_frame(camera_joints: np.ndarray, fps: float, keypoints2d: np.ndarray | None = None) -> np.ndarray:
     """4×4 transform from camera coordinates to the y-up world on the ground plane.
 
     Parameters
@@ -115,6 +141,8 @@ def world_frame(camera_joints: np.ndarray, fps: float) -> np.ndarray:
     camera_joints : (F, 19, 3) float
         Schema joints in camera coordinates.
     fps : float
+    keypoints2d : (F, 19, 2+) float, optional
+        Image keypoints, for :func:`foot_contacts`.
 
     Returns
     -------
@@ -129,7 +157,7 @@ def world_frame(camera_joints: np.ndarray, fps: float) -> np.ndarray:
     offset = float(np.percentile(heights, 5))
     for _ in range(2):
         world = transform(_frame_matrix(normal, offset, camera_joints), camera_joints)
-        pts = camera_joints[:, _TOES][foot_contacts(world, fps)]
+        pts = camera_joints[:, _TOES][foot_contacts(world, fps, keypoints2d)]
         if len(pts) < 3:
             pts = toes[heights <= np.percentile(heights, 20)]
         normal, offset = fit_ground_plane(pts, up_hint)

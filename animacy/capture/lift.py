@@ -3,34 +3,45 @@
 :func:`lift_track` estimates, for one tracked person,
 
 * the camera focal length (principal point at the image centre unless the track's
-  ``meta["camera"]`` gives ``fx``/``fy``/``cx``/``cy``),
+  ``meta["camera"]`` gives ``fx``/``cx``/``cy``, in which case they are kept),
 * nine bone lengths shared by all frames (:data:`~animacy.capture.rotations_from_joints.BONE_NAMES`),
   scaled so the person is ``height`` metres tall,
 * the 19 schema joints of every frame in camera coordinates,
 
-by sparse nonlinear least squares (:func:`scipy.optimize.least_squares`, trust-region
-reflective with LSMR on an analytic sparse Jacobian). Residuals, each divided by its
-standard deviation (the ``sigma_*`` parameters):
+by sparse nonlinear least squares with an analytic sparse Jacobian (its sparsity
+pattern: each frame's residuals touch only that frame's joints, the acceleration term
+three consecutive frames, and only in the calibration pass the focal length and bone
+lengths). Residuals, each divided by its standard deviation (the ``sigma_*`` fields of
+:class:`LiftParams`):
 
-* reprojection of every joint, weighted by the square root of its 2D confidence;
+* reprojection of every joint, weighted by the square root of its 2D confidence, with a
+  Huber-like robust weight;
 * bone lengths (left and right share one length);
 * the hip and shoulder lines perpendicular to the spine (the rigid T-pose skeleton the
   motion is expressed on cannot represent anything else);
 * joint limits: knees bend backwards only, elbows do not bend the wrong way, elbows,
   wrists and knees stay out of the torso (a capsule around pelvis → neck);
-* temporal smoothness: the acceleration ``X[t-1] - 2 X[t] + X[t+1]`` of every joint;
-* MediaPipe's world landmarks (``track.detector3d``, rescaled to the estimated bones)
-  as initialisation and a weak prior on the pelvis-relative pose.
+* temporal smoothness: the acceleration ``X[t-1] - 2 X[t] + X[t+1]`` of the
+  pelvis-relative joints and, separately, of the pelvis;
+* MediaPipe's world landmarks (``track.detector3d``) as the initialisation (rescaled to
+  the person's height) and a weak prior: each bone along MediaPipe's direction for it.
 
 It runs in two passes: a *calibration* pass over up to ``calibration_frames`` frames
 spread over the clip (focal length, bone lengths and those frames' poses, no smoothness)
 and a *tracking* pass over overlapping windows of ``window`` frames with the focal
-length and bones fixed (poses only, smoothness on; overlaps cross-faded).
+length and bones fixed (poses only, smoothness on; overlaps cross-faded). Both are
+solved by :func:`levenberg_marquardt` (sparse Cholesky steps): on a 120-frame CMU walk
+``scipy.optimize.least_squares(method="trf", tr_solver="lsmr")`` with the same
+residuals and sparse Jacobian took 26-60 ms per frame against 5-8 ms for this solver
+(same machine and load), for the same MPJPE within 0.1 mm.
+
 The joints are then expressed y-up on the ground plane found from foot contacts
-(:mod:`animacy.capture.ground`), planted feet are locked, and
+(:mod:`animacy.capture.ground`; contacts are detected from the feet being still in the
+image, so a static camera is assumed), planted feet are locked, and
 :func:`~animacy.capture.rotations_from_joints.motion_from_positions` turns them into
 rotations on the T-pose skeleton of the estimated bones. ``joints3d`` is the forward
 kinematics of that motion mapped back to camera coordinates, so the two agree exactly.
+Frames without a detection are filled by the smoothness term (interpolated).
 """
 from __future__ import annotations
 
@@ -86,6 +97,9 @@ class LiftParams:
     ----------
     sigma_px : float, default 0.012
         2D keypoint noise as a fraction of the person's height in pixels.
+    robust_2d : float, default 3.0
+        Keypoints further than this many ``sigma_px`` from their projection are
+        down-weighted (Huber-like).
     sigma_bone : float, default 0.01
         Bone length tolerance, metres.
     sigma_perpendicular : float, default 0.05
@@ -103,8 +117,15 @@ class LiftParams:
     sigma_prior : float, default 0.05
         Weak prior tying each bone to MediaPipe's world-landmark direction for it:
         metres of offset of the bone's end (at the estimated bone length).
-    sigma_log_focal : float, default 0.5
-        Prior on log focal length around ``max(width, height)`` (a ~53° field of view).
+    prior_image_factor : float, default 3.0
+        ``sigma_prior`` multiplier for the image-plane (x, y) components of the
+        prior, which the 2D keypoints already constrain; depth (z) uses ``sigma_prior``.
+    focal_prior : float, default 0.9
+        Centre of the focal length prior as a multiple of ``max(width, height)``
+        (0.9: a 58° field of view across the long side; phones are about 0.75, webcams
+        0.8-1.0, Human3.6M 1.15).
+    sigma_log_focal : float, default 0.3
+        Standard deviation of the prior on log focal length.
     window : int, default 64
         Frames per tracking window.
     overlap : int, default 16
@@ -113,11 +134,12 @@ class LiftParams:
         Frames used to estimate the focal length and bone lengths.
     max_nfev : int, default 30
         Iteration cap of each least-squares solve.
-    foot_lock_time : float, default 1.0
+    foot_lock_time : float, default 3.0
         Recovery time (s) of foot locking (:func:`animacy.capture.ground.lock_feet`).
     """
 
     sigma_px: float = 0.012
+    robust_2d: float = 3.0
     sigma_bone: float = 0.01
     sigma_perpendicular: float = 0.05
     sigma_limit: float = 0.02
@@ -125,12 +147,14 @@ class LiftParams:
     sigma_accel: float = 10.0
     sigma_root_accel: float = 2.0
     sigma_prior: float = 0.05
-    sigma_log_focal: float = 0.5
+    prior_image_factor: float = 3.0
+    focal_prior: float = 0.9
+    sigma_log_focal: float = 0.3
     window: int = 64
     overlap: int = 16
     calibration_frames: int = 40
     max_nfev: int = 30
-    foot_lock_time: float = 1.0
+    foot_lock_time: float = 3.0
 
 
 @dataclass
@@ -168,38 +192,29 @@ class _Problem:
     def _build_structure(self) -> None:
         j = _J
         dep = []  # per-frame residual → the schema joints it depends on
-        kinds = []
         for k in range(19):
             dep += [[k], [k]]
-            kinds += ["reproj_u", "reproj_v"]
         for a, b in self.pairs:
             dep.append([a, b])
-            kinds.append("bone")
         for a, b in (("left_hip", "right_hip"), ("left_shoulder", "right_shoulder")):
             dep.append([j[a], j[b], j["pelvis"], j["neck"]])
-            kinds.append("perp")
         for side in ("left", "right"):
             dep.append([j[f"{side}_hip"], j[f"{side}_knee"], j[f"{side}_ankle"], j["left_hip"], j["right_hip"]])
-            kinds.append("knee")
             dep.append([j[f"{side}_shoulder"], j[f"{side}_elbow"], j[f"{side}_wrist"], j["left_hip"], j["right_hip"]])
-            kinds.append("elbow")
         self.capsule_points = [j[f"{s}_{p}"] for s in ("left", "right") for p in ("elbow", "wrist", "knee")]
         for q in self.capsule_points:
             dep.append([q, j["pelvis"], j["neck"]])
-            kinds.append("capsule")
         self.prior_links = np.array([(p, c) for c, p in enumerate(human.PARENTS) if p >= 0])
         if self.prior is not None:
             for p_, c_ in self.prior_links:
                 for _ in range(3):
                     dep.append([p_, c_])
-                    kinds.append("prior")
             # MediaPipe's bone directions at this skeleton's bone lengths
             links = np.linalg.norm(human_skeleton(self.lengths).offsets(), axis=1)
             direction = self.prior[:, self.prior_links[:, 1]] - self.prior[:, self.prior_links[:, 0]]
             norm = np.linalg.norm(direction, axis=-1, keepdims=True)
             self.prior_valid = np.isfinite(norm[..., 0]) & (norm[..., 0] > 1e-6)
             self.prior_target = np.nan_to_num(direction / np.maximum(norm, 1e-6)) * links[self.prior_links[:, 1], None]
-        self.kinds = np.array(kinds)
         rows = len(dep)
         dep_mask = np.zeros((rows, 19), bool)
         for r, joints in enumerate(dep):
@@ -251,6 +266,10 @@ class _Problem:
         zc = np.maximum(x[..., 2], 1e-3)
         proj = focal * x[..., :2] / zc[..., None] + np.array([self.camera.cx, self.camera.cy])
         w = self.weight2d
+        # Huber-like robust weight: a keypoint more than ``robust_2d`` sigmas off counts
+        # linearly, not quadratically (MediaPipe's guesses for hidden joints)
+        miss = np.linalg.norm(proj - self.obs, axis=-1) * w
+        w = w * np.sqrt(self.p.robust_2d / np.maximum(miss, self.p.robust_2d))
         err = (proj - self.obs) * w[..., None]  # (T, 19, 2)
         res[:, 0:38] = err.reshape(T, 38)
         d_logf[:, 0:38] = ((proj - [self.camera.cx, self.camera.cy]) * w[..., None]).reshape(T, 38)
@@ -334,15 +353,16 @@ class _Problem:
         # weak prior: each bone along MediaPipe's direction for it
         if self.prior is not None:
             parent, child = self.prior_links[:, 0], self.prior_links[:, 1]
-            wk = self.prior_valid / (self.p.sigma_prior * self.scale)  # (T, 18)
+            axis_factor = np.array([self.p.prior_image_factor, self.p.prior_image_factor, 1.0])
+            wk = self.prior_valid[..., None] / (self.p.sigma_prior * self.scale * axis_factor)  # (T, 18, 3)
             bone = x[:, child] - x[:, parent]
-            block = ((bone - self.prior_target) * wk[..., None]).reshape(len(x), -1)
+            block = ((bone - self.prior_target) * wk).reshape(len(x), -1)
             res[:, row:row + block.shape[1]] = block
             if want_jac:
                 rows = row + np.arange(len(child) * 3).reshape(len(child), 3)
                 for c in range(3):
-                    dx[:, rows[:, c], child, c] = wk
-                    dx[:, rows[:, c], parent, c] = -wk
+                    dx[:, rows[:, c], child, c] = wk[..., c]
+                    dx[:, rows[:, c], parent, c] = -wk[..., c]
             row += block.shape[1]
         return res, dx, d_logf, d_len, focal, lengths
 
@@ -585,13 +605,13 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     else:
         focal = _initial_focal(shape[calib], obs[calib], conf[calib], cx, cy)
         if not np.isfinite(focal) or not (0.3 * long_side < focal < 5 * long_side):
-            focal = long_side
+            focal = params.focal_prior * long_side
     camera = _Camera(focal, cx, cy)
     trans = _fill_gaps(_translations(shape, obs, conf, camera))
     init = shape + trans[:, None]
     prob = _Problem(obs[calib], conf[calib], shape[calib] if has_prior else None, camera, lengths, sigma_px,
                     params, track.fps, height, free_globals=True, smooth=False,
-                    log_focal_prior=np.log(long_side))
+                    log_focal_prior=np.log(params.focal_prior * long_side))
     z0 = np.concatenate([[np.log(focal)], lengths, init[calib][:, _FREE_IDX].ravel()])
     if known_focal is not None:
         prob.p = replace(params, sigma_log_focal=1e-4)
@@ -667,9 +687,9 @@ def lift_track(track: PoseTrack, height: float = 1.70, **params) -> tuple[PoseTr
     settings = LiftParams(**params)
     fit = lift_joints(track, height, settings)
     cam = fit["joints"]
-    world_from_camera = ground.world_frame(cam, track.fps)
+    world_from_camera = ground.world_frame(cam, track.fps, track.keypoints2d)
     world = ground.transform(world_from_camera, cam)
-    contacts = ground.foot_contacts(world, track.fps)
+    contacts = ground.foot_contacts(world, track.fps, track.keypoints2d)
     if lock:
         world = ground.lock_feet(world, contacts, track.fps, settings.foot_lock_time)
     skeleton = human_skeleton(fit["lengths"])

@@ -8,19 +8,20 @@ and :data:`FOOT_PITCH` down. Pelvis, spine, chest and neck lie on one line (as i
 schema, where spine and chest are 1/3 and 2/3 of the way from pelvis to neck), the hip
 and shoulder lines are perpendicular to it.
 
-Every joint with children gets a world frame from two directions (both of which the
-rest pose also defines):
+World frames, parents first (bones are aimed from the parent's forward-kinematics
+position, so an error the rigid skeleton cannot avoid does not run down the limb):
 
-* the *primary* direction, its bone (towards its first child), matched exactly;
-* a *secondary* direction fixing the twist about the bone: the hip line for the pelvis,
-  the shoulder line for the chest, their sum for the spine, the elbow's / knee's bend
-  direction for the upper arms and thighs (blended, as the limb straightens, into the
-  foot direction for thighs and into the parent's frame otherwise), the face direction
-  for the neck when one is given; all other joints (elbows, knees, ankles, and the neck
-  without a face direction) take the parent's frame swung onto the bone — no twist
-  relative to the parent, so the twist is consistent frame to frame.
-
-Leaves (head, wrists, feet) get identity local rotations.
+* pelvis and chest: the rotation that best maps their three children (spine and both
+  hips; neck and both shoulders) onto the input (Kabsch), so their twist follows the
+  hip and shoulder lines;
+* every other joint with a child: its bone (towards the child) matched exactly, the
+  twist about it from a *secondary* direction: the sum of the hip and shoulder lines for
+  the spine, the elbow's / knee's bend direction for the upper arms and thighs (blended,
+  as the limb straightens, into the foot direction for thighs and into the parent's
+  frame otherwise), the face direction for the neck when one is given; elbows, knees,
+  ankles (and the neck without a face direction) take the parent's frame swung onto the
+  bone — no twist relative to the parent, so the twist is consistent frame to frame;
+* leaves (head, wrists, feet): identity local rotations.
 """
 from __future__ import annotations
 

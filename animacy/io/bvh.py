@@ -113,8 +113,14 @@ class _Tokens:
         return " ".join(words)
 
 
-def _parse_joint(tokens: _Tokens, joints: list[_Joint], name: str, parent: int) -> None:
+#: Deepest joint nesting read (real skeletons have tens of levels; the parser recurses).
+MAX_DEPTH = 256
+
+
+def _parse_joint(tokens: _Tokens, joints: list[_Joint], name: str, parent: int, depth: int = 0) -> None:
     """Parse ``{ OFFSET .. CHANNELS .. children }`` of one JOINT/ROOT into ``joints``."""
+    if depth > MAX_DEPTH:
+        raise tokens.error(f"joints are nested more than {MAX_DEPTH} levels deep")
     tokens.expect("{")
     tokens.expect("OFFSET")
     offset = np.array([tokens.number("OFFSET value") for _ in range(3)])
@@ -141,7 +147,7 @@ def _parse_joint(tokens: _Tokens, joints: list[_Joint], name: str, parent: int) 
         if token == "}":
             return
         if token == "JOINT":
-            _parse_joint(tokens, joints, tokens.name_until_brace("JOINT"), index)
+            _parse_joint(tokens, joints, tokens.name_until_brace("JOINT"), index, depth + 1)
         elif token == "End":
             tokens.expect("Site")
             tokens.expect("{")

@@ -174,13 +174,16 @@ class VideoWriter:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
-            if exc_type is None and self._stream is not None:
-                for packet in self._stream.encode():
-                    self._container.mux(packet)
-        finally:
-            self._container.close()
-        if exc_type is None and self._stream is None:
-            exc_type, exc = InputError, InputError(self.path, "no frames were written")
-            self._atomic.__exit__(exc_type, exc, tb)
-            raise exc
+            try:
+                if exc_type is None and self._stream is not None:
+                    for packet in self._stream.encode():
+                        self._container.mux(packet)
+            finally:
+                self._container.close()
+            if exc_type is None and self._stream is None:
+                raise InputError(self.path, "no frames were written")
+        except BaseException as err:
+            # Failing (or interrupted) while finishing: still remove the temporary file.
+            self._atomic.__exit__(type(err), err, err.__traceback__)
+            raise
         self._atomic.__exit__(exc_type, exc, tb)

@@ -153,7 +153,7 @@ def plan_transfer(skeleton: Skeleton, pairs: list[tuple[str, str]], human_key: n
     return links
 
 
-def _yaw(angle: np.ndarray) -> np.ndarray:
+def yaw_rotation(angle: np.ndarray) -> np.ndarray:
     """Quaternions ``(..., 4)`` turning by ``angle`` (radians) about +y."""
     angle = np.asarray(angle, float)
     q = np.zeros(angle.shape + (4,))
@@ -270,7 +270,7 @@ def retarget(
     # Body frame: the performer turned to face the character's forward direction.
     psi = heading(pos)
     phi = np.arctan2(chains.forward[0], chains.forward[2])
-    to_body = _yaw(phi - psi)  # (F, 4)
+    to_body = yaw_rotation(phi - psi)  # (F, 4)
     pelvis = pos[:, _J["pelvis"]]
     body = rotations.apply(to_body[:, None], pos - pelvis[:, None])  # (F, 19, 3)
     body_rot = rotations.multiply(to_body[:, None], world_rot) if world_rot is not None else None
@@ -317,7 +317,7 @@ def retarget(
             world[:, j] = root_world
         else:
             world[:, j] = world[:, character.parents[j]]
-    turn = _yaw(psi - psi[keyframe])[:, None]  # the performer's heading change
+    turn = yaw_rotation(psi - psi[keyframe])[:, None]  # the performer's heading change
     world = rotations.multiply(turn, world)
     local = world.copy()
     nonroot = character.parents >= 0
@@ -326,7 +326,7 @@ def retarget(
 
     if scale is None:
         scale = root_scale(character, chains, pos[keyframe])
-    travel = rotations.apply(_yaw(phi - psi[keyframe]), pelvis - pelvis[keyframe])
+    travel = rotations.apply(yaw_rotation(phi - psi[keyframe]), pelvis - pelvis[keyframe])
     root = rest[character.root] + scale * travel
     motion = Motion(character, local, root, fps)
     feet = {p[0].split("_")[0]: character.index(p[1]) for p in pairs if p[0] in ("left_foot", "right_foot")}
@@ -413,8 +413,8 @@ def bone_direction_errors(result: Motion, links: list[BoneLink], human_positions
     rest_dirs = np.stack([rest[l.child] - rest[l.owner] for l in links])
     # Undo the heading change on both, then bring the key-frame human direction to rest.
     phi = np.arctan2(forward[0], forward[2])
-    h = rotations.apply(_yaw(phi - psi)[:, None], human_dirs)
-    c = rotations.apply(_yaw(-(psi - psi[keyframe]))[:, None], char_dirs)
+    h = rotations.apply(yaw_rotation(phi - psi)[:, None], human_dirs)
+    c = rotations.apply(yaw_rotation(-(psi - psi[keyframe]))[:, None], char_dirs)
     align = rotations.between(h[keyframe][None], rest_dirs[None])
     expected = rotations.apply(align, h)
     cos = np.sum(expected * c, axis=-1) / np.maximum(np.linalg.norm(expected, axis=-1) * np.linalg.norm(c, axis=-1), 1e-12)

@@ -34,6 +34,7 @@ import json
 import logging
 import math
 import re
+import secrets
 import time
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
@@ -178,7 +179,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         declared = request.headers.get("content-length")
         if declared is not None and declared.isdigit() and int(declared) > limit:
             raise HTTPException(413, f"the file is larger than the {limit} byte limit")
-        partial = job.folder / f"{kind}.upload"
+        if any(job.task_state(t) == "running" for t in ("video", "character", "skin")):
+            raise HTTPException(409, "this job is busy; wait for it to finish, or open a new tab")
+        partial = job.folder / f"upload-{secrets.token_hex(8)}.partial"
         size = 0
         head = b""
         try:
@@ -197,8 +200,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 what = "a video (mp4, mov, avi, mkv, webm, y4m)" if kind == "video" else "a mesh (obj, ply, stl, off, glb, gltf)"
                 raise HTTPException(415, f"the content is not {what}")
             for old in job.folder.glob(f"{kind}.*"):
-                if old != partial:
-                    old.unlink()
+                old.unlink()
             target = job.folder / f"{kind}{suffix}"
             partial.replace(target)
             return target
@@ -423,9 +425,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             return
         loop = asyncio.get_running_loop()
         outbox: asyncio.Queue = asyncio.Queue()
+
+        def post(msg: dict) -> None:  # called from the session's threads
+            try:
+                loop.call_soon_threadsafe(outbox.put_nowait, msg)
+            except RuntimeError:  # the connection's loop is gone
+                pass
+
         try:
-            session = jobs_module.LiveSession(job.rig, list(job.pairs), job.chains,
-                                              lambda msg: loop.call_soon_threadsafe(outbox.put_nowait, msg))
+            session = jobs_module.LiveSession(job.rig, list(job.pairs), job.chains, post)
         except StageUnavailable as err:
             await websocket.send_json({"type": "error", "message": str(err)})
             await websocket.close()

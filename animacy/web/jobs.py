@@ -184,6 +184,10 @@ def analyse_video(job: Job) -> None:
     def progress(done: int, total: int) -> None:
         job.set_task("video", done=done, total=total, message="tracking")
 
+    with job.lock:  # a new video: the previous track and animation go
+        job.track = job.human = job.motion = None
+        job.frame_count = 0
+
     track = _track(job.video_path, progress)
     if not track.detected.any():
         raise InputError("video", "no person was found in the video")
@@ -201,6 +205,9 @@ def analyse_video(job: Job) -> None:
 def analyse_character(job: Job) -> None:
     """Load (or make) the mesh, extract its skeleton, skin it and propose a map."""
     job.set_task("character", message="loading mesh")
+    with job.lock:  # a new character: nothing of the previous one carries over
+        job.skeleton = job.rig = job.chains = job.motion = None
+        job.pairs, job.proposed = [], []
     if job.example is not None:
         vertices, faces = _example_mesh(job.example)
     else:
@@ -455,7 +462,7 @@ class LiveSession:
 
 # --------------------------------------------------------------------------- examples
 EXAMPLES = {
-    "creature": "a four-legged, two-armed creature made in code (animacy.retarget.creature)",
+    "creature": "a four-legged creature with a tail, made in code (animacy.retarget.creature)",
 }
 VIDEO_EXAMPLES = {
     "walk": "a synthetic performer walking in a circle, 3 s (animacy.pipeline.demo_video)",

@@ -653,3 +653,10 @@ def good_mesh(folder: Path) -> Path:
 def good_map(folder: Path) -> Path:
     """A valid map for :func:`good_character`."""
     return _write(folder, "good_map.json", '{"pairs": [["left_wrist", "tip"]], "keyframe": 0}')
+
+
+@kind("mesh whose faces are all zero-area")
+def all_degenerate(folder: Path) -> Path:
+    # Every triangle has two corners at the same place (a "mesh" of slivers collapsed to lines).
+    v = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
+    return _obj(folder, "all_degenerate.obj", v, [(0, 1, 1), (2, 3, 3), (0, 0, 0)])

@@ -69,24 +69,32 @@ function setupView() {
   view.joints = new THREE.Group();     // editable joint spheres and bone lines
   view.scene.add(view.joints);
   view.raycaster = new THREE.Raycaster();
-  view.clock = new THREE.Clock();
+  view.controls.addEventListener("change", redraw);
   const resize = () => {
     const w = el.clientWidth, h = el.clientHeight;
     view.renderer.setSize(w, h);
     view.camera.aspect = w / Math.max(h, 1);
     view.camera.updateProjectionMatrix();
+    redraw();
   };
   new ResizeObserver(resize).observe(el);
   resize();
   setupPicking();
-  const loop = () => {
-    tick(view.clock.getDelta());
-    view.controls.update();
-    view.renderer.render(view.scene, view.camera);
+  let last = performance.now();
+  const loop = (now) => {
+    tick((now - last) / 1000);
+    last = now;
+    if (view.dirty) {  // render only when something changed
+      view.dirty = false;
+      view.renderer.render(view.scene, view.camera);
+      view.renders = (view.renders || 0) + 1;
+    }
     requestAnimationFrame(loop);
   };
   requestAnimationFrame(loop);
 }
+
+function redraw() { view.dirty = true; }
 
 const loader = new GLTFLoader();
 async function loadCharacter(url) {
@@ -113,6 +121,7 @@ async function loadCharacter(url) {
     view.action.paused = true;
   }
   frameCamera();
+  redraw();
   return gltf;
 }
 
@@ -134,12 +143,14 @@ function setModelOpacity(opacity) {
   if (!view.skinned) return;
   view.skinned.material.opacity = opacity;
   view.skinned.material.depthWrite = opacity > 0.99;
+  redraw();
 }
 
 // ------------------------------------------------------------------ skeleton drawing and editing
 const COLORS = { joint: 0x2f6fd0, selected: 0xffc400, mapped: 0xe0457b, root: 0x333333 };
 
 function drawSkeleton() {
+  redraw();
   view.joints.clear();
   view.spheres = [];
   if (!state.skel || state.step === "preview" || state.step === "live") return;
@@ -418,6 +429,12 @@ async function sendMap(pairs, keyframe = state.map.keyframe) {
   } catch (e) { say(e.message, true); }
 }
 
+function mirrorName(name) {
+  if (name.startsWith("left_")) return `right_${name.slice(5)}`;
+  if (name.startsWith("right_")) return `left_${name.slice(6)}`;
+  return name;
+}
+
 function pickCharacterJoint(j) {
   const c = state.skel.names[j];
   if (!state.humanPick) { say("click a human joint on the video frame first", true); return; }
@@ -438,6 +455,7 @@ function showFrame(f) {
   if (view.mixer && state.track) {
     view.action.time = Math.min(f / state.track.fps, view.clips[0].duration);
     view.mixer.update(0);
+    redraw();
   }
 }
 
@@ -458,7 +476,7 @@ async function enterPreview() {
 }
 
 // ------------------------------------------------------------------ live
-const live = { ws: null, stream: null, next: 0, sent: new Map(), latencies: [], times: [], poses: 0, moved: 0 };
+const live = { ws: null, stream: null, next: 0, sent: new Map(), shots: new Map(), latencies: [], times: [], poses: 0, moved: 0 };
 
 async function startLive() {
   if (!state.status?.rig_ready) { say("rig a character first (step 1)", true); return; }
@@ -483,6 +501,8 @@ function stopLive() {
   if (live.ws) live.ws.close();
   if (live.stream) live.stream.getTracks().forEach((t) => t.stop());
   live.ws = null; live.stream = null; live.sent.clear();
+  for (const shot of live.shots.values()) shot.close();
+  live.shots.clear();
 }
 
 function sendLiveFrame() {
@@ -493,6 +513,7 @@ function sendLiveFrame() {
   g.drawImage(video, 0, 0, 640, 480);
   const id = live.next++;
   live.sent.set(id, performance.now());
+  createImageBitmap(live.grab).then((b) => live.shots.set(id, b));  // to draw the pose over its own frame
   live.grab.toBlob(async (blob) => {
     const body = new Uint8Array(4 + blob.size);
     new DataView(body.buffer).setUint32(0, id, true);
@@ -524,9 +545,11 @@ function onLiveMessage(msg) {
       moved = Math.max(moved, bone.quaternion.angleTo(view.restQuaternions[bone.name]));
     });
     live.moved = Math.max(live.moved, moved);
+    redraw();
     if (names.length === 0) say("live: the character has no bones", true);
-    drawLiveVideo(msg.keypoints);
+    drawLiveVideo(msg.id, msg.keypoints);
   }
+  for (const [id, shot] of live.shots) if (id <= msg.id) { shot.close(); live.shots.delete(id); }
   const sorted = [...live.latencies].sort((a, b) => a - b);
   const median = sorted.length ? sorted[Math.floor(sorted.length / 2)] : 0;
   const fps = live.times.length > 1 ? (live.times.length - 1) / ((now - live.times[0]) / 1000) : 0;
@@ -539,10 +562,10 @@ function onLiveMessage(msg) {
   pumpLive();
 }
 
-function drawLiveVideo(keypoints) {
+function drawLiveVideo(id, keypoints) {
   const c = $("video-canvas"), g = c.getContext("2d");
   if (c.width !== 640) { c.width = 640; c.height = 480; }
-  g.drawImage($("camera"), 0, 0, 640, 480);
+  g.drawImage(live.shots.get(id) || $("camera"), 0, 0, 640, 480);
   if (!keypoints) return;
   g.fillStyle = "#ffe600";
   for (const p of keypoints) { g.beginPath(); g.arc(p[0], p[1], 4, 0, 2 * Math.PI); g.fill(); }
@@ -578,18 +601,22 @@ async function showStep(step) {
       if (!state.map) await loadMap();
       await enterPreview();
     } else if (step === "export") {
-      const ready = state.status?.motion_ready;
-      for (const fmt of ["glb", "bvh", "fbx"]) {
-        const a = $(`export-${fmt}`);
-        a.href = `/api/jobs/${state.job?.id}/export/${fmt}`;
-        a.classList.toggle("disabled", !ready || (fmt === "fbx" && !state.job?.fbx));
-      }
-      $("export-info").textContent = !ready ? "no animation yet" :
-        state.job?.fbx ? "" : "fbx: not available yet in this build (glb and bvh are)";
+      renderExport();
     } else if (step === "live") {
       drawSkeleton();
     }
   } catch (e) { say(e.message, true); }
+}
+
+function renderExport() {
+  const ready = state.status?.motion_ready;
+  for (const fmt of ["glb", "bvh", "fbx"]) {
+    const a = $(`export-${fmt}`);
+    a.href = `/api/jobs/${state.job?.id}/export/${fmt}`;
+    a.classList.toggle("disabled", !ready || (fmt === "fbx" && !state.job?.fbx));
+  }
+  $("export-info").textContent = !ready ? "no animation yet (it is being made, or tracking/rigging is not done)" :
+    state.job?.fbx ? "" : "fbx: not available yet in this build (glb and bvh are)";
 }
 
 function renderTasks(status) {
@@ -625,13 +652,39 @@ function onStatus(status) {
     say("animation ready: see Preview");
     if (state.step === "preview") enterPreview();
   }
+  if (state.step === "export") renderExport();
   document.body.dataset.motionReady = String(status.motion_ready);
   document.body.dataset.rigReady = String(status.rig_ready);
 }
 
-async function upload(kind, file) {
+function upload(kind, file) {
   if (file.size > state.job.max_upload_bytes) throw new Error(`${kind}: the file is larger than the upload limit`);
-  await api("PUT", `/${kind}`, file, true);
+  renderUpload(kind, 0, file.size);
+  return new Promise((resolve, reject) => {
+    const xhr = new XMLHttpRequest();
+    xhr.open("PUT", `/api/jobs/${state.job.id}/${kind}`);
+    xhr.upload.onprogress = (e) => renderUpload(kind, e.loaded, e.total);
+    xhr.onload = () => {
+      if (xhr.status >= 200 && xhr.status < 300) { renderUpload(kind, file.size, file.size); resolve(JSON.parse(xhr.responseText)); return; }
+      let detail = xhr.statusText;
+      try { detail = JSON.parse(xhr.responseText).detail || detail; } catch (e) { /* not JSON */ }
+      reject(new Error(`${kind}: ${detail}`));
+    };
+    xhr.onerror = () => reject(new Error(`${kind}: upload failed`));
+    xhr.send(file);
+  });
+}
+
+function renderUpload(kind, done, total) {
+  let div = document.querySelector(`.task[data-task=upload-${kind}]`);
+  if (!div) {
+    div = document.createElement("div");
+    div.className = "task";
+    div.dataset.task = `upload-${kind}`;
+    div.innerHTML = `<div>upload ${kind}</div><div class="bar"><div></div></div>`;
+    $("uploads").appendChild(div);
+  }
+  div.querySelector(".bar div").style.width = `${total ? (100 * done) / total : 0}%`;
 }
 
 async function start() {
@@ -675,6 +728,7 @@ async function init() {
   $("save-skeleton").onclick = saveSkeleton;
   $("revert-skeleton").onclick = () => { state.skel = skeletonFromJson(state.savedSkel); state.selected = -1; drawSkeleton(); $("rig-info").textContent = "reverted"; };
   $("map-reset").onclick = () => sendMap(state.map.proposed.map((p) => p.slice()));
+  $("map-swap").onclick = () => sendMap(state.map.pairs.map(([h, c]) => [mirrorName(h), c]));
   $("play").onclick = () => {
     state.playing = !state.playing;
     playClock = state.frame / (state.track?.fps || 30);
