@@ -420,31 +420,24 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
 
 
 def demo_video(path, seconds: float = 4.0, fps: float = 30.0, size: tuple[int, int] = (640, 480), seed: int = 0):
-    """Render the built-in performer (a procedural walk-and-wave, :mod:`animacy.synth`)
-    to ``path``; returns the human Motion it shows."""
-    from animacy.io.video import VideoWriter
-    from animacy.render import Camera, Renderer
+    """Render the built-in performer to the video ``path``: a procedural walk on a circle
+    (:func:`animacy.synth.motions.generate_motion`) rendered by
+    :func:`animacy.synth.clip.render_clip` from a fixed three-quarter camera that frames
+    the whole walk. Returns the human Motion it shows."""
+    import shutil
+    import tempfile
+
+    from animacy.io.atomic import atomic_output
+    from animacy.synth.clip import render_clip
     from animacy.synth.motions import generate_motion
-    from animacy.synth.performer import Mannequin, stature
+    from animacy.synth.scene import CameraSpec
 
     motion = generate_motion("walk", seconds, fps, seed, turn_rate=0.6)  # a circle of ~2 m radius
-    joints = motion.world_positions()
-    # A fixed camera seeing the walk in three-quarter view, placed so the whole path fits.
-    lo, hi = joints.reshape(-1, 3).min(axis=0), joints.reshape(-1, 3).max(axis=0)
-    center = 0.5 * (lo + hi)
-    view = np.array([1.0, 0.15, 0.55]) / np.linalg.norm([1.0, 0.15, 0.55])
-    across = np.cross([0, 1.0, 0], view)
-    rel = joints.reshape(-1, 3) - center
-    half_width = float(np.abs(rel @ across).max()) / (size[0] / size[1])
-    half_height = float(np.abs(rel[:, 1]).max())
-    depth = float(np.abs(rel @ view).max())
-    fov = 40.0
-    distance = max(half_width, half_height) / np.tan(np.radians(fov / 2)) * 1.1 + depth
-    camera = Camera.look_at(center + view * distance, center, size[0], size[1], fov_y=fov)
-    mannequin = Mannequin(stature(joints[0]))
-    with Renderer(*size) as renderer, VideoWriter(path, fps) as out:
-        for f in range(motion.num_frames):
-            out.write(renderer.render([mannequin.mesh(joints[f])], camera, background=(0.82, 0.84, 0.80)))
+    with tempfile.TemporaryDirectory(dir=Path(path).parent) as folder:
+        render_clip(motion, folder, seed=seed, camera=CameraSpec(azimuth=30.0, elevation=10.0, fov=45.0),
+                    size=size, fps=fps, msaa=2)
+        with atomic_output(path) as tmp:
+            shutil.move(Path(folder) / "video.mp4", tmp)
     return motion
 
 

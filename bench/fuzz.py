@@ -4,11 +4,15 @@
 
 Prints one row per reader: cases run, accepted (read without error), refused (one-line
 InputError), escapes (anything else; the first is shown, shrunk, with its input), time.
-Exit code 1 when any reader let another exception escape.
+Exit code 1 when any reader let another exception escape. The process runs under a
+3 GB address-space limit and each case under a 5 s deadline, so that a memory or time
+bomb (a few bytes that make a reader allocate or loop in proportion to a number in the
+file) shows up as an escape (MemoryError, DeadlineExceeded) instead of stalling.
 """
 from __future__ import annotations
 
 import argparse
+import resource
 import sys
 import tempfile
 import time
@@ -26,7 +30,7 @@ def fuzz(name: str, cases: int, folder: str) -> tuple[Tally, str | None, float]:
     _, _, seed, is_json = TARGETS[name]
     tally = Tally()
 
-    @settings(max_examples=cases, deadline=None, database=None, derandomize=True,
+    @settings(max_examples=cases, deadline=5000, database=None, derandomize=True,
               suppress_health_check=list(HealthCheck))
     @given(data=file_contents(seed, is_json))
     def run(data):
@@ -46,6 +50,7 @@ def main() -> int:
     parser.add_argument("--cases", type=int, default=10_000)
     parser.add_argument("--only", choices=list(TARGETS), action="append")
     args = parser.parse_args()
+    resource.setrlimit(resource.RLIMIT_AS, (3 << 30, resource.getrlimit(resource.RLIMIT_AS)[1]))
     failures = 0
     print(f"{'reader':16s} {'cases':>7s} {'accepted':>9s} {'refused':>8s} {'escapes':>8s} {'seconds':>8s}")
     with tempfile.TemporaryDirectory() as folder:

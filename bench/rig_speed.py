@@ -2,8 +2,10 @@
 
 The armadillo (86k faces) is decimated (fast-simplification) to 5k and 50k faces and
 subdivided (then decimated) to 500k; each is timed with ``extract_skeleton`` (best of
-``--repeat``), for the default method and the paper's. The ratio columns compare each
-time with the 5k-face run and with what n·log n growth from it would predict.
+``--repeat``), for the default method and the paper's: wall-clock seconds and CPU
+seconds of this process (all threads; steadier than wall time on a shared machine).
+The ratio columns compare each wall time with the 5k-face run and with what n·log n
+growth from it would predict.
 
     .venv/bin/python bench/rig_speed.py [--repeat 3]
 """
@@ -36,20 +38,21 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     meshes = {n: armadillo(n) for n in SIZES}
-    print(f"{'method':<9}{'faces':>9}{'seconds':>10}{'x 5k':>8}{'n log n':>9}{'joints':>8}")
+    print(f"{'method':<9}{'faces':>9}{'seconds':>10}{'cpu s':>8}{'x 5k':>8}{'n log n':>9}{'joints':>8}")
     for method in ("default", "paper"):
         base = None
         for n, (vertices, faces) in meshes.items():
-            best = np.inf
+            best, best_cpu = np.inf, np.inf
             for _ in range(args.repeat):
-                start = time.perf_counter()
+                start, start_cpu = time.perf_counter(), time.process_time()
                 skeleton = extract_skeleton(vertices, faces, method=method)
                 best = min(best, time.perf_counter() - start)
+                best_cpu = min(best_cpu, time.process_time() - start_cpu)
             if base is None:
                 base = (len(faces), best)
             ratio = best / base[1]
             nlogn = len(faces) * np.log(len(faces)) / (base[0] * np.log(base[0]))
-            print(f"{method:<9}{len(faces):>9}{best:>10.3f}{ratio:>8.2f}{nlogn:>9.2f}{skeleton.num_joints:>8}")
+            print(f"{method:<9}{len(faces):>9}{best:>10.3f}{best_cpu:>8.2f}{ratio:>8.2f}{nlogn:>9.2f}{skeleton.num_joints:>8}")
 
 
 if __name__ == "__main__":

@@ -14,8 +14,9 @@
 * ``pipeline`` — ``animate`` on a 10 s 640×480 synthetic clip with the 17k-face demo
   creature, stage by stage; and the whole pipeline's accuracy: the lifted motion and the
   synthetic ground-truth motion retargeted onto a RigNet humanoid, mean angle between
-  the two results' mapped bones; preview frames of a humanoid, a quadruped and a
-  butterfly to ``bench/out/transfer/``.
+  the two results' mapped bones; preview videos and frames of a humanoid, a quadruped
+  and a butterfly driven by the lifted motion (and by the truth, ``*_truth``) to
+  ``bench/out/transfer/``.
 * ``outputs`` — the demo's glb through the Khronos validator and Blender's importer.
 """
 from __future__ import annotations
@@ -225,11 +226,12 @@ def pipeline() -> None:
                         rotations.apply(yaw_rotation(-(hb - hb[0]))[:, None], db[:n]))
         print(f"| {ident} | {chains.body} | {ang.mean():.1f} / {np.median(ang):.1f} / {np.percentile(ang, 90):.1f} "
               f"| {turned.mean():.1f} / {np.median(turned):.1f} / {np.percentile(turned, 90):.1f} |")
-        if ident in previews:
+        if ident in previews:  # from the lifted motion, and from the truth for comparison
             rig = Rig(verts, tris, skeleton, weights)
-            path = OUT / f"preview_{previews[ident]}.mp4"
-            write_preview(path, rig, b, video, res["track"], forward=chains.forward)
-            save_frames(path, OUT / f"preview_{previews[ident]}", [60, 150, 240])
+            for motion, suffix in ((b, ""), (a, "_truth")):
+                path = OUT / f"preview_{previews[ident]}{suffix}.mp4"
+                write_preview(path, rig, motion, video, res["track"], forward=chains.forward)
+                save_frames(path, OUT / f"preview_{previews[ident]}{suffix}", [60, 150, 240])
     print(f"previews and frames in {OUT}")
 
 

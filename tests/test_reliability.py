@@ -252,6 +252,7 @@ CASES = [
     Case("rig txt with a cycle", SKIN_SKELETON, "error"),
     Case("rig txt with an unknown joint", CONVERT_JSON, "error"),
     Case("rig txt with two roots", CONVERT_JSON, "error"),
+    Case("rig txt with a huge vertex id", ("convert", "{in}", "{out}/rig.txt"), "error"),
     Case("TGF with a bone out of range", CONVERT_JSON, "error"),
     Case("skeleton JSON that is a list", ("convert", "{in}", "{out}/skeleton.tgf"), "error"),
     Case("skeleton JSON that is a list", SKIN_SKELETON, "error"),

@@ -94,7 +94,8 @@ def run_track(source: Path | None, output: Path, camera: int | None = None, pers
             if suffix == ".bvh":
                 raise InputError(source or f"--camera {camera}", "no person was detected, nothing to lift to 3D")
         else:
-            track, motion = lift_track(track, height=height)
+            with console.status("lifting to 3D"):
+                track, motion = lift_track(track, height=height)
     if suffix == ".bvh":
         from animacy.io.bvh import write_bvh
 

@@ -152,6 +152,12 @@ def _skin_matrix(
             rows.append(vertex)
             cols.append(index[name])
             vals.append(weight)
+    if num_vertices is None and max(seen) + 1 > 4 * len(seen) + 100_000:
+        # Without the mesh the vertex count is the largest id + 1; a stray huge id would
+        # otherwise cost memory in proportion to it, not to the file.
+        far = max(seen)
+        raise InputError(source, f"line {seen[far]}: vertex id {far} is far beyond the {len(seen)} vertices that have "
+                                 "skin lines (ids number the mesh's vertices; give the mesh to check them)")
     count = num_vertices if num_vertices is not None else max(seen) + 1
     weights = sp.csr_matrix((vals, (rows, cols)), shape=(count, len(index)), dtype=np.float64)
     weights.eliminate_zeros()

@@ -120,18 +120,22 @@ def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> tu
     return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)
 
 
-def reduce_mesh(vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> tuple[np.ndarray, np.ndarray]:
+def reduce_mesh(
+    vertices: np.ndarray, faces: np.ndarray, max_faces: int, cluster: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """A clean mesh of at most about ``max_faces`` triangles: :func:`clean_mesh`, then
-    :func:`simplify_mesh`; a mesh over four times that size is first coarsened by
-    :func:`cluster_vertices` with cells sized (from a sample of its triangles' area) to
-    leave about ``2·max_faces`` faces, so the cost stays near-linear at a million faces.
+    :func:`simplify_mesh`. With ``cluster``, a mesh over four times that size is first
+    coarsened by :func:`cluster_vertices` with cells sized (from a sample of its
+    triangles' area) to leave about ``2·max_faces`` faces, so the cost stays
+    near-linear at a million faces; clustering can leave non-manifold edges, harmless
+    for a volumetric method but not for surface region growing.
     Shapes as in :func:`clean_mesh`."""
     from animacy.io.mesh import check_mesh
 
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     check_mesh(vertices, faces)
-    if len(faces) > 4 * max_faces:
+    if cluster and len(faces) > 4 * max_faces:
         sample = faces[np.random.default_rng(0).choice(len(faces), size=20_000, replace=False)]
         corner = vertices[sample]
         area = 0.5 * np.linalg.norm(np.cross(corner[:, 1] - corner[:, 0], corner[:, 2] - corner[:, 0]), axis=1)
@@ -538,50 +542,6 @@ def narrow_points(
     return np.array(found, dtype=np.int64)
 
 
-def collapse_loops(positions: np.ndarray, edges: np.ndarray, min_length: int = 7) -> tuple[np.ndarray, np.ndarray]:
-    """Contract each cycle of at least ``min_length`` nodes (a cycle basis of the graph)
-    into its node nearest the cycle's centroid.
-
-    Thinning leaves such loops around tunnels (an open mouth, fingers or a hand touching
-    the body, a sheet's rim); a spanning tree would keep each as a long curled chain.
-    Short cycles (voxel cliques) are left to the spanning tree.
-
-    Parameters
-    ----------
-    positions : (N, 3) float
-    edges : (E, 2) int
-    min_length : int, default 7
-
-    Returns
-    -------
-    representative : (N,) int, the node each node is merged into (itself if none)
-    edges : (E', 2) int, remapped, without self-loops or duplicates
-    """
-    import networkx as nx
-
-    graph = nx.Graph()
-    graph.add_edges_from(edges.tolist())
-    parent = np.arange(len(positions))
-
-    def find(k: int) -> int:
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
-
-    for cycle in nx.cycle_basis(graph):
-        if len(cycle) < min_length:
-            continue
-        cycle = np.array(cycle)
-        centre = cycle[np.argmin(np.linalg.norm(positions[cycle] - positions[cycle].mean(axis=0), axis=1))]
-        for k in cycle:
-            parent[find(int(k))] = find(int(centre))
-    representative = np.array([find(k) for k in range(len(positions))])
-    remapped = np.sort(representative[edges], axis=1)
-    remapped = np.unique(remapped[remapped[:, 0] != remapped[:, 1]], axis=0)
-    return representative, remapped
-
-
 def _default_skeleton(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -598,7 +558,6 @@ def _default_skeleton(
     smoothing: int = 8,
     narrow_window: int = 8,
     narrow_prominence: float = 0.3,
-    loop_length: int = 7,
     min_part_fraction: float = 0.01,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint positions and edges of the volumetric method, in unit-box coordinates.
@@ -619,13 +578,11 @@ def _default_skeleton(
     positions = cells.astype(np.float64)
     radius = radius_grid[tuple(cells.T)]
     max_bone, min_bone = max_bone_length / pitch, min_bone_length / pitch
-    if loop_length:
-        _, edges = collapse_loops(positions, edges, loop_length)
     lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
     forest = minimum_spanning_tree(_graph_matrix(len(cells), edges, lengths)).tocoo()
     edges = np.stack([forest.row, forest.col], axis=1)
     keep = prune_spurs(positions, edges, radius, spur_factor, min_branch_length / pitch)
-    # Nodes left without edges (merged into a loop's centre, single-voxel specks) go.
+    # Single-voxel specks (parts that thin to a point) carry no bone.
     keep &= np.bincount(edges.ravel(), minlength=len(keep)) > 0
     index = -np.ones(len(keep), dtype=np.int64)
     index[keep] = np.arange(int(keep.sum()))
@@ -840,8 +797,9 @@ def extract_skeleton(
         ``"default"``: volumetric curve skeleton simplified with the paper's merge cost;
         ``"paper"``: the paper's surface decomposition and node merging (module docstring).
     max_faces : int, default 20000
-        Larger meshes are decimated to about this many faces first; joints come back
-        in the original coordinates.
+        Larger meshes are reduced to about this many faces first (:func:`reduce_mesh`;
+        vertex clustering is used only by the default method); joints come back in the
+        original coordinates.
     **params
         Method parameters (lengths in units of the bounding box's longest side).
         Default: ``voxels`` (100000 in the bounding box), ``max_resolution`` (160),
@@ -859,7 +817,7 @@ def extract_skeleton(
     Skeleton, a single tree with ≥ 2 joints, in the mesh's coordinates.
     """
     _check_method(method)
-    vertices, faces = reduce_mesh(vertices, faces, max_faces)
+    vertices, faces = reduce_mesh(vertices, faces, max_faces, cluster=method == "default")
     low, high = vertices.min(axis=0), vertices.max(axis=0)
     size = float(np.max(high - low))
     if size <= 0:

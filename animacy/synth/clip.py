@@ -12,8 +12,8 @@ writes) the truth:
   lies in front of the joint, i.e. the rendered surface at the joint's pixel is more
   than the body's half-thickness there plus 3 cm nearer than the joint) and
   ``in_view`` (19 flags: the joint projects inside the image);
-* ``meta``: the camera's intrinsics and extrinsics, the scene and its seed, and the
-  joint definitions.
+* ``meta``: the camera's intrinsics and extrinsics, the scene and its seed, the
+  joint definitions, and ``frames_out_of_view`` (frames with a joint outside the image).
 
 ``detected`` is true when at least one joint is in view.
 """
@@ -216,11 +216,12 @@ def render_clip(
         for _ in images():
             pass
     truth = build_truth(joints_cam, pixels, visible, occluded, cam, fps, scene, mannequin)
+    truth.meta["frames_out_of_view"] = int((~visible).any(axis=1).sum())
     if out_dir is not None:
         from animacy.io.posetrack_json import write_posetrack
 
         write_posetrack(truth, Path(out_dir) / "truth.json")
-    return SynthClip(truth, kept, scene, int((~visible).any(axis=1).sum()))
+    return SynthClip(truth, kept, scene, truth.meta["frames_out_of_view"])
 
 
 def build_truth(joints_camera: np.ndarray, pixels: np.ndarray, visible: np.ndarray, occluded: np.ndarray,

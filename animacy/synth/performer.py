@@ -94,6 +94,7 @@ def _capsule_template(rings: int = 5, segments: int = 14) -> tuple[np.ndarray, n
 
 
 _SPHERE = _sphere_template()
+_SPHERE_FINE = _sphere_template(3)  # head and hair, whose intersection shows facets
 _CAPSULE = _capsule_template()
 
 
@@ -130,8 +131,8 @@ class _Builder:
         radius = np.where(top, rb, ra)[:, None]
         self._add(centre + radius * world_dirs, world_dirs, faces, color)
 
-    def ellipsoid(self, centre: np.ndarray, frame: np.ndarray, semi_axes, color) -> None:
-        dirs, faces = _SPHERE
+    def ellipsoid(self, centre: np.ndarray, frame: np.ndarray, semi_axes, color, fine: bool = False) -> None:
+        dirs, faces = _SPHERE_FINE if fine else _SPHERE
         semi = np.asarray(semi_axes, float)
         self._add(centre + (dirs * semi) @ frame.T, _unit((dirs / semi) @ frame.T), faces, color)
 
@@ -280,9 +281,10 @@ class Mannequin:
             s = 1.0 / np.sqrt(np.sum((d / semi) ** 2))
             return centre + frame @ (d * (s + lift))
 
-        b.ellipsoid(centre, frame, semi, a.skin)
+        b.ellipsoid(centre, frame, semi, a.skin, fine=True)
         # Hair: a slightly larger shell shifted up and back, covering crown and nape.
-        b.ellipsoid(centre + frame @ (np.array([0.0, 0.012, -0.012]) * h), frame, semi * [1.04, 0.96, 1.02], a.hair)
+        b.ellipsoid(centre + frame @ (np.array([0.0, 0.012, -0.012]) * h), frame, semi * [1.04, 0.96, 1.02], a.hair,
+                    fine=True)
         for side in (1.0, -1.0):
             b.ellipsoid(on_surface([side, -0.1, -0.1]), frame, np.array([0.006, 0.016, 0.011]) * h, a.skin)
             eye = on_surface([side * 0.36, 0.06, 1.0], -0.004 * h)

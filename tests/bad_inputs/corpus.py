@@ -231,6 +231,12 @@ def rig_unknown(folder: Path) -> Path:
     return _write(folder, "unknown_rig.txt", "joints a 0 0 0\njoints b 0 1 0\nroot a\nhier a b\nhier b zz\n")
 
 
+@kind("rig txt with a huge vertex id")
+def rig_huge_vertex(folder: Path) -> Path:
+    # 60 bytes that used to make the reader allocate a 300-million-row weight matrix (10 GB).
+    return _write(folder, "huge_vertex_rig.txt", "joints a 0 0 0\njoints b 0 1 0\nroot a\nhier a b\nskin 300000000 a 1.0\n")
+
+
 @kind("rig txt with two roots")
 def rig_two_roots(folder: Path) -> Path:
     return _write(folder, "two_roots_rig.txt", "joints a 0 0 0\njoints b 0 1 0\nroot a\nroot b\n")
@@ -647,6 +653,7 @@ def good_mesh(folder: Path) -> Path:
 
     capsule = trimesh.creation.capsule(height=0.8, radius=0.1, count=[16, 8])
     capsule.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
+    capsule.apply_translation([0.0, -capsule.vertices[:, 1].min(), 0.0])  # stand on y = 0
     return _obj(folder, "good_capsule.obj", capsule.vertices, capsule.faces)
 
 

@@ -647,6 +647,12 @@ function onStatus(status) {
   if (skinDone && (state.step === "rig" || state.step === "map")) {
     loadRig().then(() => { setModelOpacity(0.45); if (state.step === "map") loadMap(); }).catch((e) => say(e.message, true));
   }
+  if (state.step === "input") {  // show the results as they come in
+    if (status.rig_ready && !before?.rig_ready) loadRig().catch((e) => say(e.message, true));
+    if (status.tasks.video?.state === "done" && before?.tasks.video?.state !== "done") {
+      loadTrack().then(() => drawVideo(0)).catch((e) => say(e.message, true));
+    }
+  }
   const motionNew = status.motion_ready && !before?.motion_ready;
   if (motionNew) {
     say("animation ready: see Preview");
