@@ -27,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def child(minutes: float, fps: float, size: tuple[int, int]) -> dict:
+def child(minutes: float, fps: float, size: tuple[int, int], progress: Path | None = None) -> dict:
     import numpy as np
     import psutil
 
@@ -53,6 +53,11 @@ def child(minutes: float, fps: float, size: tuple[int, int]) -> dict:
     def frames():
         for i in range(total):
             done[0] = i
+            if progress is not None and i % max(total // 20, 1) == 0:
+                with open(progress, "a") as log:  # survives an interrupted run
+                    peak = max((rss for _, rss in samples), default=0)
+                    log.write(json.dumps({"minutes": minutes, "frames": i, "clip_minutes": i / fps / 60,
+                                          "rss": process.memory_info().rss, "rss_peak": peak}) + "\n")
             yield i / fps, loop[i % len(loop)]
 
     sampler = threading.Thread(target=sample, daemon=True)
@@ -75,18 +80,21 @@ def main() -> int:
     parser.add_argument("--fps", type=float, default=30.0)
     parser.add_argument("--size", default="320x240")
     parser.add_argument("--child", type=float, help=argparse.SUPPRESS)
+    parser.add_argument("--progress", type=Path, help="Append RSS checkpoints (JSON lines) to this file as it runs.")
     args = parser.parse_args()
     size = tuple(int(v) for v in args.size.split("x"))
     if args.child is not None:
-        print(json.dumps(child(args.child, args.fps, size)))
+        print(json.dumps(child(args.child, args.fps, size, args.progress)))
         return 0
     print(f"tracking a synthetic {size[0]}x{size[1]} clip at {args.fps:g} fps, one fresh process per length")
     print(f"{'minutes':>7s} {'frames':>7s} {'detected':>8s} {'seconds':>8s} {'RSS warm MB':>11s} {'RSS peak MB':>11s} "
           f"{'peak vs first':>13s} {'track MB':>8s}")
     first = None
     for minutes in args.minutes:
-        out = subprocess.run([sys.executable, __file__, "--child", str(minutes), "--fps", str(args.fps), "--size", args.size],
-                             capture_output=True, text=True, check=True)
+        command = [sys.executable, __file__, "--child", str(minutes), "--fps", str(args.fps), "--size", args.size]
+        if args.progress is not None:
+            command += ["--progress", str(args.progress)]
+        out = subprocess.run(command, capture_output=True, text=True, check=True)
         row = json.loads(out.stdout.strip().splitlines()[-1])
         first = first or row["rss_peak"]
         print(f"{minutes:7g} {row['frames']:7d} {row['detected']:8d} {row['seconds']:8.0f} {row['rss_warm'] / 2**20:11.1f} "

@@ -20,6 +20,7 @@ import os
 import re
 import subprocess
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -291,6 +292,7 @@ class Runner:
         self._made: dict[str, Path] = {}
         self._pool = ThreadPoolExecutor(max_workers=2)
         self._futures: dict[Case, object] = {}
+        self.seconds: dict[Case, float] = {}  # wall time of each command
         companions = root / "companions"
         companions.mkdir()
         skeleton = companions / "capsule_rig.txt"
@@ -330,8 +332,11 @@ class Runner:
         values["in"] = str(self._made[case.kind])
         argv = [a.format(**values) for a in case.argv]
         env = dict(os.environ, COLUMNS="200")
-        return subprocess.run([sys.executable, "-m", "animacy.cli", *argv], capture_output=True, text=True,
-                              cwd=ROOT, env=env, stdin=subprocess.DEVNULL)
+        start = time.perf_counter()
+        result = subprocess.run([sys.executable, "-m", "animacy.cli", *argv], capture_output=True, text=True,
+                                cwd=ROOT, env=env, stdin=subprocess.DEVNULL)
+        self.seconds[case] = time.perf_counter() - start
+        return result
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
