@@ -244,8 +244,10 @@ def _terminate(signum: int, _frame) -> None:
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    # A warning a reader raises about the user's file is one line, not a source listing.
-    console.print(f"[yellow]warning:[/yellow] {message}", highlight=False, soft_wrap=True)
+    # A warning a reader raises about the user's file (a UserWarning) is one line, not a
+    # source listing; numerical RuntimeWarnings from libraries mean nothing to a user.
+    if issubclass(category, UserWarning) or _state["debug"]:
+        console.print(f"[yellow]warning:[/yellow] {message}", highlight=False, soft_wrap=True)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -193,6 +193,7 @@ CASES = [
     Case("text renamed .mp4", TRACK, "error"),
     Case("truncated .mp4", TRACK, "error"),
     Case("truncated .avi", TRACK, "error"),
+    Case("mp4 truncated after its index", TRACK_2D, "warn", track_out(33)),
     Case("video with only an audio stream", TRACK, "error"),
     Case("missing file", CONVERT_PLY, "error"),
     Case("missing file", RIG, "error"),

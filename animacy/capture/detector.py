@@ -175,8 +175,8 @@ class LandmarkResult:
 
 
 def heatmap_candidates(heatmaps: np.ndarray, k: int = 5, anchors: np.ndarray | None = None,
-                       refine_kernel: int = 7, min_separation: float = 2.0, min_logit: float = -4.0
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                       search: np.ndarray | None = None, refine_kernel: int = 7, min_separation: float = 2.0,
+                       min_logit: float = -4.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Top-``k`` candidate locations per heatmap channel.
 
     Each location is refined to sub-cell precision by the probability-weighted mean of the
@@ -191,6 +191,9 @@ def heatmap_candidates(heatmaps: np.ndarray, k: int = 5, anchors: np.ndarray | N
     anchors : (C, A, 2) float, optional
         Locations (heatmap cells, x y) that come first, in order (e.g. the regressed point
         and its mirror), refined like the maxima.
+    search : (C,) bool, optional
+        Channels in which to look for local maxima after the anchors (default: all);
+        the others only get their refined anchors.
     refine_kernel : int, default 7
         Side of the refinement window, cells.
     min_separation : float, default 2.0
@@ -217,30 +220,45 @@ def heatmap_candidates(heatmaps: np.ndarray, k: int = 5, anchors: np.ndarray | N
     stacked = np.concatenate([prob, prob * xs[:, :, None], prob * ys[:, :, None]], axis=2)
     sums = cv2.boxFilter(stacked, -1, (refine_kernel, refine_kernel), normalize=False,
                          borderType=cv2.BORDER_CONSTANT).reshape(h, w, 3, c)
-    mass, mx, my = sums[:, :, 0], sums[:, :, 1], sums[:, :, 2]
-    local_max = cv2.dilate(heatmaps, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
-                           borderValue=-1e30).reshape(h, w, c)
-    peaks = (heatmaps == local_max) & (heatmaps >= min_logit)
+
+    def refine(pts: np.ndarray, ch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cx = np.clip(np.floor(pts[:, 0]), 0, w - 1).astype(int)
+        cy = np.clip(np.floor(pts[:, 1]), 0, h - 1).astype(int)
+        mass, mx, my = sums[cy, cx, 0, ch], sums[cy, cx, 1, ch], sums[cy, cx, 2, ch]
+        ok = mass > 1e-9
+        out = np.where(ok[:, None], np.stack([mx, my], 1) / np.where(ok, mass, 1.0)[:, None], pts)
+        return out, prob[cy, cx, ch]
+
     points = np.zeros((c, k, 2))
     scores = np.zeros((c, k))
     valid = np.zeros((c, k), bool)
-    for ch in range(c):
-        seeds = [] if anchors is None else [np.asarray(a, float) for a in anchors[ch]]
-        py, px = np.nonzero(peaks[:, :, ch])
-        order = np.argsort(-heatmaps[py, px, ch])
-        seeds += [np.array([px[i], py[i]], float) for i in order]
-        n = 0
-        for j, pt in enumerate(seeds):
+    n_anchor = 0 if anchors is None else min(anchors.shape[1], k)
+    if n_anchor:
+        a = np.asarray(anchors[:, :n_anchor], float).reshape(-1, 2)
+        pts, sc = refine(a, np.repeat(np.arange(c), n_anchor))
+        points[:, :n_anchor] = pts.reshape(c, n_anchor, 2)
+        scores[:, :n_anchor] = sc.reshape(c, n_anchor)
+        valid[:, :n_anchor] = True
+    if n_anchor >= k:
+        return points, scores, valid
+    channels = np.arange(c) if search is None else np.nonzero(search)[0]
+    local_max = cv2.dilate(heatmaps, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                           borderValue=-1e30).reshape(h, w, c)
+    peak_y, peak_x, peak_c = np.nonzero((heatmaps == local_max) & (heatmaps >= min_logit))
+    order = np.lexsort((-heatmaps[peak_y, peak_x, peak_c], peak_c))  # by channel, strongest first
+    peak_y, peak_x, peak_c = peak_y[order], peak_x[order], peak_c[order]
+    first = np.searchsorted(peak_c, channels)
+    last = np.searchsorted(peak_c, channels, side="right")
+    for ch, i0, i1 in zip(channels, first, last):
+        n = n_anchor
+        for i in range(i0, i1):
             if n >= k:
                 break
-            is_anchor = anchors is not None and j < anchors.shape[1]
-            if not is_anchor and n and np.min(np.hypot(*(points[ch, :n] - pt).T)) < min_separation:
+            pt = np.array([peak_x[i], peak_y[i]], float)
+            if n and np.min(np.hypot(*(points[ch, :n] - pt).T)) < min_separation:
                 continue
-            cx, cy = int(np.clip(np.floor(pt[0]), 0, w - 1)), int(np.clip(np.floor(pt[1]), 0, h - 1))
-            total = mass[cy, cx, ch]
-            points[ch, n] = (mx[cy, cx, ch] / total, my[cy, cx, ch] / total) if total > 1e-9 else pt
-            scores[ch, n] = prob[cy, cx, ch]
-            valid[ch, n] = True
+            ref, sc = refine(pt[None], np.array([ch]))
+            points[ch, n], scores[ch, n], valid[ch, n] = ref[0], sc[0], True
             n += 1
     return points, scores, valid
 
@@ -334,12 +352,14 @@ class BlazePose:
         # MediaPipe's heatmap refinement of the regressed landmarks (kernel 7, min conf 0.5)
         # is candidate 0; the regressed mirror landmark is candidate 1, heatmap maxima follow.
         body = reg_cells[:NUM_LANDMARKS]
-        pts, sc, ok = heatmap_candidates(heat[:, :, :NUM_LANDMARKS], k=self.num_candidates,
+        limbs = np.array(LIMB_LANDMARKS)
+        search = np.zeros(NUM_LANDMARKS, bool)
+        search[limbs] = True
+        pts, sc, ok = heatmap_candidates(heat[:, :, :NUM_LANDMARKS], k=self.num_candidates, search=search,
                                          anchors=np.stack([body, body[MIRROR_LANDMARK]], axis=1))
         refined = reg_cells.copy()
         refine = sc[:, 0] >= 0.5
         refined[:NUM_LANDMARKS][refine] = pts[refine, 0]
-        limbs = np.array(LIMB_LANDMARKS)
         cand, cscore, cvalid = pts[limbs], sc[limbs], ok[limbs]
         blurred = cv2.blur(crop, (7, 7)).astype(np.float64)
         ij = np.clip(np.floor(cand * cell).astype(int), 0, _LANDMARK_INPUT - 1)

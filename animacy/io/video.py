@@ -6,6 +6,7 @@ time), so a long video costs constant memory.
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -102,7 +103,8 @@ def read_frames(path: str | os.PathLike) -> Iterator[tuple[float, np.ndarray]]:
     """Yield ``(time_seconds, rgb)`` for every frame, rotation metadata applied.
 
     Raises InputError for a missing, empty, truncated-at-start or non-video file; a file
-    truncated in the middle yields the frames before the damage.
+    truncated or damaged in the middle yields the frames before the damage, with a
+    UserWarning when the iteration ends.
     """
     import av
 
@@ -125,8 +127,16 @@ def read_frames(path: str | os.PathLike) -> Iterator[tuple[float, np.ndarray]]:
         except av.error.FFmpegError as err:
             if count == 0:
                 raise InputError(path, f"no decodable frames ({err.__class__.__name__})") from None
+            damaged = True
+        else:
+            damaged = False
         if count == 0:
             raise InputError(path, "contains no decodable frames")
+        listed = int(stream.frames or 0)  # the container's count; 0 when unknown
+        if damaged or (listed >= count + 2 and count < 0.9 * listed):
+            of = f" of the {listed} frames the file lists" if listed > count else ""
+            warnings.warn(f"{path.name}: only the first {count}{of} could be decoded (truncated or damaged file); "
+                          "using those", UserWarning, stacklevel=2)
     finally:
         container.close()
 

@@ -100,6 +100,28 @@ def truncated_mp4(folder: Path) -> Path:
     return _write(folder, "truncated.mp4", data[: len(data) // 3])
 
 
+@kind("mp4 truncated after its index")
+def truncated_faststart_mp4(folder: Path) -> Path:
+    # The index (moov) comes first, so the file opens and lists 60 frames; the data stops at 60 %.
+    import av
+
+    path = folder / "faststart.mp4"
+    with av.open(str(path), "w", options={"movflags": "faststart"}) as out:
+        stream = out.add_stream("libx264", rate=30)
+        stream.width, stream.height = 64, 48
+        stream.pix_fmt = "yuv420p"
+        rng = np.random.default_rng(0)
+        for _ in range(60):
+            frame = av.VideoFrame.from_ndarray(rng.integers(0, 256, (48, 64, 3), dtype=np.uint8), format="rgb24")
+            for packet in stream.encode(frame):
+                out.mux(packet)
+        for packet in stream.encode():
+            out.mux(packet)
+    data = path.read_bytes()
+    path.unlink()
+    return _write(folder, "truncated_indexed.mp4", data[: int(len(data) * 0.6)])
+
+
 @kind("truncated .avi")
 def truncated_avi(folder: Path) -> Path:
     import av
