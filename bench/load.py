@@ -163,6 +163,35 @@ def run_client(k: int, port: int, clip: bytes, limit: int, deadline: float, repo
     report[k] = {"failures": failures, "refusals": refusals, "timings": timings}
 
 
+def bad_job(port: int, corpus_dir: Path, deadline: float) -> list[str]:
+    """A job whose uploads pass the content sniffing but cannot be used (NaN vertices, a
+    video with nobody in it): both tasks must end "failed" with a one-line reason."""
+    from bad_inputs.corpus import MAKERS
+
+    client = Client(port)
+    _, job = client.json("POST", "/api/jobs")
+    jid = job["id"]
+    problems = []
+    for kind, what in (("mesh with NaN vertices", "mesh"), ("video with no person (noise)", "video")):
+        status, _ = client.request("PUT", f"/api/jobs/{jid}/{what}", MAKERS[kind](corpus_dir).read_bytes())
+        if status != 200:
+            problems.append(f"bad job: {what} upload HTTP {status}")
+    client.json("POST", f"/api/jobs/{jid}/start")
+    while time.monotonic() < deadline:
+        _, summary = client.json("GET", f"/api/jobs/{jid}")
+        tasks = summary.get("tasks", {})
+        if {"video", "character"} <= set(tasks) and all(t["state"] != "running" for t in tasks.values()):
+            break
+        time.sleep(0.5)
+    for name in ("video", "character"):
+        task = tasks.get(name, {})
+        message = task.get("message", "")
+        if task.get("state") != "failed" or "\n" in message or "internal error" in message:
+            problems.append(f"bad job: task {name} ended {task}")
+        print(f"unusable uploads: task {name} {task.get('state')}: {message}")
+    return problems
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clients", type=int, default=20)
@@ -211,6 +240,7 @@ def main() -> int:
         for t in threads:
             t.join(max(deadline - time.monotonic(), 0) + 30)
         elapsed = time.monotonic() - start
+        bad = bad_job(port, work, deadline + 60)
         alive = server.poll() is None and Client(port).json("POST", "/api/jobs")[0] == 200
     finally:
         stop.set()
@@ -223,6 +253,7 @@ def main() -> int:
     escaped = [p for p in work.rglob("evil_*")] + [p for p in Path("/tmp").glob("evil_*")]
     failures = [f"client {k}: {f}" for k, r in sorted(report.items()) for f in r["failures"]]
     failures += [f"client {k}: never finished" for k in range(args.clients) if k not in report]
+    failures += bad
     if escaped:
         failures.append(f"files written outside the job folders: {escaped}")
     if not alive:

@@ -52,7 +52,9 @@ def run_track(source: Path | None, output: Path, camera: int | None = None, pers
 
         console.print("tracking from the camera; press Ctrl-C to stop")
         try:
-            for r in track_frames(sized(frames), fps=30.0, person=point, window=6, context=4, lookahead=1):
+            # Live: no look-ahead (each pose comes out with its own frame; the temporal terms
+            # use the 4 frames before it), which keeps latency to the processing time.
+            for r in track_frames(sized(frames), fps=30.0, person=point, window=5, context=4, lookahead=0):
                 results.append(r)
                 if len(results) % 30 == 0:
                     rate = len(results) / max(time.monotonic() - started, 1e-9)

@@ -542,7 +542,7 @@ def narrow_points(
     return np.array(found, dtype=np.int64)
 
 
-def _default_skeleton(
+def curve_skeleton_graph(
     vertices: np.ndarray,
     faces: np.ndarray,
     voxels: int = 100_000,
@@ -551,19 +551,22 @@ def _default_skeleton(
     symmetry: float = 0.8,
     spur_factor: float = 1.5,
     min_branch_length: float = 0.1,
-    merge_cost_limit: float = 1e-2,
-    max_bone_length: float = 0.1,
-    min_bone_length: float = 0.04,
-    tip_retraction: float = 1.5,
     smoothing: int = 8,
-    narrow_window: int = 8,
-    narrow_prominence: float = 0.3,
     min_part_fraction: float = 0.01,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Joint positions and edges of the volumetric method, in unit-box coordinates.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """The pruned, smoothed curve skeleton of the volume (steps 1–2 of the default
+    method), in voxel units. Parameters as in :func:`extract_skeleton`.
 
     Everything after voxelisation runs in voxel units on integer-derived positions, so
-    the result does not depend on the mesh's scale or placement (no float tie-breaks)."""
+    the result does not depend on the mesh's scale or placement (no float tie-breaks).
+
+    Returns
+    -------
+    positions : (N, 3) float, voxel units
+    edges : (E, 2) int, a forest
+    radius : (N,) float, distance to the surface in voxels
+    origin : (3,) float, pitch : float (mesh position = origin + pitch·position)
+    """
     from skimage.morphology import skeletonize
 
     occupied, origin, pitch = occupancy_grid(vertices, faces, voxels, max_resolution, closing)
@@ -577,7 +580,6 @@ def _default_skeleton(
     cells, edges = voxel_curve_graph(thin)
     positions = cells.astype(np.float64)
     radius = radius_grid[tuple(cells.T)]
-    max_bone, min_bone = max_bone_length / pitch, min_bone_length / pitch
     lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
     forest = minimum_spanning_tree(_graph_matrix(len(cells), edges, lengths)).tocoo()
     edges = np.stack([forest.row, forest.col], axis=1)
@@ -590,7 +592,25 @@ def _default_skeleton(
     edges = edges[(edges >= 0).all(axis=1)]
     positions = positions[keep]
     positions = smooth_chains(positions, edges, smoothing)
-    radius = radius[keep]
+    return positions, edges, radius[keep], origin, pitch
+
+
+def simplify_curve_skeleton(
+    positions: np.ndarray,
+    edges: np.ndarray,
+    radius: np.ndarray,
+    pitch: float,
+    merge_cost_limit: float = 1e-2,
+    max_bone_length: float = 0.1,
+    min_bone_length: float = 0.04,
+    tip_retraction: float = 1.5,
+    narrow_window: int = 8,
+    narrow_prominence: float = 0.3,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joints and bones from a curve skeleton (step 3 of the default method), in voxel
+    units; shapes as :func:`curve_skeleton_graph` returns them, lengths of the
+    parameters in units of the bounding box's longest side (``pitch`` per voxel)."""
+    max_bone, min_bone = max_bone_length / pitch, min_bone_length / pitch
     anchors = set(narrow_points(edges, radius, narrow_window, narrow_prominence).tolist()) if narrow_window else set()
 
     def chain_node(neighbours: list[set[int]], i: int, j: int) -> bool:
@@ -619,6 +639,37 @@ def _default_skeleton(
                 length = float(np.linalg.norm(bone))
                 if length > 0:
                     positions[tip] += bone / length * min(tip_retraction * radius[base], 0.5 * length)
+    return positions, edges
+
+
+def _default_skeleton(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    voxels: int = 100_000,
+    max_resolution: int = 160,
+    closing: int = 1,
+    symmetry: float = 0.8,
+    spur_factor: float = 1.5,
+    min_branch_length: float = 0.1,
+    merge_cost_limit: float = 1e-2,
+    max_bone_length: float = 0.1,
+    min_bone_length: float = 0.04,
+    tip_retraction: float = 1.5,
+    smoothing: int = 8,
+    narrow_window: int = 8,
+    narrow_prominence: float = 0.3,
+    min_part_fraction: float = 0.01,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint positions and edges of the volumetric method, in unit-box coordinates:
+    :func:`curve_skeleton_graph`, then :func:`simplify_curve_skeleton`."""
+    positions, edges, radius, origin, pitch = curve_skeleton_graph(
+        vertices, faces, voxels, max_resolution, closing, symmetry, spur_factor, min_branch_length, smoothing,
+        min_part_fraction,
+    )
+    positions, edges = simplify_curve_skeleton(
+        positions, edges, radius, pitch, merge_cost_limit, max_bone_length, min_bone_length, tip_retraction,
+        narrow_window, narrow_prominence,
+    )
     return origin + pitch * positions, edges
 
 
