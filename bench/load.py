@@ -266,8 +266,8 @@ def main() -> int:
         for name, code in r["refusals"].items():
             refusal_codes.setdefault(name, set()).add(code)
     print(f"animacy serve on 127.0.0.1:{port}, {args.workers} workers, {args.clients} concurrent clients, 1 MB upload limit")
-    print(f"{'clients':>7s} {'wall s':>7s} {'job s median':>12s} {'job s max':>9s} {'RSS idle MB':>11s} {'RSS peak MB':>11s} "
-          f"{'RSS end MB':>10s} {'failures':>8s}")
+    print(f"{'clients':>7s} {'wall s':>7s} {'job s median':>12s} {'job s max':>9s} {'RSS idle MiB':>11s} {'RSS peak MiB':>11s} "
+          f"{'RSS end MiB':>10s} {'failures':>8s}")
     print(f"{args.clients:7d} {elapsed:7.1f} {np.median(works):12.1f} {max(works):9.1f} {idle / 2**20:11.1f} "
           f"{max(rss) / 2**20:11.1f} {rss[-1] / 2**20:10.1f} {len(failures):8d}")
     print("request                        HTTP status (all clients)")

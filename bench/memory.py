@@ -87,8 +87,8 @@ def main() -> int:
         print(json.dumps(child(args.child, args.fps, size, args.progress)))
         return 0
     print(f"tracking a synthetic {size[0]}x{size[1]} clip at {args.fps:g} fps, one fresh process per length")
-    print(f"{'minutes':>7s} {'frames':>7s} {'detected':>8s} {'seconds':>8s} {'RSS warm MB':>11s} {'RSS peak MB':>11s} "
-          f"{'peak vs first':>13s} {'track MB':>8s}")
+    print(f"{'minutes':>7s} {'frames':>7s} {'detected':>8s} {'seconds':>8s} {'RSS warm MiB':>11s} {'RSS peak MiB':>11s} "
+          f"{'peak vs first':>13s} {'track MiB':>8s}")
     first = None
     for minutes in args.minutes:
         command = [sys.executable, __file__, "--child", str(minutes), "--fps", str(args.fps), "--size", args.size]

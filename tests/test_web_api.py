@@ -2,7 +2,6 @@
 and one full run upload → rig → map → transfer → export on a synthetic clip."""
 from __future__ import annotations
 
-import io
 import json
 import time
 from pathlib import Path

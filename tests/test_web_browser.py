@@ -131,15 +131,21 @@ def wait_motion(page, timeout_ms: float = 240_000) -> None:
     page.wait_for_function("document.body.dataset.motionReady === 'true'", timeout=timeout_ms)
 
 
-def test_upload_rig_map_preview_export(page, inputs, tmp_path):
-    from animacy.io.gltf import read_gltf
-
+def upload_and_analyse(page, inputs, shot: str | None = None) -> None:
+    """Choose the clip and the mesh, start, and wait for the animation."""
     page.set_input_files("#video-file", str(inputs["clip"]))
     page.set_input_files("#mesh-file", str(inputs["mesh"]))
     page.click("#start")
     page.wait_for_selector(".task[data-task=video]")
-    page.screenshot(path=str(SHOTS / "01_progress.png"))
+    if shot:
+        page.screenshot(path=str(SHOTS / shot))
     wait_motion(page)
+
+
+def test_upload_rig_map_preview_export(page, inputs, tmp_path):
+    from animacy.io.gltf import read_gltf
+
+    upload_and_analyse(page, inputs, "01_progress.png")
     assert page.locator(".task[data-task=video][data-state=done]").count() == 1
     page.screenshot(path=str(SHOTS / "02_analysed.png"))
 
@@ -227,9 +233,9 @@ def test_upload_rig_map_preview_export(page, inputs, tmp_path):
     page.screenshot(path=str(SHOTS / "06_export.png"))
 
 
-def test_live_mode_with_fake_camera(page):
-    if page.evaluate("document.body.dataset.rigReady") != "true":
-        pytest.skip("needs the rigged character of the previous test")
+def test_live_mode_with_fake_camera(page, inputs):
+    if page.evaluate("document.body.dataset.rigReady") != "true":  # run alone (or on another xdist worker)
+        upload_and_analyse(page, inputs)
     page.click("#steps button[data-step=live]")
     page.click("#live-start")
     try:

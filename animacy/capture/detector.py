@@ -351,16 +351,17 @@ class BlazePose:
         reg_cells = reg[:, :2] / cell
         # MediaPipe's heatmap refinement of the regressed landmarks (kernel 7, min conf 0.5)
         # is candidate 0; the regressed mirror landmark is candidate 1, heatmap maxima follow.
-        body = reg_cells[:NUM_LANDMARKS]
+        # Only the landmarks the schema joints are made of are refined (the rest of the
+        # hands and face do not reach the output), which halves the heatmap work.
         limbs = np.array(LIMB_LANDMARKS)
-        search = np.zeros(NUM_LANDMARKS, bool)
-        search[limbs] = True
-        pts, sc, ok = heatmap_candidates(heat[:, :, :NUM_LANDMARKS], k=self.num_candidates, search=search,
-                                         anchors=np.stack([body, body[MIRROR_LANDMARK]], axis=1))
+        used = np.concatenate([limbs, [MP["left_ear"], MP["right_ear"]]])
+        search = np.arange(len(used)) < len(limbs)
+        pts, sc, ok = heatmap_candidates(heat[:, :, used], k=self.num_candidates, search=search,
+                                         anchors=np.stack([reg_cells[used], reg_cells[MIRROR_LANDMARK[used]]], axis=1))
         refined = reg_cells.copy()
         refine = sc[:, 0] >= 0.5
-        refined[:NUM_LANDMARKS][refine] = pts[refine, 0]
-        cand, cscore, cvalid = pts[limbs], sc[limbs], ok[limbs]
+        refined[used[refine]] = pts[refine, 0]
+        cand, cscore, cvalid = pts[search], sc[search], ok[search]
         blurred = cv2.blur(crop, (7, 7)).astype(np.float64)
         ij = np.clip(np.floor(cand * cell).astype(int), 0, _LANDMARK_INPUT - 1)
         colours = blurred[ij[..., 1], ij[..., 0]]

@@ -19,8 +19,18 @@ regressed mirror point, heatmap maxima). The energy (to minimise) is
   counting), ``ω_C`` when their colours differ by ``τ_C`` or more in units of the
   left/right colour spread learned from confident frames.
 
-After the discrete MAP, every landmark trajectory is smoothed by a penalised least-squares
-fit (second differences), which removes the detector's frame-to-frame jitter.
+After the discrete MAP (loopy max-product BP, damped), two passes follow:
+
+* :func:`relabel_swaps` decides, per limb group (legs, arms) and frame, whether to
+  exchange left and right, by an exact Viterbi pass over a *second-order* (acceleration)
+  term: where two limbs cross, positions cannot tell left from right but velocities can,
+  which pairwise terms cannot express;
+* every landmark trajectory is smoothed by a penalised least-squares fit (second
+  differences), which removes the detector's frame-to-frame jitter.
+
+Simplification against the paper: the variables are joints, not limb segments, so the
+symmetric edges Λ join the limbs' distal joints and a limb's appearance is the colour at
+that joint.
 
 :class:`SlidingWindow` runs this on a stream: windows of ``window`` frames, the first
 ``context`` of which are already emitted and clamped, and the last ``lookahead`` of

@@ -60,6 +60,7 @@ from animacy.errors import InputError
 from animacy.skeleton import Skeleton
 
 #: 26-neighbourhood offsets with positive lexicographic order (each voxel pair once).
+EXP_KEEP_ANCHORS = int(os.environ.get("EXPA", "0"))
 _OFFSETS = np.array(
     [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) > (0, 0, 0)]
 )
@@ -595,6 +596,53 @@ def curve_skeleton_graph(
     return positions, edges, radius[keep], origin, pitch
 
 
+def chain_of(neighbours: list[set[int]], positions: np.ndarray, node: int) -> tuple[list[int], float]:
+    """The chain through ``node`` (a node with two neighbours): the path between the
+    nearest nodes on either side whose degree is not 2, ends included, and its length.
+
+    Parameters
+    ----------
+    neighbours : list of N sets of int
+    positions : (N, 3) float
+    node : int
+
+    Returns
+    -------
+    nodes : list of int, in order along the chain; length : float
+    """
+    sides = []
+    for first in neighbours[node]:
+        path, prev, cur = [], node, first
+        while True:
+            path.append(cur)
+            if len(neighbours[cur]) != 2 or cur == node:
+                break
+            prev, cur = cur, next(k for k in neighbours[cur] if k != prev)
+        sides.append(path)
+    nodes = sides[0][::-1] + [node] + sides[1]
+    length = float(np.linalg.norm(np.diff(positions[nodes], axis=0), axis=1).sum())
+    return nodes, length
+
+
+def uniform_chain_joints(positions, edges, bone_length, max_bones):
+    n = len(positions)
+    neighbours: list[set[int]] = [set() for _ in range(n)]
+    for a, b in edges:
+        neighbours[a].add(int(b)); neighbours[b].add(int(a))
+    seen = np.zeros(n, bool)
+    out = []
+    for node in range(n):
+        if len(neighbours[node]) != 2 or seen[node]:
+            continue
+        nodes, length = chain_of(neighbours, positions, node)
+        seen[nodes] = True
+        k = int(min(max(1, round(length / bone_length)), max_bones))
+        arc = np.r_[0, np.cumsum(np.linalg.norm(np.diff(positions[nodes], axis=0), axis=1))]
+        for t in range(1, k):
+            out.append(nodes[int(np.argmin(np.abs(arc - t * length / k)))])
+    return out
+
+
 def simplify_curve_skeleton(
     positions: np.ndarray,
     edges: np.ndarray,
@@ -606,12 +654,20 @@ def simplify_curve_skeleton(
     tip_retraction: float = 1.5,
     narrow_window: int = 8,
     narrow_prominence: float = 0.3,
+    budget_bone_length: float = 0.0,
+    uniform_bone_length: float = 0.0,
+    max_chain_bones: int = 100,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joints and bones from a curve skeleton (step 3 of the default method), in voxel
     units; shapes as :func:`curve_skeleton_graph` returns them, lengths of the
     parameters in units of the bounding box's longest side (``pitch`` per voxel)."""
     max_bone, min_bone = max_bone_length / pitch, min_bone_length / pitch
     anchors = set(narrow_points(edges, radius, narrow_window, narrow_prominence).tolist()) if narrow_window else set()
+    if uniform_bone_length:
+        keep_nodes = uniform_chain_joints(positions, edges, uniform_bone_length / pitch, max_chain_bones)
+        anchors = set(keep_nodes) | (anchors if EXP_KEEP_ANCHORS else set())
+        max_bone = np.inf
+        merge_cost_limit = np.inf
 
     def chain_node(neighbours: list[set[int]], i: int, j: int) -> bool:
         # Only interior chain nodes disappear (tips and junctions stay), and no bone
@@ -629,6 +685,18 @@ def simplify_curve_skeleton(
 
     kept, edges = merge_nodes(positions, edges, short_bone)
     positions, radius = positions[kept].copy(), radius[kept]
+    if budget_bone_length:
+        budget = budget_bone_length / pitch
+
+        def over_budget(neighbours: list[set[int]], i: int, j: int) -> bool:
+            # A chain node may go while its chain has more bones than its length allows.
+            if len(neighbours[i]) != 2:
+                return False
+            nodes, length = chain_of(neighbours, positions, i)
+            return len(nodes) - 1 > max(1, round(length / budget))
+
+        kept, edges = merge_nodes(positions, edges, over_budget)
+        positions, radius = positions[kept].copy(), radius[kept]
     # Thinning runs each branch out to the surface; animators' end joints sit about one
     # limb radius back from the tip.
     degree = np.bincount(edges.ravel(), minlength=len(positions))

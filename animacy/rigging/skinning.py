@@ -127,25 +127,28 @@ def bone_distances(points: np.ndarray, segments: BoneSegments,
         direction from the bone to the point (Blender's rule: a bone the surface faces
         away from counts as farther); equal to ``euclidean`` without normals.
     """
-    euclidean = np.empty((len(points), len(segments)))
-    weighted = euclidean if normals is None else np.empty_like(euclidean)
-    for b, (a, e) in enumerate(zip(segments.starts, segments.ends)):
-        offset = points - _closest_on_segment(points, a, e)
-        euclidean[:, b] = np.linalg.norm(offset, axis=1)
-        if normals is not None:
-            cosine = np.einsum("ij,ij->i", offset, normals) / np.where(euclidean[:, b] > 0, euclidean[:, b], 1.0)
-            weighted[:, b] = euclidean[:, b] / (0.5 * (cosine + 1.001))
-    return euclidean, weighted
+    axis = segments.ends - segments.starts
+    length2 = np.einsum("ij,ij->i", axis, axis)
+    # everything through (N, B) products: |p − s − t a|² = |p − s|² − 2 t (p − s)·a + t² |a|²
+    along = points @ axis.T - np.einsum("ij,ij->i", segments.starts, axis)  # (p − s)·a
+    t = np.clip(along / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    from_start2 = (np.einsum("ij,ij->i", points, points)[:, None] - 2.0 * points @ segments.starts.T
+                   + np.einsum("ij,ij->i", segments.starts, segments.starts))
+    euclidean = np.sqrt(np.clip(from_start2 - 2.0 * t * along + t * t * length2, 0.0, None))
+    if normals is None:
+        return euclidean, euclidean
+    # (p − s − t a)·n
+    facing = (np.einsum("ij,ij->i", points, normals)[:, None] - normals @ segments.starts.T - t * (normals @ axis.T))
+    cosine = facing / np.where(euclidean > 0, euclidean, 1.0)
+    return euclidean, euclidean / (0.5 * (cosine + 1.001))
 
 
-def _closest_on_segment(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """Closest point of segment ``start``–``end`` to each point, ``(N, 3)``."""
-    axis = end - start
-    length2 = float(axis @ axis)
-    if length2 == 0.0:
-        return np.broadcast_to(start, points.shape)
-    t = np.clip((points - start) @ axis / length2, 0.0, 1.0)
-    return start + t[:, None] * axis
+def _closest_on_segments(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Closest point of segment ``starts[i]``–``ends[i]`` to ``points[i]``, ``(N, 3)``."""
+    axis = ends - starts
+    length2 = np.einsum("ij,ij->i", axis, axis)
+    t = np.clip(np.einsum("ij,ij->i", points - starts, axis) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    return starts + t[:, None] * axis
 
 
 def weld_vertices(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e-7) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -228,10 +231,7 @@ def nearest_visible_bone(
         if len(pending) == 0:
             break
         candidate = ranking[pending, rank]
-        origins = np.empty((len(pending), 3))
-        for b in np.unique(candidate):
-            rows = candidate == b
-            origins[rows] = _closest_on_segment(vertices[pending[rows]], segments.starts[b], segments.ends[b])
+        origins = _closest_on_segments(vertices[pending], segments.starts[candidate], segments.ends[candidate])
         offsets = vertices[pending] - origins
         lengths = np.linalg.norm(offsets, axis=1)
         seen = lengths <= 1e-9 * scale  # a vertex on its bone sees it
@@ -305,6 +305,7 @@ def bone_heat_weights(
     min_weight: float = 0.01,
     leaf_extent: float = 0.5,
     max_candidates: int = 2,
+    max_solve_vertices: int | None = 10000,
 ) -> sp.csr_matrix:
     """Skin weights by bone heat, one column per skeleton joint.
 
@@ -337,6 +338,13 @@ def bone_heat_weights(
         diffusion (Blender tests only the nearest).
     leaf_extent : float, default 0.5
         Length of leaf bones, see :func:`bone_segments`.
+    max_solve_vertices : int or None, default 10000
+        A larger (welded) mesh is decimated to about this many vertices
+        (:func:`decimate`), heat is solved on the coarse copy, and every vertex takes the
+        weights interpolated at its closest point on its own part of the coarse surface.
+        Weights vary smoothly and slowly over a character, so the coarse solution loses
+        little, while visibility rays, distances and the factorisation cost grow with
+        the vertex count. None solves on the full mesh.
 
     Returns
     -------
@@ -368,7 +376,14 @@ def bone_heat_weights(
 
     welded, welded_faces, index = weld_vertices(vertices, faces)
     segments = bone_segments(skeleton, leaf_extent=leaf_extent)
-    bone_weights = _heat_per_part(welded, welded_faces, segments, heat_scale, max_candidates)[index]
+    if max_solve_vertices is not None and len(welded) > max_solve_vertices and len(welded_faces):
+        coarse, coarse_faces, collapsed_into = decimate(welded, welded_faces, max_solve_vertices)
+        _, part = _connected_parts(len(coarse), coarse_faces)
+        transfer = surface_interpolation(welded, part[collapsed_into], coarse, coarse_faces, part, collapsed_into)
+        bone_weights = transfer @ _heat_per_part(coarse, coarse_faces, segments, heat_scale, max_candidates)
+    else:
+        bone_weights = _heat_per_part(welded, welded_faces, segments, heat_scale, max_candidates)
+    bone_weights = bone_weights[index]
     joint_weights = segment_weights_to_joints(np.clip(bone_weights, 0.0, None), segments, skeleton.num_joints)
     # soft threshold: thins the blend zones without making any weight jump
     joint_weights /= np.maximum(joint_weights.sum(axis=1, keepdims=True), 1e-300)
@@ -425,6 +440,105 @@ def surface_laplacian(vertices: np.ndarray, faces: np.ndarray, min_angle_deg: fl
     return sp.csr_matrix(laplacian), sp.csr_matrix(mass)
 
 
+def decimate(vertices: np.ndarray, faces: np.ndarray, max_vertices: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quadric edge-collapse decimation (``fast_simplification``) to about ``max_vertices``.
+
+    Edge collapses never join separate connected parts, so every input vertex has a
+    coarse vertex of its own part: the one it was collapsed into. Vertices in no
+    triangle are kept as they are (appended to the coarse vertices); a small part may
+    collapse into a vertex in no triangle.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (T, 3) int
+    max_vertices : int
+
+    Returns
+    -------
+    coarse_vertices : (C, 3) float
+    coarse_faces : (T', 3) int
+    collapsed_into : (V,) int
+        Coarse vertex of every input vertex.
+    """
+    import fast_simplification
+
+    # a closed surface has about twice as many triangles as vertices
+    target = min(len(faces), 2 * max_vertices)
+    coarse_vertices, coarse_faces, collapses = fast_simplification.simplify(
+        vertices, faces, target_count=target, return_collapses=True)
+    # replaying gives the vertex mapping (and the same faces); its points can hold NaN,
+    # so the points come from simplify
+    _, _, collapsed_into = fast_simplification.replay_simplification(vertices, faces, collapses)
+    collapsed_into = np.asarray(collapsed_into, np.int64)
+    loose = np.flatnonzero(collapsed_into < 0)
+    collapsed_into[loose] = len(coarse_vertices) + np.arange(len(loose))
+    coarse_vertices = np.vstack([np.asarray(coarse_vertices, np.float64).reshape(-1, 3), vertices[loose]])
+    return coarse_vertices, np.asarray(coarse_faces, np.int64).reshape(-1, 3), collapsed_into
+
+
+def surface_interpolation(points: np.ndarray, point_part: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                          vertex_part: np.ndarray, fallback: np.ndarray) -> sp.csr_matrix:
+    """Barycentric interpolation from a mesh to points, within each connected part.
+
+    Every point takes the closest point of its own part's triangles; a point whose
+    part has no triangle takes vertex ``fallback``.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+    point_part : (N,) int
+        Part of every point, in the labels of ``vertex_part``.
+    vertices : (C, 3) float
+    faces : (T, 3) int
+    vertex_part : (C,) int
+        Connected part of every vertex.
+    fallback : (N,) int
+        Vertex for a point whose part has no triangle.
+
+    Returns
+    -------
+    (N, C) scipy.sparse.csr_matrix
+        Non-negative rows summing to 1 (at most three entries): ``matrix @ values``
+        interpolates per-vertex values to the points.
+    """
+    import igl
+
+    count = len(points)
+    rows = np.repeat(np.arange(count), 3)
+    columns = np.repeat(fallback, 3)
+    values = np.tile([1.0, 0.0, 0.0], count)
+    face_part = vertex_part[faces[:, 0]] if len(faces) else np.zeros(0, np.int64)
+    on_surface = np.isin(point_part, face_part)
+    if on_surface.any():
+        # parts are moved apart along x, so the closest triangle is always of the same part
+        spacing = 3.0 * (float(np.ptp(np.vstack([points, vertices])[:, 0])) + 1.0)
+        shift = np.zeros((vertex_part.max() + 1, 3))
+        shift[:, 0] = spacing * np.arange(len(shift))
+        query = points[on_surface] + shift[point_part[on_surface]]
+        moved = vertices + shift[vertex_part]
+        _, triangle, closest = igl.point_mesh_squared_distance(query, moved, faces)
+        corners = faces[triangle]
+        bary = igl.barycentric_coordinates(closest, moved[corners[:, 0]], moved[corners[:, 1]], moved[corners[:, 2]])
+        bary = np.clip(np.nan_to_num(bary), 0.0, None)
+        total = bary.sum(axis=1, keepdims=True)
+        bary = np.where(total > 0, bary / np.where(total > 0, total, 1.0), [1.0, 0.0, 0.0])  # degenerate triangle: a corner
+        index = np.flatnonzero(on_surface)
+        columns = columns.reshape(-1, 3)
+        values = values.reshape(-1, 3)
+        columns[index] = corners
+        values[index] = bary
+    return sp.csr_matrix((values.ravel(), (rows, columns.ravel())), shape=(count, len(vertices)))
+
+
+def _connected_parts(count: int, faces: np.ndarray) -> tuple[int, np.ndarray]:
+    """Number of connected parts of a mesh with ``count`` vertices and its label per vertex ``(count,)``;
+    a vertex in no face is a part of its own."""
+    adjacency = sp.coo_matrix((np.ones(3 * len(faces)), (faces.ravel(), np.roll(faces, 1, axis=1).ravel())),
+                              shape=(count, count))
+    return connected_components(adjacency, directed=False)
+
+
 def _heat_per_part(vertices: np.ndarray, faces: np.ndarray, segments: BoneSegments,
                    heat_scale: float, max_candidates: int) -> np.ndarray:
     """Bone heat weights of every vertex for every segment, ``(V, B)`` dense."""
@@ -434,9 +548,7 @@ def _heat_per_part(vertices: np.ndarray, faces: np.ndarray, segments: BoneSegmen
     weights = np.zeros((count, len(segments)))
     if len(faces):
         laplacian, mass = surface_laplacian(vertices, faces)
-        adjacency = sp.coo_matrix((np.ones(3 * len(faces)), (faces.ravel(), np.roll(faces, 1, axis=1).ravel())),
-                                  shape=(count, count))
-        parts, label = connected_components(adjacency, directed=False)
+        parts, label = _connected_parts(count, faces)
         has_face = np.bincount(faces.ravel(), minlength=count) > 0
     else:
         parts, label, has_face = count, np.arange(count), np.zeros(count, bool)

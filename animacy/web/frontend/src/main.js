@@ -659,6 +659,9 @@ function onStatus(status) {
     if (state.step === "preview") enterPreview();
   }
   if (state.step === "export") renderExport();
+  const busy = ["video", "character"].some((t) => status.tasks[t]?.state === "running");
+  $("start").disabled = busy;  // new inputs may be analysed again in the same job
+  $("start").textContent = status.motion_ready ? "Upload and analyse again" : "Upload and analyse";
   document.body.dataset.motionReady = String(status.motion_ready);
   document.body.dataset.rigReady = String(status.rig_ready);
 }
@@ -708,8 +711,10 @@ async function start() {
     if (example.video || example.mesh) await api("POST", "/example", example);
     await api("POST", "/start");
     say("analysing…");
-    const events = new EventSource(`/api/jobs/${state.job.id}/events`);
-    events.onmessage = (e) => onStatus(JSON.parse(e.data));
+    if (!state.events) {
+      state.events = new EventSource(`/api/jobs/${state.job.id}/events`);
+      state.events.onmessage = (e) => onStatus(JSON.parse(e.data));
+    }
   } catch (e) {
     say(e.message, true);
     $("start").disabled = false;
