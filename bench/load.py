@@ -197,6 +197,7 @@ def main() -> int:
     parser.add_argument("--clients", type=int, default=20)
     parser.add_argument("--timeout", type=float, default=600.0, help="Bound on the whole run (seconds).")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--flood", type=int, default=1000, help="Empty jobs created in a burst after the clients.")
     args = parser.parse_args()
     import psutil
 
@@ -241,6 +242,14 @@ def main() -> int:
             t.join(max(deadline - time.monotonic(), 0) + 30)
         elapsed = time.monotonic() - start
         bad = bad_job(port, work, deadline + 60)
+        before_flood = proc.memory_info().rss
+        flooder = Client(port)
+        flood_codes = {}
+        for _ in range(args.flood):
+            code = flooder.json("POST", "/api/jobs")[0]
+            flood_codes[code] = flood_codes.get(code, 0) + 1
+        flood_rss = proc.memory_info().rss - before_flood
+        flood_folders = len(list(jobs_root.rglob("job-*")))
         alive = server.poll() is None and Client(port).json("POST", "/api/jobs")[0] == 200
     finally:
         stop.set()
@@ -270,6 +279,8 @@ def main() -> int:
           f"{'RSS end MiB':>10s} {'failures':>8s}")
     print(f"{args.clients:7d} {elapsed:7.1f} {np.median(works):12.1f} {max(works):9.1f} {idle / 2**20:11.1f} "
           f"{max(rss) / 2**20:11.1f} {rss[-1] / 2**20:10.1f} {len(failures):8d}")
+    print(f"job flood: {args.flood} POST /api/jobs -> {flood_codes}; server RSS +{flood_rss / 2**20:.1f} MiB, "
+          f"{flood_folders} job folders on disk")
     print("request                        HTTP status (all clients)")
     for name, codes in refusal_codes.items():
         print(f"  {name:28s} {' '.join(str(c) for c in sorted(codes))}")

@@ -28,11 +28,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def child(minutes: float, fps: float, size: tuple[int, int], progress: Path | None = None) -> dict:
-    import numpy as np
     import psutil
 
     sys.path.insert(0, str(ROOT / "tests"))
-    from bad_inputs.corpus import _performers, _render_people
+    from bad_inputs.corpus import performers, render_people
 
     from animacy.capture.tracking import track_frames, track_from_results
 
@@ -46,8 +45,8 @@ def child(minutes: float, fps: float, size: tuple[int, int], progress: Path | No
             samples.append((done[0], process.memory_info().rss))
             stop.wait(0.2)
 
-    people = _performers(1, seconds=2.0, fps=fps)
-    loop = [image for _, image in _render_people(people, size, eye=(0.0, 1.0, 3.6))]
+    people = performers(1, seconds=2.0, fps=fps)
+    loop = [image for _, image in render_people(people, size, eye=(0.0, 1.0, 3.6))]
     total = int(round(minutes * 60 * fps))
 
     def frames():

@@ -8,7 +8,6 @@ byte, or (only when the command finished before the signal) a complete new one.
 """
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys

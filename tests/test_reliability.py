@@ -22,7 +22,7 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -172,8 +172,8 @@ ANIMATE_VIDEO = ("animate", "{in}", "{mesh}", "-o", "{out}/anim.glb")
 ANIMATE_MESH = ("animate", "{video}", "{in}", "-o", "{out}/anim.glb")
 SYNTH = ("synth", "{in}", "-o", "{out}/clip", "--size", "64x48")
 
-FAR_FIVE = ("the tracker loses a ~150 px tall person among four others (1/8 frames, on the wrong person), "
-            "though it tracks the same person alone in 8/8 frames; capture-stage defect")
+FAR_FIVE = ("the tracker loses a ~150 px tall person among four others (0 or 1 of 8 frames, and then on the wrong "
+            "person), though it tracks the same person alone at that size in 8/8 frames; capture-stage defect")
 
 CASES = [
     # any file
@@ -231,7 +231,7 @@ CASES = [
     Case("zero-area faces", CONVERT_PLY, "ok", same_mesh("mesh.ply")),
     Case("zero-area faces", RIG, "ok", rig_out()),
     Case("500 disconnected parts", CONVERT_PLY, "ok", mesh_out("mesh.ply", faces=10000)),
-    Case("500 disconnected parts", RIG, "ok", rig_out(), slow=True),
+    Case("500 disconnected parts", RIG, "ok", rig_out()),
     Case("non-manifold fan", CONVERT_PLY, "ok", same_mesh("mesh.ply")),
     Case("non-manifold fan", RIG, "ok", rig_out()),
     Case("inverted normals", CONVERT_PLY, "ok", same_mesh("mesh.ply")),

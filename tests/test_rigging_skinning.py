@@ -186,3 +186,62 @@ def test_skeleton_outside_the_mesh_is_an_input_error(data_dir, tmp_path):
     with pytest.raises(InputError, match="bounding box"):
         skin_mesh_file(mesh, tmp_path / "far.txt", tmp_path / "out.txt")
     assert not (tmp_path / "out.txt").exists()
+
+
+def test_decimate_maps_every_vertex_into_its_own_part():
+    from animacy.rigging.skinning import _connected_parts, decimate
+
+    first = trimesh.creation.icosphere(subdivisions=4, radius=0.5)
+    second = trimesh.creation.icosphere(subdivisions=3, radius=0.2)
+    vertices = np.vstack([first.vertices, np.asarray(second.vertices) + [1.0, 0.0, 0.0], [[0.0, 2.0, 0.0]]])
+    faces = np.vstack([first.faces, np.asarray(second.faces) + len(first.vertices)])
+    coarse, coarse_faces, collapsed_into = decimate(vertices, faces, 400)
+    assert len(coarse) < 600 and len(collapsed_into) == len(vertices)
+    _, fine_part = _connected_parts(len(vertices), faces)
+    _, coarse_part = _connected_parts(len(coarse), coarse_faces)
+    # every coarse part holds the images of exactly one input part
+    pairs = np.unique(np.stack([fine_part, coarse_part[collapsed_into]], axis=1), axis=0)
+    assert len(np.unique(pairs[:, 0])) == len(pairs) == len(np.unique(pairs[:, 1]))
+    np.testing.assert_array_equal(coarse[collapsed_into[-1]], [0.0, 2.0, 0.0])  # the loose vertex is kept
+    assert np.linalg.norm(vertices - coarse[collapsed_into], axis=1).max() < 0.2
+
+
+def test_surface_interpolation_is_barycentric_and_stays_in_the_part():
+    from animacy.rigging.skinning import _connected_parts, surface_interpolation
+
+    sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
+    vertices = np.vstack([sphere.vertices, np.asarray(sphere.vertices) + [1.2, 0.0, 0.0]])
+    faces = np.vstack([sphere.faces, np.asarray(sphere.faces) + len(sphere.vertices)])
+    _, part = _connected_parts(len(vertices), faces)
+    points, _ = trimesh.sample.sample_surface(trimesh.Trimesh(vertices, faces), 200, seed=0)
+    point_part = part[trimesh.Trimesh(vertices, faces).nearest.vertex(points)[1]]
+    # a point between the spheres that is told it belongs to the far one
+    points = np.vstack([points, [0.55, 0.0, 0.0]])
+    point_part = np.append(point_part, part[len(sphere.vertices)])
+    matrix = surface_interpolation(points, point_part, vertices, faces, part, np.zeros(len(points), np.int64))
+    np.testing.assert_allclose(np.asarray(matrix.sum(axis=1)).ravel(), 1.0)
+    # points on the surface: exactly the barycentric blend of their triangle, so a
+    # linear function of the position is reproduced
+    np.testing.assert_allclose(matrix[:-1] @ vertices, points[:-1], atol=1e-9)
+    assert set(matrix[-1].indices) <= set(np.flatnonzero(part == part[len(sphere.vertices)]))
+    np.testing.assert_allclose(matrix[-1] @ vertices, [[0.7, 0.0, 0.0]], atol=0.03)  # the far sphere's near side
+
+
+def test_large_mesh_solved_on_a_decimated_copy_is_close_to_the_full_solve():
+    vertices, faces = cylinder()
+    vertices, faces = trimesh.remesh.subdivide(vertices, faces)
+    skeleton = chain([-0.45, 0.0, 0.45])
+    full = bone_heat_weights(vertices, faces, skeleton, solve_vertices=None)
+    coarse = bone_heat_weights(vertices, faces, skeleton, solve_vertices=len(vertices) // 4)
+    check_valid(coarse, vertices, 3)
+    assert average_l1(coarse, full) < 0.05
+
+
+def test_small_mesh_is_solved_on_a_refined_copy():
+    vertices, faces = cylinder(sections=12, rings=11)
+    skeleton = chain([-0.45, 0.0, 0.45])
+    refined = bone_heat_weights(vertices, faces, skeleton, solve_vertices=8 * len(vertices))
+    as_is = bone_heat_weights(vertices, faces, skeleton, solve_vertices=None)
+    check_valid(refined, vertices, 3)
+    # the refined solve is a different (finer) discretisation of the same heat flow
+    assert 0 < average_l1(refined, as_is) < 0.2

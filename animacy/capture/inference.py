@@ -124,7 +124,7 @@ class InferenceParams:
         left/right relabelling pass (:func:`relabel_swaps`).
     cap_acceleration : float, default 50.0
         Truncation of each joint's squared acceleration residual there.
-    swap_cost : float, default 1.0
+    swap_cost : float, default 0.5
         Cost per frame of overriding the detector's left/right labels of a limb group.
     switch_cost : float, default 10.0
         Cost of each change of that decision between consecutive frames.
@@ -151,7 +151,7 @@ class InferenceParams:
     smooth: float = 3.0
     sigma_acceleration: float = 0.015
     cap_acceleration: float = 50.0
-    swap_cost: float = 1.0
+    swap_cost: float = 0.5
     switch_cost: float = 10.0
 
 

@@ -86,7 +86,7 @@ def posetrack_from_dict(data: dict, path: str | os.PathLike = "pose track") -> P
         times = np.array([float(fr["time"]) for fr in frames])
         detected = np.array([bool(fr["detected"]) for fr in frames], dtype=bool)
         interp = np.array([bool(fr.get("interpolated", False)) for fr in frames], dtype=bool)
-    except (KeyError, TypeError, ValueError) as err:
+    except (KeyError, TypeError, ValueError, OverflowError) as err:  # OverflowError: int(1e999)
         raise InputError(path, f"not a tracking file: missing or bad field {err}") from None
     try:
         kp = _array(frames, "keypoints2d", len(joints), path)
@@ -100,8 +100,13 @@ def posetrack_from_dict(data: dict, path: str | os.PathLike = "pose track") -> P
     extras = [{k: v for k, v in fr.items() if k not in _KNOWN} for fr in frames]
     if any(extras):
         meta["frame_extras"] = extras
-    track = PoseTrack(fps=fps, width=width, height=height, joints=joints, times=times, detected=detected,
-                      keypoints2d=kp, joints3d=j3, interpolated=interp, detector3d=d3, meta=meta)
+    if not np.isfinite(fps):
+        raise InputError(path, f"fps must be a finite number, got {fps}")
+    try:
+        track = PoseTrack(fps=fps, width=width, height=height, joints=joints, times=times, detected=detected,
+                          keypoints2d=kp, joints3d=j3, interpolated=interp, detector3d=d3, meta=meta)
+    except InputError as err:  # the track's own checks: name the file
+        raise InputError(path, err.problem) from None
     return track
 
 

@@ -59,8 +59,8 @@ from scipy.spatial import cKDTree
 from animacy.errors import InputError
 from animacy.skeleton import Skeleton
 
+EXP_J = float(os.environ.get("EXPJ", "0"))
 #: 26-neighbourhood offsets with positive lexicographic order (each voxel pair once).
-EXP_KEEP_ANCHORS = int(os.environ.get("EXPA", "0"))
 _OFFSETS = np.array(
     [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) > (0, 0, 0)]
 )
@@ -398,6 +398,7 @@ def prune_spurs(
     radius: np.ndarray,
     factor: float = 1.5,
     min_length: float = 0.0,
+    min_radius_fraction: float = 0.0,
 ) -> np.ndarray:
     """Remove terminal branches of a forest shorter than ``factor`` × the local radius at
     the junction they leave (thinning noise) or than ``min_length`` (fingers, toes, ear
@@ -421,6 +422,7 @@ def prune_spurs(
         neighbours[a].add(int(b))
         neighbours[b].add(int(a))
     keep = np.ones(n, dtype=bool)
+    thickest = float(np.max(radius, initial=0.0))
 
     def branch(tip: int) -> tuple[list[int], float, int]:
         # Walk from a tip to the first node that is not a chain node.
@@ -439,7 +441,8 @@ def prune_spurs(
     while True:
         tips = [k for k in range(n) if keep[k] and len(neighbours[k]) == 1]
         branches = [b for b in map(branch, tips) if len(neighbours[b[2]]) >= 3]
-        doomed = [b for b in branches if b[1] < max(factor * radius[b[2]], min_length)]
+        doomed = [b for b in branches if b[1] < max(factor * radius[b[2]], min_length)
+                  or radius[b[0]].mean() < min_radius_fraction * thickest]
         if not doomed:
             return keep
         for path, _length, _end in doomed:
@@ -554,6 +557,7 @@ def curve_skeleton_graph(
     min_branch_length: float = 0.1,
     smoothing: int = 8,
     min_part_fraction: float = 0.01,
+    thin_branch: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """The pruned, smoothed curve skeleton of the volume (steps 1–2 of the default
     method), in voxel units. Parameters as in :func:`extract_skeleton`.
@@ -584,7 +588,7 @@ def curve_skeleton_graph(
     lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
     forest = minimum_spanning_tree(_graph_matrix(len(cells), edges, lengths)).tocoo()
     edges = np.stack([forest.row, forest.col], axis=1)
-    keep = prune_spurs(positions, edges, radius, spur_factor, min_branch_length / pitch)
+    keep = prune_spurs(positions, edges, radius, spur_factor, min_branch_length / pitch, thin_branch)
     # Single-voxel specks (parts that thin to a point) carry no bone.
     keep &= np.bincount(edges.ravel(), minlength=len(keep)) > 0
     index = -np.ones(len(keep), dtype=np.int64)
@@ -594,53 +598,6 @@ def curve_skeleton_graph(
     positions = positions[keep]
     positions = smooth_chains(positions, edges, smoothing)
     return positions, edges, radius[keep], origin, pitch
-
-
-def chain_of(neighbours: list[set[int]], positions: np.ndarray, node: int) -> tuple[list[int], float]:
-    """The chain through ``node`` (a node with two neighbours): the path between the
-    nearest nodes on either side whose degree is not 2, ends included, and its length.
-
-    Parameters
-    ----------
-    neighbours : list of N sets of int
-    positions : (N, 3) float
-    node : int
-
-    Returns
-    -------
-    nodes : list of int, in order along the chain; length : float
-    """
-    sides = []
-    for first in neighbours[node]:
-        path, prev, cur = [], node, first
-        while True:
-            path.append(cur)
-            if len(neighbours[cur]) != 2 or cur == node:
-                break
-            prev, cur = cur, next(k for k in neighbours[cur] if k != prev)
-        sides.append(path)
-    nodes = sides[0][::-1] + [node] + sides[1]
-    length = float(np.linalg.norm(np.diff(positions[nodes], axis=0), axis=1).sum())
-    return nodes, length
-
-
-def uniform_chain_joints(positions, edges, bone_length, max_bones):
-    n = len(positions)
-    neighbours: list[set[int]] = [set() for _ in range(n)]
-    for a, b in edges:
-        neighbours[a].add(int(b)); neighbours[b].add(int(a))
-    seen = np.zeros(n, bool)
-    out = []
-    for node in range(n):
-        if len(neighbours[node]) != 2 or seen[node]:
-            continue
-        nodes, length = chain_of(neighbours, positions, node)
-        seen[nodes] = True
-        k = int(min(max(1, round(length / bone_length)), max_bones))
-        arc = np.r_[0, np.cumsum(np.linalg.norm(np.diff(positions[nodes], axis=0), axis=1))]
-        for t in range(1, k):
-            out.append(nodes[int(np.argmin(np.abs(arc - t * length / k)))])
-    return out
 
 
 def simplify_curve_skeleton(
@@ -654,20 +611,18 @@ def simplify_curve_skeleton(
     tip_retraction: float = 1.5,
     narrow_window: int = 8,
     narrow_prominence: float = 0.3,
-    budget_bone_length: float = 0.0,
-    uniform_bone_length: float = 0.0,
-    max_chain_bones: int = 100,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joints and bones from a curve skeleton (step 3 of the default method), in voxel
-    units; shapes as :func:`curve_skeleton_graph` returns them, lengths of the
-    parameters in units of the bounding box's longest side (``pitch`` per voxel)."""
+    units; arrays as :func:`curve_skeleton_graph` returns them, ``pitch`` the voxel
+    size and the length parameters (as in :func:`extract_skeleton`) in units of the
+    bounding box's longest side.
+
+    Returns
+    -------
+    positions : (J, 3) float, voxel units; edges : (B, 2) int
+    """
     max_bone, min_bone = max_bone_length / pitch, min_bone_length / pitch
     anchors = set(narrow_points(edges, radius, narrow_window, narrow_prominence).tolist()) if narrow_window else set()
-    if uniform_bone_length:
-        keep_nodes = uniform_chain_joints(positions, edges, uniform_bone_length / pitch, max_chain_bones)
-        anchors = set(keep_nodes) | (anchors if EXP_KEEP_ANCHORS else set())
-        max_bone = np.inf
-        merge_cost_limit = np.inf
 
     def chain_node(neighbours: list[set[int]], i: int, j: int) -> bool:
         # Only interior chain nodes disappear (tips and junctions stay), and no bone
@@ -685,17 +640,14 @@ def simplify_curve_skeleton(
 
     kept, edges = merge_nodes(positions, edges, short_bone)
     positions, radius = positions[kept].copy(), radius[kept]
-    if budget_bone_length:
-        budget = budget_bone_length / pitch
+    if EXP_J:
+        degree = np.bincount(edges.ravel(), minlength=len(positions))
+        near = {int(a) for e in edges for a, b in (e, e[::-1]) if degree[a] == 2 and degree[b] >= 3}
 
-        def over_budget(neighbours: list[set[int]], i: int, j: int) -> bool:
-            # A chain node may go while its chain has more bones than its length allows.
-            if len(neighbours[i]) != 2:
-                return False
-            nodes, length = chain_of(neighbours, positions, i)
-            return len(nodes) - 1 > max(1, round(length / budget))
+        def near_junction(neighbours, i, j):
+            return i in near and len(neighbours[j]) >= 3 and np.linalg.norm(positions[i] - positions[j]) < EXP_J * radius[j]
 
-        kept, edges = merge_nodes(positions, edges, over_budget)
+        kept, edges = merge_nodes(positions, edges, near_junction)
         positions, radius = positions[kept].copy(), radius[kept]
     # Thinning runs each branch out to the surface; animators' end joints sit about one
     # limb radius back from the tip.

@@ -301,11 +301,11 @@ def bone_heat_weights(
     max_influences: int = 4,
     *,
     heat_scale: float = 2.0,
-    shrink: float = 0.04,
+    shrink: float = 0.06,
     min_weight: float = 0.01,
     leaf_extent: float = 0.5,
     max_candidates: int = 2,
-    max_solve_vertices: int | None = 10000,
+    solve_vertices: int | None = 10000,
 ) -> sp.csr_matrix:
     """Skin weights by bone heat, one column per skeleton joint.
 
@@ -326,7 +326,7 @@ def bone_heat_weights(
         ``c`` in ``H = c / d²``: larger values pull each vertex's weights towards its
         nearest bone (sharper joints), smaller values blend more. 2 matches Blender's
         ``C_WEIGHT = 1`` (whose Laplacian is half the standard one).
-    shrink : float, default 0.04
+    shrink : float, default 0.06
         Subtracted from every (normalised) weight before pruning and renormalising: a
         soft threshold that narrows the blend zones towards artists' sparser weights
         while keeping weights continuous over the surface.
@@ -338,13 +338,15 @@ def bone_heat_weights(
         diffusion (Blender tests only the nearest).
     leaf_extent : float, default 0.5
         Length of leaf bones, see :func:`bone_segments`.
-    max_solve_vertices : int or None, default 10000
-        A larger (welded) mesh is decimated to about this many vertices
-        (:func:`decimate`), heat is solved on the coarse copy, and every vertex takes the
-        weights interpolated at its closest point on its own part of the coarse surface.
-        Weights vary smoothly and slowly over a character, so the coarse solution loses
-        little, while visibility rays, distances and the factorisation cost grow with
-        the vertex count. None solves on the full mesh.
+    solve_vertices : int or None, default 10000
+        Resolution of the heat solve. A (welded) mesh with more vertices is decimated
+        to about this many (:func:`decimate`), heat is solved on the coarse copy, and
+        every vertex takes the weights interpolated at its closest point on its own
+        part of the coarse surface (:func:`surface_interpolation`); the rays, distances
+        and factorisation then cost the same at any mesh size. A mesh with at most a
+        quarter of this many is refined by midpoint subdivision until the next step
+        would pass it, solved there, and keeps the weights of its own vertices: a coarse
+        mesh under-resolves the heat flow. None solves on the mesh as it is.
 
     Returns
     -------
@@ -376,13 +378,20 @@ def bone_heat_weights(
 
     welded, welded_faces, index = weld_vertices(vertices, faces)
     segments = bone_segments(skeleton, leaf_extent=leaf_extent)
-    if max_solve_vertices is not None and len(welded) > max_solve_vertices and len(welded_faces):
-        coarse, coarse_faces, collapsed_into = decimate(welded, welded_faces, max_solve_vertices)
+    if solve_vertices is not None and len(welded) > solve_vertices and len(welded_faces):
+        coarse, coarse_faces, collapsed_into = decimate(welded, welded_faces, solve_vertices)
         _, part = _connected_parts(len(coarse), coarse_faces)
         transfer = surface_interpolation(welded, part[collapsed_into], coarse, coarse_faces, part, collapsed_into)
         bone_weights = transfer @ _heat_per_part(coarse, coarse_faces, segments, heat_scale, max_candidates)
     else:
-        bone_weights = _heat_per_part(welded, welded_faces, segments, heat_scale, max_candidates)
+        import trimesh
+
+        fine, fine_faces = welded, welded_faces
+        # a subdivision step makes about four times as many vertices
+        while solve_vertices is not None and 4 * len(fine) <= solve_vertices and len(fine_faces):
+            # midpoint subdivision keeps the input vertices first
+            fine, fine_faces = trimesh.remesh.subdivide(fine, fine_faces)
+        bone_weights = _heat_per_part(fine, fine_faces, segments, heat_scale, max_candidates)[:len(welded)]
     bone_weights = bone_weights[index]
     joint_weights = segment_weights_to_joints(np.clip(bone_weights, 0.0, None), segments, skeleton.num_joints)
     # soft threshold: thins the blend zones without making any weight jump
@@ -396,10 +405,9 @@ def bone_heat_weights(
 
 def segment_weights_to_joints(weights: np.ndarray, segments: BoneSegments, num_joints: int) -> np.ndarray:
     """Sum per-segment weights ``(V, B)`` into their joints' columns, ``(V, J)`` dense."""
-    out = np.zeros((len(weights), num_joints))
-    for b, column in enumerate(segments.columns):
-        out[:, column] += weights[:, b]
-    return out
+    columns = np.zeros((len(segments), num_joints))
+    columns[np.arange(len(segments)), segments.columns] = 1.0
+    return weights @ columns
 
 
 def _largest_per_row(weights: np.ndarray, count: int) -> sp.csr_matrix:

@@ -356,7 +356,7 @@ def gltf_no_skin(folder: Path) -> Path:
 
 
 # ----------------------------------------------------------------------------- rendered people
-def _performers(count: int, seconds: float, fps: float, spacing: float = 1.0, seed: int = 0):
+def performers(count: int, seconds: float, fps: float, spacing: float = 1.0, seed: int = 0):
     """``count`` mannequins with procedural motions, side by side along x (the middle
     one 1.5 m nearer the camera, so it is unambiguously the most prominent).
 
@@ -375,7 +375,7 @@ def _performers(count: int, seconds: float, fps: float, spacing: float = 1.0, se
     return people
 
 
-def _render_people(people, size: tuple[int, int], eye=(0.0, 1.0, 6.0), fov: float = 45.0):
+def render_people(people, size: tuple[int, int], eye=(0.0, 1.0, 6.0), fov: float = 45.0):
     """Yield ``(camera, (H, W, 3) uint8)`` for each frame of the performers."""
     from animacy.render import Camera, Lighting, Renderer
 
@@ -424,10 +424,10 @@ def _people_clip(path: Path, count: int, size: tuple[int, int], frames: int, fps
                  portrait: bool = False, distance: float = 3.6, spacing: float = 0.8) -> Path:
     """A clip of ``count`` performers seen from ``distance`` m; the middle one's exact
     2D joints are saved beside it (:func:`truth_pixels`)."""
-    people = _performers(count, seconds=frames / fps, fps=fps, spacing=spacing)
+    people = performers(count, seconds=frames / fps, fps=fps, spacing=spacing)
     people = [(man, joints[:frames]) for man, joints in people]
     eye = (0.0, 1.0, distance)
-    rendered = list(_render_people(people, size, eye=eye))
+    rendered = list(render_people(people, size, eye=eye))
     camera = rendered[0][0]
     tracked = people[count // 2][1]
     np.save(path.with_suffix(".truth.npy"), camera.project(tracked.reshape(-1, 3)).reshape(len(tracked), -1, 2))
