@@ -15,9 +15,6 @@ For each file in ``DATA_DIR/rigged`` (default ``../shared/data/rigged``) prints:
 """
 from __future__ import annotations
 
-import json
-import shutil
-import subprocess
 import sys
 import time
 import warnings
@@ -28,6 +25,7 @@ from rich.console import Console
 from rich.table import Table
 from scipy.spatial import cKDTree
 
+from animacy.eval.blender import BlenderUnavailable, run_blender_script
 from animacy.io.gltf import read_gltf, write_glb
 from animacy.io.gltf_validate import summary, validate_gltf
 from animacy.rig import deform
@@ -38,15 +36,11 @@ BLENDER_SCRIPT = ROOT / "tests" / "blender_inspect.py"
 
 def blender_distance(path: Path, rig, motion) -> float | None:
     """Hausdorff distance / model size between Blender's and our deformed vertices, worst of 4 frames."""
-    blender = shutil.which("blender")
-    if blender is None:
-        return None
     frames = [0, motion.num_frames // 3, 2 * motion.num_frames // 3, motion.num_frames - 1]
-    done = subprocess.run(
-        [blender, "-b", "--factory-startup", "--python", str(BLENDER_SCRIPT), "--", str(path), *(repr(f / motion.fps) for f in frames)],
-        capture_output=True, text=True, check=True,
-    )
-    seen = json.loads([line for line in done.stdout.splitlines() if line.startswith("RESULT ")][-1][len("RESULT "):])
+    try:
+        seen = run_blender_script(BLENDER_SCRIPT, path, *(repr(f / motion.fps) for f in frames))
+    except BlenderUnavailable:
+        return None
     ours = deform(rig, motion.world_transforms()[frames])
     size = float(np.linalg.norm(np.ptp(rig.vertices, axis=0)))
     worst = 0.0

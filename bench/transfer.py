@@ -21,9 +21,6 @@
 """
 from __future__ import annotations
 
-import json
-import shutil
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -35,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
 OUT = ROOT / "bench" / "out" / "transfer"
 
+from animacy.eval.blender import BlenderUnavailable, run_blender_script  # noqa: E402
 from animacy.capture.schema import schema_positions  # noqa: E402
 from animacy.eval.skeleton import drop_duplicate_joints  # noqa: E402
 from animacy.io.bvh import read_bvh  # noqa: E402
@@ -280,21 +278,15 @@ def outputs() -> None:
     print(f"animacy demo: {time.perf_counter() - t0:.1f} s, {res['motion'].num_frames} frames at {res['motion'].fps:g} fps")
     report = validate_gltf(folder / "creature.glb")
     print("validator:", summary(report))
-    blender = shutil.which("blender")
-    if blender:
-        # glTF stores seconds; Blender turns them into frames at the scene's rate.
-        script = ROOT / "bench" / "blender_frames.py"
-        fps = res["motion"].fps
-        run = subprocess.run([blender, "-b", "--factory-startup", "--python", str(script), "--",
-                              str(folder / "creature.glb"), str(fps)], capture_output=True, text=True, timeout=300)
-        line = next((l for l in run.stdout.splitlines() if l.startswith("RESULT ")), None)
-        if line:
-            seen = json.loads(line[7:])
-            frames = {name: int(round(r[1] - r[0])) + 1 for name, r in seen["actions"].items()}
-            print(f"blender (scene at {seen['fps']} fps): frames per action {frames} (expected "
-                  f"{res['motion'].num_frames}), bones {seen['bones']}, meshes {seen['meshes']}")
-        else:
-            print("blender import failed:", run.stderr[-500:])
+    # glTF stores seconds; Blender turns them into frames at the scene's rate.
+    try:
+        seen = run_blender_script(ROOT / "bench" / "blender_frames.py", folder / "creature.glb", res["motion"].fps, timeout=300)
+    except (BlenderUnavailable, RuntimeError) as err:
+        print("blender import failed:", str(err)[-500:])
+    else:
+        frames = {name: int(round(r[1] - r[0])) + 1 for name, r in seen["actions"].items()}
+        print(f"blender (scene at {seen['fps']} fps): frames per action {frames} (expected "
+              f"{res['motion'].num_frames}), bones {seen['bones']}, meshes {seen['meshes']}")
 
 
 if __name__ == "__main__":

@@ -6,9 +6,6 @@ on what :func:`animacy.io.gltf.read_gltf` made of the same file.
 """
 from __future__ import annotations
 
-import json
-import shutil
-import subprocess
 import warnings
 from pathlib import Path
 
@@ -17,6 +14,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from animacy import deform
+from animacy.eval.blender import BlenderUnavailable, run_blender_script
 from animacy.io.gltf import read_gltf, write_glb
 
 pytestmark = pytest.mark.blender
@@ -25,16 +23,10 @@ SCRIPT = Path(__file__).with_name("blender_inspect.py")
 
 
 def blender_inspect(path: Path, times: list[float]) -> dict:
-    blender = shutil.which("blender")
-    if blender is None:
-        pytest.fail("blender is not installed (Debian package `blender`, 3.4); the Blender integration test cannot run")
-    done = subprocess.run(
-        [blender, "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(SCRIPT), "--", str(path), *map(repr, times)],
-        capture_output=True, text=True, check=False,
-    )
-    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
-    assert done.returncode == 0 and lines, f"Blender failed:\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}"
-    return json.loads(lines[-1][len("RESULT "):])
+    try:
+        return run_blender_script(SCRIPT, path, *map(repr, times))
+    except BlenderUnavailable as err:
+        pytest.fail(str(err))
 
 
 def read_quietly(path):

@@ -1,9 +1,6 @@
 """Headless Blender opens the human BVH that lifting writes (issue 7)."""
 from __future__ import annotations
 
-import json
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +8,7 @@ import pytest
 
 from animacy import human
 from animacy.capture.lift import lift_track
+from animacy.eval.blender import BlenderUnavailable, run_blender_script
 from animacy.io.bvh import write_bvh
 
 from test_capture_lift import camera_view, projected_track, walk_positions
@@ -21,17 +19,10 @@ SCRIPT = Path(__file__).with_name("blender_bvh_inspect.py")
 
 
 def blender_bvh(path: Path, frames: list[int]) -> dict:
-    blender = shutil.which("blender")
-    if blender is None:
-        pytest.fail("blender is not installed (Debian package `blender`, 3.4); the Blender integration test cannot run")
-    done = subprocess.run(
-        [blender, "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(SCRIPT), "--", str(path),
-         *map(str, frames)],
-        capture_output=True, text=True, check=False,
-    )
-    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
-    assert done.returncode == 0 and lines, f"Blender failed:\n{done.stdout[-2000:]}\n{done.stderr[-2000:]}"
-    return json.loads(lines[-1][len("RESULT "):])
+    try:
+        return run_blender_script(SCRIPT, path, *frames)
+    except BlenderUnavailable as err:
+        pytest.fail(str(err))
 
 
 def test_blender_opens_the_lifted_bvh(tmp_path):

@@ -1,6 +1,4 @@
 import json
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -9,6 +7,7 @@ from hypothesis import strategies as st
 
 from animacy import InputError, Motion, Skeleton
 from animacy import rotations as R
+from animacy.eval.blender import BlenderUnavailable, run_blender_script
 from animacy.io.bvh import read_bvh, write_bvh
 
 TINY = """HIERARCHY
@@ -190,7 +189,7 @@ import builtins, json, sys
 import bpy
 _open = builtins.open  # Blender 3.4's BVH importer opens with mode 'rU' (gone in Python 3.11)
 builtins.open = lambda f, mode="r", *a, **k: _open(f, mode.replace("U", ""), *a, **k)
-bvh, out, frames = sys.argv[sys.argv.index("--") + 1:][:3]
+bvh, frames = sys.argv[sys.argv.index("--") + 1:][:2]
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.import_anim.bvh(filepath=bvh, frame_start=1, use_fps_scale=False, rotate_mode="NATIVE")
 arm = next(o for o in bpy.context.scene.objects if o.type == "ARMATURE")
@@ -198,7 +197,7 @@ result = {}
 for f in json.loads(frames):
     bpy.context.scene.frame_set(f + 1)
     result[f] = {b.name: [list(arm.matrix_world @ b.head), list(arm.matrix_world @ b.tail)] for b in arm.pose.bones}
-json.dump(result, _open(out, "w"))
+print("RESULT " + json.dumps(result))
 """
 
 
@@ -208,7 +207,6 @@ def to_y_up(v: list[float]) -> np.ndarray:
 
 
 @pytest.mark.blender
-@pytest.mark.skipif(shutil.which("blender") is None, reason="blender is not installed")
 def test_positions_match_blender_importer(data_dir, tmp_path):
     """Blender's own BVH importer (Z-up) poses the file, and our ZYX re-export, the same way."""
     source = data_dir / "mocap" / "cmu_131_01_scaled.bvh"
@@ -221,10 +219,10 @@ def test_positions_match_blender_importer(data_dir, tmp_path):
     truth = motion.world_positions()
     skel = motion.skeleton
     for bvh in (source, written):
-        out = tmp_path / f"{bvh.stem}.json"
-        subprocess.run(["blender", "-b", "--factory-startup", "--python-exit-code", "1", "-P", str(script), "--",
-                        str(bvh), str(out), json.dumps(frames)], check=True, capture_output=True, timeout=300)
-        posed = json.loads(out.read_text())
+        try:
+            posed = run_blender_script(script, bvh, json.dumps(frames), timeout=300)
+        except BlenderUnavailable as err:
+            pytest.fail(str(err))
         for f in frames:
             # every joint but the 7 End Sites is a bone
             assert sorted(posed[str(f)]) == sorted(n for n in skel.names if not n.endswith("_end"))

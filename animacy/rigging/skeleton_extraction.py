@@ -59,7 +59,6 @@ from scipy.spatial import cKDTree
 from animacy.errors import InputError
 from animacy.skeleton import Skeleton
 
-EXP_J = float(os.environ.get("EXPJ", "0"))
 #: 26-neighbourhood offsets with positive lexicographic order (each voxel pair once).
 _OFFSETS = np.array(
     [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) > (0, 0, 0)]
@@ -557,7 +556,7 @@ def curve_skeleton_graph(
     min_branch_length: float = 0.1,
     smoothing: int = 8,
     min_part_fraction: float = 0.01,
-    thin_branch: float = 0.0,
+    thin_branch: float = 0.24,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """The pruned, smoothed curve skeleton of the volume (steps 1–2 of the default
     method), in voxel units. Parameters as in :func:`extract_skeleton`.
@@ -640,15 +639,6 @@ def simplify_curve_skeleton(
 
     kept, edges = merge_nodes(positions, edges, short_bone)
     positions, radius = positions[kept].copy(), radius[kept]
-    if EXP_J:
-        degree = np.bincount(edges.ravel(), minlength=len(positions))
-        near = {int(a) for e in edges for a, b in (e, e[::-1]) if degree[a] == 2 and degree[b] >= 3}
-
-        def near_junction(neighbours, i, j):
-            return i in near and len(neighbours[j]) >= 3 and np.linalg.norm(positions[i] - positions[j]) < EXP_J * radius[j]
-
-        kept, edges = merge_nodes(positions, edges, near_junction)
-        positions, radius = positions[kept].copy(), radius[kept]
     # Thinning runs each branch out to the surface; animators' end joints sit about one
     # limb radius back from the tip.
     degree = np.bincount(edges.ravel(), minlength=len(positions))
