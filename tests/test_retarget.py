@@ -143,6 +143,8 @@ def test_longer_character_chain_bends_with_the_arm(data_dir, walk):
     links = [l for l in plan_transfer(skeleton, pairs, walk[0], chains) if l.pair[0] == "left_wrist"]
     assert len(links) == 4
     assert sum(l.end_weights[7] for l in links) > 0  # some stretch reaches the human wrist
+    errors = bone_direction_errors(out, links, walk, chains.forward)
+    assert np.all(np.isfinite(errors)) and errors.mean() < 10.0
 
 
 def test_creature_mesh_is_closed(tmp_path):

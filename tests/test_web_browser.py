@@ -7,7 +7,6 @@ a synthetic clip) receiving poses that move the character. Screenshots are writt
 """
 from __future__ import annotations
 
-import shutil
 import socket
 import threading
 import time

@@ -10,8 +10,9 @@ Two methods share the mesh clean-up, the paper's node-merging cost and the final
        symmetric (:func:`symmetrize`);
     2. the grid is thinned to a one-voxel curve skeleton (Lee's 3-D thinning,
        :func:`skimage.morphology.skeletonize`); voxels become graph nodes, 26-neighbours
-       edges; short cycles are cut by a minimum spanning tree and spurs shorter than the
-       local thickness are pruned;
+       edges; short cycles are cut by a minimum spanning tree, spurs shorter than the
+       local thickness are pruned, and so are leaf branches much thinner than the body
+       (antlers, tails, robe strands: appendages animators leave unrigged);
     3. chains are smoothed; the narrowest points of limbs (:func:`narrow_points`:
        wrists, knees, necks) are kept as joints; then the paper's merge cost
        (:func:`merge_cost`, QEM line error + sampling cost) collapses the other chain
@@ -401,7 +402,9 @@ def prune_spurs(
 ) -> np.ndarray:
     """Remove terminal branches of a forest shorter than ``factor`` × the local radius at
     the junction they leave (thinning noise) or than ``min_length`` (fingers, toes, ear
-    tips: too small to animate), repeating until none is left.
+    tips: too small to animate), or whose mean radius is below ``min_radius_fraction`` ×
+    the largest radius of the forest (antlers, antennae, tails, strands of robes and
+    hair: thin appendages that animators do not rig), repeating until none is left.
 
     Parameters
     ----------
@@ -410,6 +413,7 @@ def prune_spurs(
     radius : (N,) float, distance to the surface at each node
     factor : float, default 1.5
     min_length : float, default 0
+    min_radius_fraction : float, default 0 (off)
 
     Returns
     -------
@@ -554,7 +558,7 @@ def curve_skeleton_graph(
     symmetry: float = 0.8,
     spur_factor: float = 1.5,
     min_branch_length: float = 0.1,
-    smoothing: int = 8,
+    smoothing: int = 10,
     min_part_fraction: float = 0.01,
     thin_branch: float = 0.24,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
@@ -665,16 +669,17 @@ def _default_skeleton(
     max_bone_length: float = 0.1,
     min_bone_length: float = 0.04,
     tip_retraction: float = 1.5,
-    smoothing: int = 8,
+    smoothing: int = 10,
     narrow_window: int = 8,
     narrow_prominence: float = 0.3,
     min_part_fraction: float = 0.01,
+    thin_branch: float = 0.24,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint positions and edges of the volumetric method, in unit-box coordinates:
     :func:`curve_skeleton_graph`, then :func:`simplify_curve_skeleton`."""
     positions, edges, radius, origin, pitch = curve_skeleton_graph(
         vertices, faces, voxels, max_resolution, closing, symmetry, spur_factor, min_branch_length, smoothing,
-        min_part_fraction,
+        min_part_fraction, thin_branch,
     )
     positions, edges = simplify_curve_skeleton(
         positions, edges, radius, pitch, merge_cost_limit, max_bone_length, min_bone_length, tip_retraction,
@@ -866,9 +871,11 @@ def extract_skeleton(
         Default: ``voxels`` (100000 in the bounding box), ``max_resolution`` (160),
         ``closing`` (1), ``symmetry`` (0.8 minimum mirror overlap; 0 turns it off),
         ``spur_factor`` (1.5 × local radius), ``min_branch_length`` (0.1),
-        ``smoothing`` (8 iterations), ``narrow_window`` (8 voxels; 0 turns narrow-point
-        joints off), ``narrow_prominence`` (0.3), ``merge_cost_limit`` (0.01),
-        ``max_bone_length`` (0.1), ``min_bone_length`` (0.04), ``tip_retraction``
+        ``thin_branch`` (0.24: leaf branches thinner on average than this fraction of
+        the thickest part's radius are pruned; 0 turns it off), ``smoothing``
+        (10 iterations), ``narrow_window`` (8 voxels; 0 turns narrow-point joints off),
+        ``narrow_prominence`` (0.3), ``merge_cost_limit`` (0.01), ``max_bone_length``
+        (0.1), ``min_bone_length`` (0.04), ``tip_retraction``
         (1.5 × limb radius), ``min_part_fraction`` (0.01 of the largest part's voxels).
         Paper: ``n_regions`` (40), ``contact_distance`` (0.01). The defaults were tuned
         on the 12 RigNet test characters of ``bench/rig_accuracy.py``.
