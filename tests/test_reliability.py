@@ -191,6 +191,7 @@ CASES = [
     Case("random bytes .bvh", CONVERT_BVH, "error"),
     Case("random bytes .bvh", SYNTH, "error"),
     Case("random bytes .ply", CONVERT_OBJ, "error"),
+    Case("random bytes .png", TRACK, "error"),
     Case("text renamed .mp4", TRACK, "error"),
     Case("truncated .mp4", TRACK, "error"),
     Case("truncated .avi", TRACK, "error"),

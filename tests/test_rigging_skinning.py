@@ -228,20 +228,21 @@ def test_surface_interpolation_is_barycentric_and_stays_in_the_part():
 
 
 def test_large_mesh_solved_on_a_decimated_copy_is_close_to_the_full_solve():
-    vertices, faces = cylinder()
-    vertices, faces = trimesh.remesh.subdivide(vertices, faces)
+    vertices, faces = cylinder()  # 24k vertices
     skeleton = chain([-0.45, 0.0, 0.45])
     full = bone_heat_weights(vertices, faces, skeleton, solve_vertices=None)
-    coarse = bone_heat_weights(vertices, faces, skeleton, solve_vertices=len(vertices) // 4)
+    coarse = bone_heat_weights(vertices, faces, skeleton, solve_vertices=3000)
     check_valid(coarse, vertices, 3)
-    assert average_l1(coarse, full) < 0.05
+    assert average_l1(coarse, full) < 0.05  # measured 0.02
 
 
 def test_small_mesh_is_solved_on_a_refined_copy():
-    vertices, faces = cylinder(sections=12, rings=11)
+    vertices, faces = cylinder(sections=12, rings=11)  # 1k vertices
     skeleton = chain([-0.45, 0.0, 0.45])
-    refined = bone_heat_weights(vertices, faces, skeleton, solve_vertices=8 * len(vertices))
     as_is = bone_heat_weights(vertices, faces, skeleton, solve_vertices=None)
+    refined = bone_heat_weights(vertices, faces, skeleton, solve_vertices=4 * len(vertices))
     check_valid(refined, vertices, 3)
-    # the refined solve is a different (finer) discretisation of the same heat flow
-    assert 0 < average_l1(refined, as_is) < 0.2
+    # a much finer solve, kept at the input vertices (midpoint subdivision keeps them first)
+    fine, fine_faces = trimesh.remesh.subdivide(*trimesh.remesh.subdivide(vertices, faces))
+    reference = bone_heat_weights(fine, fine_faces, skeleton, solve_vertices=None)[:len(vertices)]
+    assert average_l1(refined, reference) < 0.7 * average_l1(as_is, reference)  # measured 0.018 vs 0.031

@@ -350,7 +350,14 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     path = Path(path)
     if not path.exists():
         raise InputError(path, "file not found")
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    # OpenCV prints its own warnings about damaged images on stderr; the InputError below
+    # is the one line the user sees (2 = OpenCV's LOG_LEVEL_ERROR).
+    level = cv2.getLogLevel()
+    cv2.setLogLevel(2)
+    try:
+        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    finally:
+        cv2.setLogLevel(level)
     if bgr is None:
         raise InputError(path, "not a readable image")
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)

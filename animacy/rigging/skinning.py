@@ -22,6 +22,11 @@ factorisation (CHOLMOD; SuperLU without scikit-sparse) serves all bones. Robustn
 seams are welded, every connected part is its own heat body with its own visibility,
 parts that see no bone and loose vertices are bound to their nearest bone, and a soft
 threshold (``shrink``) then at most ``max_influences`` weights per vertex, renormalised.
+
+The heat is solved at a fixed resolution (``solve_vertices``): a large mesh is decimated
+(quadric edge collapses, which never join separate parts) and its vertices interpolate
+the coarse weights at their closest point on their own part of the coarse surface; a
+small mesh is refined by midpoint subdivision, which resolves the heat flow better.
 """
 from __future__ import annotations
 
@@ -305,7 +310,7 @@ def bone_heat_weights(
     min_weight: float = 0.01,
     leaf_extent: float = 0.5,
     max_candidates: int = 2,
-    solve_vertices: int | None = 10000,
+    solve_vertices: int | None = 5000,
 ) -> sp.csr_matrix:
     """Skin weights by bone heat, one column per skeleton joint.
 
@@ -338,7 +343,7 @@ def bone_heat_weights(
         diffusion (Blender tests only the nearest).
     leaf_extent : float, default 0.5
         Length of leaf bones, see :func:`bone_segments`.
-    solve_vertices : int or None, default 10000
+    solve_vertices : int or None, default 5000
         Resolution of the heat solve. A (welded) mesh with more vertices is decimated
         to about this many (:func:`decimate`), heat is solved on the coarse copy, and
         every vertex takes the weights interpolated at its closest point on its own

@@ -87,6 +87,11 @@ def random_bvh(folder: Path) -> Path:
     return _write(folder, "noise.bvh", _random_bytes(seed=3))
 
 
+@kind("random bytes .png")
+def random_png(folder: Path) -> Path:
+    return _write(folder, "noise.png", b"\x89PNG\r\n\x1a\n" + _random_bytes(seed=5))
+
+
 @kind("text renamed .mp4")
 def text_mp4(folder: Path) -> Path:
     return _write(folder, "notes.mp4", "this is not a video\n" * 20)
