@@ -97,15 +97,28 @@ def load_human_motion(path: str | os.PathLike, height: float = 1.70):
     Motion on the schema skeleton with :func:`animacy.capture.lift.lift_track`)."""
     path = Path(path)
     suffix = path.suffix.lower()
+    # Problems found past the reader (not a human skeleton, nothing to lift) name the file.
     if suffix == ".bvh":
+        from animacy.capture.schema import schema_matrix
         from animacy.io.bvh import read_bvh
 
-        return read_bvh(path)
+        motion = read_bvh(path)
+        try:
+            schema_matrix(motion.skeleton)  # the human joints the transfer needs
+        except InputError as err:
+            raise InputError(path, f"not a human motion: {err.problem}") from None
+        return motion
     if suffix == ".json":
         from animacy.capture.lift import lift_track
         from animacy.io.posetrack_json import read_posetrack
 
-        _, motion = lift_track(read_posetrack(path), height)
+        track = read_posetrack(path)
+        try:
+            _, motion = lift_track(track, height)
+        except InputError as err:
+            if err.source != "pose track":
+                raise
+            raise InputError(path, err.problem) from None
         return motion
     raise InputError(path, "expected a motion .bvh or a tracking .json")
 

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from threadpoolctl import ThreadpoolController
 
 from animacy.errors import InputError
 from animacy.skeleton import Skeleton
@@ -127,27 +128,60 @@ class Skinner:
     """Linear blend skinning of many frames at once, for playback and previews.
 
     LBS is linear in the joints' skinning matrices, so with the per-vertex feature rows
-    ``Φ[v, 4j + c] = w_vj · (v_x, v_y, v_z, 1)[c]`` (``V × 4J``, sparse: 4 non-zeros per
-    influence) every frame's vertices are one sparse product ``Φ @ S`` with the stacked
+    ``Φ[v, 4j + c] = w_vj · (v_x, v_y, v_z, 1)[c]`` (``V × 4J``, 4 non-zeros per
+    influence) every frame's vertices are one product ``Φ @ S`` with the stacked
     ``3 × 4`` skinning matrices ``S`` (``4J × 3F``). Same result as :func:`deform`.
+
+    Vertices bound to the same set of joints (few sets on most characters: a rigid part,
+    a joint's blend zone) share the non-zero columns of ``Φ``; each such group with at
+    least ``min_group`` vertices is one dense (BLAS) product of its ``n × 4k`` features
+    with the ``4k`` rows of ``S`` it needs, and the remaining vertices one sparse product.
+    The dense products run on one BLAS thread: with so few columns they are bound by
+    writing the output, and more threads only add synchronisation (on a busy 2-core
+    machine, one thread is ~1.7× faster than two).
 
     Parameters
     ----------
     rig : Rig
     dtype : numpy dtype, default float32
         Arithmetic precision (float32 halves the memory traffic; ~1e-6 relative error).
+    min_group : int, default 64
+        Smallest group of vertices with the same joints that gets its own dense product.
     """
 
-    def __init__(self, rig: Rig, dtype=np.float32):
-        w = sp.coo_matrix(rig.weights)
+    def __init__(self, rig: Rig, dtype=np.float32, min_group: int = 64):
+        w = sp.csr_matrix(rig.weights)
+        w.eliminate_zeros()
+        w.sort_indices()
         homogeneous = np.c_[rig.vertices, np.ones(rig.num_vertices)]
-        rows = np.repeat(w.row, 4)
-        cols = (w.col[:, None] * 4 + np.arange(4)[None]).ravel()
-        vals = (w.data[:, None] * homogeneous[w.row]).ravel()
-        self.features = sp.csr_matrix((vals.astype(dtype), (rows, cols)), shape=(rig.num_vertices, 4 * rig.skeleton.num_joints))
+        # Each vertex's joints (ascending, padded with -1) name its group; its weights in the same slots.
+        counts = np.diff(w.indptr)
+        rows = np.repeat(np.arange(rig.num_vertices), counts)
+        slots = np.arange(w.nnz) - np.repeat(w.indptr[:-1], counts)
+        joint_sets = np.full((rig.num_vertices, max(int(counts.max(initial=0)), 1)), -1)
+        joint_sets[rows, slots] = w.indices
+        weight_sets = np.zeros(joint_sets.shape)
+        weight_sets[rows, slots] = w.data
+        sets, group, sizes = np.unique(joint_sets, axis=0, return_inverse=True, return_counts=True)
+        group = group.ravel()
+        self.groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (vertices, S rows, features)
+        for g in np.flatnonzero(sizes >= min_group):
+            members = np.flatnonzero(group == g)
+            joints = sets[g][sets[g] >= 0]
+            wg = weight_sets[members, :len(joints)]
+            features = (wg[:, :, None] * homogeneous[members, None, :]).reshape(len(members), 4 * len(joints))
+            self.groups.append((members, (joints[:, None] * 4 + np.arange(4)).ravel(), features.astype(dtype)))
+        self.rest = np.flatnonzero(sizes[group] < min_group)  # vertices of the small groups
+        wr = sp.coo_matrix(w[self.rest])
+        cols = (wr.col[:, None] * 4 + np.arange(4)[None]).ravel()
+        vals = (wr.data[:, None] * homogeneous[self.rest[wr.row]]).ravel()
+        self.rest_features = sp.csr_matrix((vals.astype(dtype), (np.repeat(wr.row, 4), cols)),
+                                           shape=(len(self.rest), 4 * rig.skeleton.num_joints))
         self.inverse_bind = rig.inverse_bind_matrices()
         self.num_joints = rig.skeleton.num_joints
+        self.num_vertices = rig.num_vertices
         self.dtype = dtype
+        self._blas = ThreadpoolController()
 
     def __call__(self, joint_world_transforms: np.ndarray) -> np.ndarray:
         """Deformed vertices ``(F, V, 3)`` (a view of a vertex-major array) from joint
@@ -161,6 +195,11 @@ class Skinner:
         frames = t.shape[0]
         skin = (t @ self.inverse_bind[None])[:, :, :3, :]  # (F, J, 3, 4)
         stacked = skin.transpose(1, 3, 0, 2).reshape(4 * self.num_joints, 3 * frames).astype(self.dtype)
-        out = (self.features @ stacked).reshape(-1, frames, 3)
-        out = out.transpose(1, 0, 2)
+        out = np.empty((self.num_vertices, 3 * frames), dtype=self.dtype)
+        with self._blas.limit(limits=1, user_api="blas"):
+            for members, s_rows, features in self.groups:
+                out[members] = features @ stacked[s_rows]
+        if len(self.rest):
+            out[self.rest] = self.rest_features @ stacked
+        out = out.reshape(-1, frames, 3).transpose(1, 0, 2)
         return out[0] if single else out

@@ -17,11 +17,13 @@ import sys
 import tempfile
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis.errors import HypothesisWarning  # noqa: E402
 
 from bad_inputs.fuzzing import TARGETS, Tally, check_reader, file_contents  # noqa: E402
 
@@ -50,6 +52,7 @@ def main() -> int:
     parser.add_argument("--cases", type=int, default=10_000)
     parser.add_argument("--only", choices=list(TARGETS), action="append")
     args = parser.parse_args()
+    warnings.filterwarnings("ignore", category=HypothesisWarning)  # "overly large repr" of big inputs
     resource.setrlimit(resource.RLIMIT_AS, (3 << 30, resource.getrlimit(resource.RLIMIT_AS)[1]))
     failures = 0
     print(f"{'reader':16s} {'cases':>7s} {'accepted':>9s} {'refused':>8s} {'escapes':>8s} {'seconds':>8s}")

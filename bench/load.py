@@ -163,16 +163,18 @@ def run_client(k: int, port: int, clip: bytes, limit: int, deadline: float, repo
     report[k] = {"failures": failures, "refusals": refusals, "timings": timings}
 
 
-def bad_job(port: int, corpus_dir: Path, deadline: float) -> list[str]:
-    """A job whose uploads pass the content sniffing but cannot be used (NaN vertices, a
-    video with nobody in it): both tasks must end "failed" with a one-line reason."""
+def bad_job(port: int, corpus_dir: Path, deadline: float, mesh_kind: str = "mesh with NaN vertices",
+            video_kind: str = "video with no person (noise)", failing=("video", "character")) -> list[str]:
+    """A job whose uploads pass the content sniffing but cannot be used (by default NaN
+    vertices and a video with nobody in it): the ``failing`` tasks must end "failed" with
+    a one-line reason."""
     from bad_inputs.corpus import MAKERS
 
     client = Client(port)
     _, job = client.json("POST", "/api/jobs")
     jid = job["id"]
     problems = []
-    for kind, what in (("mesh with NaN vertices", "mesh"), ("video with no person (noise)", "video")):
+    for kind, what in ((mesh_kind, "mesh"), (video_kind, "video")):
         status, _ = client.request("PUT", f"/api/jobs/{jid}/{what}", MAKERS[kind](corpus_dir).read_bytes())
         if status != 200:
             problems.append(f"bad job: {what} upload HTTP {status}")
@@ -183,7 +185,7 @@ def bad_job(port: int, corpus_dir: Path, deadline: float) -> list[str]:
         if {"video", "character"} <= set(tasks) and all(t["state"] != "running" for t in tasks.values()):
             break
         time.sleep(0.5)
-    for name in ("video", "character"):
+    for name in failing:
         task = tasks.get(name, {})
         message = task.get("message", "")
         if task.get("state") != "failed" or "\n" in message or "internal error" in message:
@@ -242,6 +244,8 @@ def main() -> int:
             t.join(max(deadline - time.monotonic(), 0) + 30)
         elapsed = time.monotonic() - start
         bad = bad_job(port, work, deadline + 60)
+        bad += bad_job(port, work, deadline + 60, mesh_kind="glTF buffer pointing outside its folder",
+                       video_kind="variable frame rate", failing=("character",))
         before_flood = proc.memory_info().rss
         flooder = Client(port)
         flood_codes = {}

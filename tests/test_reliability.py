@@ -51,7 +51,7 @@ class Case:
 
     @property
     def id(self) -> str:
-        output = next(a for a in self.argv if a.startswith("{out}")).split("/")[-1]
+        output = next((a for a in self.argv if a.startswith("{out}")), "{in}").split("/")[-1]
         return f"{self.kind} | {self.argv[0]} -> {output}"
 
 
@@ -130,6 +130,14 @@ def track_out(frames: int | tuple[int, int], detected_at_least: int = 0, size: t
     return check
 
 
+def motion_out(frames: int):
+    def check(out: Path, src: Path, _run) -> None:
+        from animacy.io.bvh import read_bvh
+
+        assert read_bvh(out / "motion.bvh").num_frames == frames
+    return check
+
+
 def sparse_out(out: Path, src: Path, _run) -> None:
     from animacy.io.mesh import load_mesh
 
@@ -192,6 +200,8 @@ CASES = [
     Case("random bytes .bvh", SYNTH, "error"),
     Case("random bytes .ply", CONVERT_OBJ, "error"),
     Case("random bytes .png", TRACK, "error"),
+    Case("image with no person", TRACK, "warn", track_out(1)),
+    Case("image with no person", TRACK_BVH, "error", after_work=True),
     Case("text renamed .mp4", TRACK, "error"),
     Case("truncated .mp4", TRACK, "error"),
     Case("truncated .avi", TRACK, "error"),
@@ -201,6 +211,9 @@ CASES = [
     Case("missing file", RIG, "error"),
     Case("folder instead of a file", CONVERT_PLY, "error"),
     Case("unknown suffix", CONVERT_PLY, "error"),
+    Case("output under a file (folder cannot be made)", ("convert", "{mesh}", "{in}"), "error"),
+    Case("output under a file (folder cannot be made)", ("synth", "walk", "-o", "{in}", "--seconds", "0.2"), "error"),
+    Case("output path that is a folder", ("convert", "{mesh}", "{in}"), "error"),
     Case("UTF-16 obj", CONVERT_PLY, "error"),
     # videos
     Case("1-frame video", TRACK_2D, "warn", track_out(1)),
@@ -249,6 +262,9 @@ CASES = [
     Case("BVH nested 5000 levels deep", CONVERT_BVH, "error"),
     Case("BVH claiming a billion frames", CONVERT_BVH, "error"),
     Case("BVH with zero frame time", CONVERT_BVH, "error"),
+    Case("BVH of a non-human skeleton", RETARGET_MOTION, "error"),
+    Case("BVH of a non-human skeleton", CONVERT_BVH, "ok", motion_out(1)),
+    Case("tracking JSON with nobody detected", RETARGET_MOTION, "error"),
     Case("tracking JSON truncated", RETARGET_MOTION, "error"),
     Case("tracking JSON with wrong shapes", RETARGET_MOTION, "error"),
     # skeletons and maps
@@ -268,6 +284,9 @@ CASES = [
     Case("glTF with no skin", RETARGET_CHARACTER, "error"),
     Case("glTF with two skins", CONVERT_OBJ, "warn", two_skins_out),
     Case("glTF with two skins", RETARGET_CHARACTER, "warn", glb_out),
+    Case("glTF accessor claiming 10^12 elements", CONVERT_OBJ, "error"),
+    Case("glTF accessor claiming 10^12 elements", RETARGET_CHARACTER, "error"),
+    Case("glTF buffer pointing outside its folder", CONVERT_OBJ, "error"),
     Case("glTF with sparse accessors", CONVERT_OBJ, "ok", sparse_out),
     Case("glTF with sparse accessors", RETARGET_CHARACTER, "ok", glb_out),
 ]

@@ -14,7 +14,7 @@ from animacy.io.rignet import read_rig_txt
 from animacy.capture.schema import schema_positions
 from animacy.retarget.chains import detect_chains, propose_map
 from animacy.retarget.mapping import read_map, validate_pairs, write_map
-from animacy.retarget.transfer import bone_direction_errors, plan_transfer, retarget, heading
+from animacy.retarget.transfer import Retargeter, bone_direction_errors, plan_transfer, retarget, heading
 
 
 def _character(data_dir, ident):
@@ -147,6 +147,31 @@ def test_longer_character_chain_bends_with_the_arm(data_dir, walk):
     assert np.all(np.isfinite(errors)) and errors.mean() < 10.0
 
 
+@pytest.mark.parametrize("twist", [False, True])
+def test_frame_by_frame_transfer_equals_retarget(data_dir, walk, twist):
+    """The live-mode API (plan once, then one frame a call) gives the clip's retarget."""
+    from animacy.capture.rotations_from_joints import motion_from_positions
+
+    skeleton, vertices = _character(data_dir, "17364")
+    skeleton = drop_duplicate_joints(skeleton)  # branch joints own several bones (Kabsch path)
+    chains = detect_chains(skeleton, vertices)
+    pairs = propose_map(skeleton, vertices, chains)
+    clip, key = walk[:40], 5
+    world_rot = motion_from_positions(clip, 30.0).world()[0] if twist else None
+    expected = retarget(clip, 30.0, skeleton, pairs, keyframe=key, chains=chains, twist=twist, lock_feet=False)
+    plan = Retargeter(skeleton, pairs, clip[key], chains, None if world_rot is None else world_rot[key])
+    frames = [plan.pose(clip[f], None if world_rot is None else world_rot[f]) for f in range(len(clip))]
+    rot = np.stack([r for r, _ in frames])
+    root = np.stack([t for _, t in frames])
+    assert rot.shape == expected.rotations.shape and root.shape == expected.root_positions.shape
+    np.testing.assert_allclose(rot, expected.rotations, atol=1e-12)
+    np.testing.assert_allclose(root, expected.root_positions, atol=1e-12)
+    assert np.abs(rot - rot[key]).max() > 0.1  # the clip really moves
+    if twist:
+        with pytest.raises(InputError, match="world rotations"):
+            plan.pose(clip[0])
+
+
 def test_creature_mesh_is_closed(tmp_path):
     from animacy.retarget.creature import make_creature
 
@@ -169,6 +194,8 @@ def test_skinner_matches_core_deform(data_dir, walk):
     transforms = motion.world_transforms()
     expected = deform(rig, transforms)
     np.testing.assert_allclose(Skinner(rig, np.float64)(transforms), expected, atol=1e-12)
+    for min_group in (1, rig.num_vertices + 1):  # dense group products only / sparse product only
+        np.testing.assert_allclose(Skinner(rig, np.float64, min_group)(transforms), expected, atol=1e-12)
     np.testing.assert_allclose(Skinner(rig)(transforms[3]), expected[3], atol=1e-5)
 
 

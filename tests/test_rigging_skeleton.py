@@ -257,6 +257,20 @@ def test_narrow_points_finds_the_waist_of_a_chain():
     assert narrow_points(edges, np.full(21, 4.0), window=6, prominence=0.3).size == 0
 
 
+def test_prune_spurs_drops_thin_leaf_branches():
+    from animacy.rigging.skeleton_extraction import prune_spurs
+
+    # A junction (node 0) with three 10-node branches along x, y and z; the z one is thin
+    # (an antenna: radius 1 where the others have 5).
+    steps = np.arange(1, 11, dtype=float)[:, None]
+    positions = np.concatenate([np.zeros((1, 3))] + [steps * axis for axis in np.eye(3)])
+    edges = np.array([(0 if k % 10 == 1 else k - 1, k) for k in range(1, 31)])
+    radius = np.r_[5.0, np.full(20, 5.0), np.full(10, 1.0)]
+    assert prune_spurs(positions, edges, radius).all()
+    keep = prune_spurs(positions, edges, radius, min_radius_fraction=0.24)
+    assert keep[:21].all() and not keep[21:].any()
+
+
 def test_pull_inside_moves_only_outside_points():
     from animacy.rigging.skeleton_extraction import pull_inside
 

@@ -6,10 +6,17 @@ previous file at the same path stays intact.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from pathlib import Path
 from typing import Iterator
+
+from animacy.errors import InputError
+
+#: Errors of writing that are about the output location (full, read-only, not allowed),
+#: reported as one-line InputErrors naming the output.
+_PLACE_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG, errno.EISDIR}
 
 
 @contextlib.contextmanager
@@ -19,13 +26,18 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     The temporary file lives in the same folder (so the rename cannot cross file
     systems) and keeps the target's suffix (so writers that dispatch on the suffix
     still work). On any exception, including KeyboardInterrupt and SystemExit, the
-    temporary file is removed and ``path`` is left untouched.
+    temporary file is removed and ``path`` is left untouched. A folder that cannot be
+    made or written, a full disk or a read-only file system raise InputError naming
+    ``path``.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(
-        prefix=f".{target.stem}.", suffix=f".partial{target.suffix}", dir=target.parent
-    )
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(
+            prefix=f".{target.stem}.", suffix=f".partial{target.suffix}", dir=target.parent
+        )
+    except OSError as err:
+        raise InputError(target, f"cannot write to the folder {target.parent}: {err.strerror or err}") from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -35,9 +47,11 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as err:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        if isinstance(err, OSError) and err.errno in _PLACE_ERRORS:
+            raise InputError(target, f"cannot write: {err.strerror}") from None
         raise
 
 

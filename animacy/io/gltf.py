@@ -49,6 +49,7 @@ Reading (:func:`read_gltf`) converts a skinned glTF to a :class:`Rig` and one
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import os
 import struct
@@ -87,6 +88,8 @@ _COMPRESSION_EXTENSIONS = {"KHR_draco_mesh_compression", "EXT_meshopt_compressio
 SCALE_TOLERANCE = 1e-4
 #: Highest frame rate :func:`read_gltf` picks on its own.
 MAX_AUTO_FPS = 120.0
+#: Most numbers an accessor without a buffer view (zeros plus sparse values) may hold.
+_MAX_UNBACKED_NUMBERS = 1 << 28
 
 
 # =========================================================================== reading
@@ -103,6 +106,19 @@ class GltfFile:
     buffers: list[bytes]
 
 
+def _malformed_is_input_error(read):
+    """Report structural nonsense that JSON allows anywhere (``"buffers": null``, a string
+    where a number belongs, bad base64) as one InputError naming the file."""
+    @functools.wraps(read)
+    def checked(path, *args, **kwargs):
+        try:
+            return read(path, *args, **kwargs)
+        except (TypeError, ValueError, AttributeError, KeyError, IndexError, OverflowError) as err:
+            raise InputError(path, f"is malformed glTF ({type(err).__name__}: {err})") from None
+    return checked
+
+
+@_malformed_is_input_error
 def load_gltf_file(path: str | os.PathLike) -> GltfFile:
     """Parse a ``.glb``/``.gltf`` and resolve its buffers (GLB chunk, data URIs, files).
 
@@ -144,7 +160,10 @@ def _buffer_bytes(path: Path, gltf: pygltflib.GLTF2, index: int, buffer: pygltfl
     if uri.startswith("data:"):
         header, _, payload = uri.partition(",")
         return base64.b64decode(payload) if header.endswith(";base64") else urllib.parse.unquote_to_bytes(payload)
-    external = path.parent / urllib.parse.unquote(uri)
+    external = (path.parent / urllib.parse.unquote(uri)).resolve()
+    if not external.is_relative_to(path.parent.resolve()):
+        # An uploaded model must not read the server's files (``../../etc/passwd``).
+        raise InputError(path, f"buffer {index} refers to a file outside the model's folder ({uri!r})")
     if not external.is_file():
         raise InputError(path, f"buffer {index} refers to a missing file {external.name!r}")
     return external.read_bytes()
@@ -184,7 +203,13 @@ def read_accessor(doc: GltfFile, index: int) -> np.ndarray:
     if accessor.type.startswith("MAT") and dtype.itemsize != 4:
         raise InputError(doc.path, f"accessor {index}: padded small-integer matrices are not supported")
     count = int(accessor.count)
+    if count < 1:
+        raise InputError(doc.path, f"accessor {index} has count {count} (at least 1 is required)")
     if accessor.bufferView is None:
+        # Zeros (plus sparse values) that no buffer backs: bound them, or a few bytes of
+        # JSON could ask for terabytes.
+        if count * width > _MAX_UNBACKED_NUMBERS:
+            raise InputError(doc.path, f"accessor {index} declares {count} elements with no buffer view behind them")
         values = np.zeros((count, width), dtype)
     else:
         values = _view_array(doc, accessor.bufferView, accessor.byteOffset or 0, dtype, width, count)
@@ -505,6 +530,7 @@ def _unique_names(raw: list[str | None], fallback: list[str]) -> list[str]:
     return names
 
 
+@_malformed_is_input_error
 def read_gltf(path: str | os.PathLike, fps: float | None = None) -> tuple[Rig, dict[str, Motion]]:
     """Read a skinned glTF 2.0 model (``.glb`` or ``.gltf``) as a rig and its animations.
 

@@ -196,6 +196,157 @@ def human_inputs(human_motion) -> tuple[np.ndarray, np.ndarray | None, float | N
     return pos, None, None
 
 
+class Retargeter:
+    """Motion transfer planned once, applied frame by frame (live mode) or to a clip.
+
+    Everything that depends on the key frame alone (the bone links of
+    :func:`plan_transfer`, each link's key-frame direction and rest offset ``Q``, the
+    root scale) is computed here once; :meth:`pose` then only does the per-frame steps
+    1-4 of the module docstring (except foot locking, which needs the whole clip: see
+    :func:`lock_feet_root`). :func:`retarget` is this object applied to every frame.
+
+    Parameters
+    ----------
+    character : Skeleton
+        Target skeleton (y up, any units).
+    pairs : list of (human joint, character joint)
+        Correspondences; validated here (:func:`animacy.retarget.mapping.validate_pairs`).
+    human_key : (19, 3) float
+        Schema joint positions at the key frame (its pose matches the character's rest pose).
+    chains : CharacterChains, optional
+        :func:`detect_chains` result; detected from the skeleton alone if omitted.
+    key_rotations : (19, 4) float, optional
+        World rotations of the schema joints at the key frame. When given, every
+        :meth:`pose` call needs the frame's world rotations too and the bones follow
+        the performer's twist; when omitted, each bone takes the shortest rotation.
+    scale : float, optional
+        Root translation scale; default :func:`root_scale` of ``human_key``.
+
+    Attributes
+    ----------
+    links : list of BoneLink
+    pairs : list of (str, str)
+        The validated pairs.
+    """
+
+    def __init__(self, character: Skeleton, pairs: list[tuple[str, str]], human_key: np.ndarray,
+                 chains: CharacterChains | None = None, key_rotations: np.ndarray | None = None,
+                 scale: float | None = None):
+        from animacy.retarget.mapping import validate_pairs
+
+        key = np.asarray(human_key, dtype=np.float64)
+        if key.shape != (len(human.JOINTS), 3) or not np.all(np.isfinite(key)):
+            raise InputError("keyframe", f"the key pose must be finite with shape ({len(human.JOINTS)}, 3), got {key.shape}")
+        self.pairs = validate_pairs(pairs, character, "map")
+        self.character = character
+        self.chains = detect_chains(character) if chains is None else chains
+        self.twist = key_rotations is not None
+        # Body frame: the performer turned to face the character's forward direction.
+        self._phi = float(np.arctan2(self.chains.forward[0], self.chains.forward[2]))
+        self._psi_key = float(heading(key[None])[0])
+        self._pelvis_key = key[_J["pelvis"]]
+        to_body = yaw_rotation(self._phi - self._psi_key)
+        body_key = rotations.apply(to_body, key - self._pelvis_key)  # (19, 3)
+
+        self.links = plan_transfer(character, self.pairs, body_key, self.chains)
+        rest = character.rest_positions
+        self._chord_weights = np.stack([l.end_weights - l.start_weights for l in self.links])  # (L, 19)
+        self._chord_key = self._chord_weights @ body_key  # (L, 3)
+        rest_dirs = np.stack([rest[l.child] - rest[l.owner] for l in self.links])  # (L, 3)
+        self._q = rotations.between(self._chord_key, rest_dirs)  # key-frame stretch → rest bone
+        lengths = np.linalg.norm(rest_dirs, axis=1)
+        unit_rest = rest_dirs / np.maximum(lengths, 1e-12)[:, None]
+        if self.twist:
+            body_rot_key = rotations.multiply(to_body, np.asarray(key_rotations, dtype=np.float64))
+            self._sources = np.array([l.source for l in self.links])
+            self._source_key_inverse = rotations.inverse(body_rot_key[self._sources])  # (L, 4)
+            self._pelvis_key_inverse = rotations.inverse(body_rot_key[_J["pelvis"]])
+        else:
+            dirs = body_key[_HUMAN_CHILDREN[_J["pelvis"]]]
+            self._pelvis_dirs_key = dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)
+
+        # Each joint's world rotation is one column of the candidates [link rotations (L),
+        # Kabsch fits of joints owning several links (K), root rotation]: its own, or its
+        # parent's when it owns no link (rest pose relative to the parent).
+        owned: dict[int, list[int]] = {}
+        for k, link in enumerate(self.links):
+            owned.setdefault(link.owner, []).append(k)
+        self._fits = [(np.array(ks), unit_rest[ks], lengths[ks]) for ks in owned.values() if len(ks) > 1]
+        fit_column = {j: len(self.links) + i for i, j in enumerate(j for j, ks in owned.items() if len(ks) > 1)}
+        root_column = len(self.links) + len(self._fits)
+        self._column = np.empty(character.num_joints, dtype=np.int64)
+        for j in character.order:
+            if j in owned:
+                self._column[j] = owned[j][0] if len(owned[j]) == 1 else fit_column[j]
+            elif j == character.root:
+                self._column[j] = root_column
+            else:
+                self._column[j] = self._column[character.parents[j]]
+        self.scale = root_scale(character, self.chains, key) if scale is None else float(scale)
+
+    def pose(self, positions: np.ndarray, world_rotations: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The character's pose for one frame or a batch of frames.
+
+        Parameters
+        ----------
+        positions : (19, 3) or (F, 19, 3) float
+            Schema joint positions (y up, metres).
+        world_rotations : (19, 4) or (F, 19, 4) float, optional
+            World rotations of the schema joints; required when the plan was made with
+            ``key_rotations``, ignored otherwise.
+
+        Returns
+        -------
+        rotations : (J, 4) or (F, J, 4) float
+            Local joint rotations (xyzw, relative to rest) of the character.
+        root : (3,) or (F, 3) float
+            Root joint position.
+        """
+        pos = np.asarray(positions, dtype=np.float64)
+        single = pos.ndim == 2
+        pos = pos[None] if single else pos
+        if pos.ndim != 3 or pos.shape[1:] != (len(human.JOINTS), 3):
+            raise InputError("motion", f"human positions have shape {pos.shape}, expected (F, {len(human.JOINTS)}, 3)")
+        if not np.all(np.isfinite(pos)):
+            raise InputError("motion", "human positions contain NaN or Inf (fill gaps before retargeting)")
+        if self.twist:
+            if world_rotations is None:
+                raise InputError("motion", "this transfer follows twist: world rotations are needed with every pose")
+            world_rot = np.asarray(world_rotations, dtype=np.float64).reshape(len(pos), len(human.JOINTS), 4)
+
+        psi = heading(pos)
+        to_body = yaw_rotation(self._phi - psi)  # (F, 4)
+        pelvis = pos[:, _J["pelvis"]]
+        body = rotations.apply(to_body[:, None], pos - pelvis[:, None])  # (F, 19, 3)
+        chord = np.einsum("fjd,lj->fld", body, self._chord_weights)  # (F, L, 3)
+        if self.twist:
+            body_rot = rotations.multiply(to_body[:, None], world_rot)
+            change = rotations.multiply(body_rot[:, self._sources], self._source_key_inverse)
+            follow = rotations.between(rotations.apply(change, self._chord_key), chord)
+            change = rotations.multiply(follow, change)
+            root_world = rotations.multiply(body_rot[:, _J["pelvis"]], self._pelvis_key_inverse)
+        else:
+            change = rotations.between(self._chord_key, chord)
+            dirs = body[:, _HUMAN_CHILDREN[_J["pelvis"]]]
+            root_world = _kabsch(self._pelvis_dirs_key, dirs / np.linalg.norm(dirs, axis=-1, keepdims=True),
+                                 np.ones(len(self._pelvis_dirs_key)))
+        link_world = rotations.multiply(rotations.multiply(self._q, change), rotations.inverse(self._q))  # (F, L, 4)
+        fits = [_kabsch(rest_dirs, rotations.apply(link_world[:, ks], rest_dirs), weights)
+                for ks, rest_dirs, weights in self._fits]
+        candidates = np.concatenate([link_world, *[f[:, None] for f in fits], root_world[:, None]], axis=1)
+        turn = yaw_rotation(psi - self._psi_key)[:, None]  # the performer's heading change
+        world = rotations.multiply(turn, candidates[:, self._column])
+        parents = self.character.parents
+        local = world.copy()
+        nonroot = parents >= 0
+        local[:, nonroot] = rotations.multiply(rotations.inverse(world[:, parents[nonroot]]), world[:, nonroot])
+        local = rotations.normalize(local)
+
+        travel = rotations.apply(yaw_rotation(self._phi - self._psi_key), pelvis - self._pelvis_key)
+        root = self.character.rest_positions[self.character.root] + self.scale * travel
+        return (local[0], root[0]) if single else (local, root)
+
+
 def retarget(
     human_motion,
     fps: float | None,
@@ -248,8 +399,6 @@ def retarget(
     Motion
         On ``character``, ``F`` frames at ``fps``.
     """
-    from animacy.retarget.mapping import validate_pairs
-
     pos, world_rot, motion_fps = human_inputs(human_motion)
     fps = motion_fps if fps is None else fps
     if fps is None:
@@ -259,77 +408,15 @@ def retarget(
         raise InputError("motion", "human positions contain NaN or Inf (fill gaps before retargeting)")
     if not 0 <= keyframe < frames:
         raise InputError("keyframe", f"{keyframe} is outside the motion's {frames} frames")
-    pairs = validate_pairs(pairs, character, "map")
-    if chains is None:
-        chains = detect_chains(character)
     if twist and world_rot is None:
         from animacy.capture.rotations_from_joints import motion_from_positions
 
         world_rot = motion_from_positions(pos, fps).world()[0]
-
-    # Body frame: the performer turned to face the character's forward direction.
-    psi = heading(pos)
-    phi = np.arctan2(chains.forward[0], chains.forward[2])
-    to_body = yaw_rotation(phi - psi)  # (F, 4)
-    pelvis = pos[:, _J["pelvis"]]
-    body = rotations.apply(to_body[:, None], pos - pelvis[:, None])  # (F, 19, 3)
-    body_rot = rotations.multiply(to_body[:, None], world_rot) if world_rot is not None else None
-
-    links = plan_transfer(character, pairs, body[keyframe], chains)
-    rest = character.rest_positions
-    count = character.num_joints
-    owner_targets: dict[int, list[tuple[np.ndarray, np.ndarray, float]]] = {}
-    owner_single: dict[int, np.ndarray] = {}
-    for link in links:
-        chord = np.einsum("fjd,j->fd", body, link.end_weights - link.start_weights)
-        rest_dir = rest[link.child] - rest[link.owner]
-        q = rotations.between(chord[keyframe], rest_dir)
-        if body_rot is not None:
-            change = rotations.multiply(body_rot[:, link.source], rotations.inverse(body_rot[keyframe, link.source]))
-            follow = rotations.between(rotations.apply(change, chord[keyframe]), chord)
-            change = rotations.multiply(follow, change)
-        else:
-            change = rotations.between(chord[keyframe], chord)
-        world = rotations.multiply(rotations.multiply(q, change), rotations.inverse(q))
-        length = float(np.linalg.norm(rest_dir))
-        owner_targets.setdefault(link.owner, []).append((rest_dir / max(length, 1e-12), rotations.apply(world, rest_dir / max(length, 1e-12)), length))
-        owner_single[link.owner] = world
-
-    if body_rot is not None:
-        root_world = rotations.multiply(body_rot[:, _J["pelvis"]], rotations.inverse(body_rot[keyframe, _J["pelvis"]]))
-    else:
-        kids = _HUMAN_CHILDREN[_J["pelvis"]]
-        dirs = body[:, kids]
-        root_world = _kabsch(dirs[keyframe] / np.linalg.norm(dirs[keyframe], axis=-1, keepdims=True),
-                             dirs / np.linalg.norm(dirs, axis=-1, keepdims=True), np.ones(len(kids)))
-
-    world = np.empty((frames, count, 4))
-    for j in character.order:
-        if j in owner_targets:
-            targets = owner_targets[j]
-            if len(targets) == 1:
-                world[:, j] = owner_single[j]
-            else:
-                r = np.stack([t[0] for t in targets])
-                t = np.stack([t[1] for t in targets], axis=1)
-                world[:, j] = _kabsch(r, t, np.array([t_[2] for t_ in targets]))
-        elif j == character.root:
-            world[:, j] = root_world
-        else:
-            world[:, j] = world[:, character.parents[j]]
-    turn = yaw_rotation(psi - psi[keyframe])[:, None]  # the performer's heading change
-    world = rotations.multiply(turn, world)
-    local = world.copy()
-    nonroot = character.parents >= 0
-    local[:, nonroot] = rotations.multiply(rotations.inverse(world[:, character.parents[nonroot]]), world[:, nonroot])
-    local = rotations.normalize(local)
-
-    if scale is None:
-        scale = root_scale(character, chains, pos[keyframe])
-    travel = rotations.apply(yaw_rotation(phi - psi[keyframe]), pelvis - pelvis[keyframe])
-    root = rest[character.root] + scale * travel
+    plan = Retargeter(character, pairs, pos[keyframe], chains,
+                      None if world_rot is None else world_rot[keyframe], scale)
+    local, root = plan.pose(pos, world_rot)
     motion = Motion(character, local, root, fps)
-    feet = {p[0].split("_")[0]: character.index(p[1]) for p in pairs if p[0] in ("left_foot", "right_foot")}
+    feet = {p[0].split("_")[0]: character.index(p[1]) for p in plan.pairs if p[0] in ("left_foot", "right_foot")}
     if lock_feet and feet:
         if foot_contacts is None:
             from animacy.capture.ground import foot_contacts as find_contacts

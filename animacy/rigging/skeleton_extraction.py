@@ -558,7 +558,7 @@ def curve_skeleton_graph(
     symmetry: float = 0.8,
     spur_factor: float = 1.5,
     min_branch_length: float = 0.1,
-    smoothing: int = 10,
+    smoothing: int = 8,
     min_part_fraction: float = 0.01,
     thin_branch: float = 0.24,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
@@ -669,7 +669,7 @@ def _default_skeleton(
     max_bone_length: float = 0.1,
     min_bone_length: float = 0.04,
     tip_retraction: float = 1.5,
-    smoothing: int = 10,
+    smoothing: int = 8,
     narrow_window: int = 8,
     narrow_prominence: float = 0.3,
     min_part_fraction: float = 0.01,
@@ -873,7 +873,7 @@ def extract_skeleton(
         ``spur_factor`` (1.5 × local radius), ``min_branch_length`` (0.1),
         ``thin_branch`` (0.24: leaf branches thinner on average than this fraction of
         the thickest part's radius are pruned; 0 turns it off), ``smoothing``
-        (10 iterations), ``narrow_window`` (8 voxels; 0 turns narrow-point joints off),
+        (8 iterations), ``narrow_window`` (8 voxels; 0 turns narrow-point joints off),
         ``narrow_prominence`` (0.3), ``merge_cost_limit`` (0.01), ``max_bone_length``
         (0.1), ``min_bone_length`` (0.04), ``tip_retraction``
         (1.5 × limb radius), ``min_part_fraction`` (0.01 of the largest part's voxels).

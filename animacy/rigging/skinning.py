@@ -24,7 +24,7 @@ parts that see no bone and loose vertices are bound to their nearest bone, and a
 threshold (``shrink``) then at most ``max_influences`` weights per vertex, renormalised.
 
 The heat is solved at a fixed resolution (``solve_vertices``): a large mesh is decimated
-(quadric edge collapses, which never join separate parts) and its vertices interpolate
+(vertex clustering that never joins separate parts) and its vertices interpolate
 the coarse weights at their closest point on their own part of the coarse surface; a
 small mesh is refined by midpoint subdivision, which resolves the heat flow better.
 """
@@ -454,12 +454,15 @@ def surface_laplacian(vertices: np.ndarray, faces: np.ndarray, min_angle_deg: fl
 
 
 def decimate(vertices: np.ndarray, faces: np.ndarray, max_vertices: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Quadric edge-collapse decimation (``fast_simplification``) to about ``max_vertices``.
+    """Vertex clustering to at most about ``max_vertices`` vertices.
 
-    Edge collapses never join separate connected parts, so every input vertex has a
-    coarse vertex of its own part: the one it was collapsed into. Vertices in no
-    triangle are kept as they are (appended to the coarse vertices); a small part may
-    collapse into a vertex in no triangle.
+    Vertices merge into their mean when they share a cell of a uniform grid, a
+    connected part and the signed axis their normal points along most, so separate
+    parts never merge and neither do the two sides of a part thinner than a cell. The
+    cell starts at ``sqrt(area / max_vertices)`` and grows until at most
+    ``1.2 × max_vertices`` clusters remain. Clustering costs a few array passes at any
+    size (quadric edge collapse stalled at 111k of 250k vertices, after 14 s, on a
+    500k-triangle benchmark mesh).
 
     Parameters
     ----------
@@ -471,23 +474,33 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, max_vertices: int) -> tupl
     -------
     coarse_vertices : (C, 3) float
     coarse_faces : (T', 3) int
+        Faces joining three different clusters, each once.
     collapsed_into : (V,) int
-        Coarse vertex of every input vertex.
+        Coarse vertex (cluster) of every input vertex.
     """
-    import fast_simplification
+    import igl
 
-    # a closed surface has about twice as many triangles as vertices
-    target = min(len(faces), 2 * max_vertices)
-    coarse_vertices, coarse_faces, collapses = fast_simplification.simplify(
-        vertices, faces, target_count=target, return_collapses=True)
-    # replaying gives the vertex mapping (and the same faces); its points can hold NaN,
-    # so the points come from simplify
-    _, _, collapsed_into = fast_simplification.replay_simplification(vertices, faces, collapses)
-    collapsed_into = np.asarray(collapsed_into, np.int64)
-    loose = np.flatnonzero(collapsed_into < 0)
-    collapsed_into[loose] = len(coarse_vertices) + np.arange(len(loose))
-    coarse_vertices = np.vstack([np.asarray(coarse_vertices, np.float64).reshape(-1, 3), vertices[loose]])
-    return coarse_vertices, np.asarray(coarse_faces, np.int64).reshape(-1, 3), collapsed_into
+    _, part = _connected_parts(len(vertices), faces)
+    normals = _vertex_normals(vertices, faces)
+    axis = np.argmax(np.abs(normals), axis=1)
+    side = 2 * axis + (normals[np.arange(len(normals)), axis] > 0)
+    low = vertices.min(axis=0)
+    cell = np.sqrt(float(igl.doublearea(vertices, faces).sum()) / 2 / max_vertices) or 1.0
+    for _ in range(8):
+        grid = np.floor((vertices - low) / cell).astype(np.int64)
+        key = np.ravel_multi_index((part, side, *grid.T), (part.max() + 1, 6, *(grid.max(axis=0) + 1)))
+        _, collapsed_into = np.unique(key, return_inverse=True)
+        count = int(collapsed_into.max()) + 1
+        if count <= 1.2 * max_vertices:
+            break
+        cell *= np.sqrt(count / max_vertices)
+    coarse_vertices = np.zeros((count, 3))
+    np.add.at(coarse_vertices, collapsed_into, vertices)
+    coarse_vertices /= np.bincount(collapsed_into, minlength=count)[:, None]
+    mapped = collapsed_into[faces]
+    mapped = mapped[(mapped[:, 0] != mapped[:, 1]) & (mapped[:, 1] != mapped[:, 2]) & (mapped[:, 0] != mapped[:, 2])]
+    _, first = np.unique(np.sort(mapped, axis=1), axis=0, return_index=True)
+    return coarse_vertices, mapped[np.sort(first)], collapsed_into
 
 
 def surface_interpolation(points: np.ndarray, point_part: np.ndarray, vertices: np.ndarray, faces: np.ndarray,

@@ -335,12 +335,14 @@ class LiveSession:
 
     Two threads: the tracker (:func:`animacy.capture.tracking.track_frames` with no
     look-ahead, so each frame's pose comes out as soon as it is in) and the transfer,
-    which retargets every pose waiting in one call (its cost is mostly per call, not per
-    frame). A frame that arrives while the tracker is still busy replaces the waiting one,
-    so the delay never builds up; the page is told which frames were dropped.
+    which poses the character for every pose waiting with one
+    :meth:`animacy.retarget.transfer.Retargeter.pose` call. A frame that arrives while the
+    tracker is still busy replaces the waiting one, so the delay never builds up; the page
+    is told which frames were dropped.
 
     The character's rest pose is matched to the performer's pose in the first frame with
-    a person (or the next one after :meth:`reset_key`).
+    a person (or the next one after :meth:`reset_key`); the transfer is planned once for
+    that key pose. Foot locking needs the whole clip, so live poses are not foot-locked.
 
     Parameters
     ----------
@@ -361,12 +363,12 @@ class LiveSession:
 
     def __init__(self, rig, pairs, chains, send, fps: float = 30.0):
         self._track_frames = stage_function("animacy.capture.tracking", "track_frames")
-        self._retarget = stage_function("animacy.retarget.transfer", "retarget")
+        self._retargeter = stage_function("animacy.retarget.transfer", "Retargeter")
         self.rig, self.pairs, self.chains, self.send, self.fps = rig, pairs, chains, send, fps
         self._frames: queue.Queue = queue.Queue(maxsize=1)
         self._poses: queue.Queue = queue.Queue()
         self._order: deque = deque()
-        self._key: np.ndarray | None = None
+        self._plan = None  # Retargeter for the current key pose; None until a person is seen
         self._start = time.monotonic()
         self._closed = False
         self._threads = [threading.Thread(target=self._run_tracker, daemon=True, name="animacy-live-track"),
@@ -390,7 +392,7 @@ class LiveSession:
 
     def reset_key(self) -> None:
         """Match the rest pose to the next frame's pose."""
-        self._key = None
+        self._plan = None
 
     def close(self) -> None:
         self._closed = True
@@ -441,19 +443,19 @@ class LiveSession:
                     self.send({"type": "pose", "id": frame_id, "detected": False,
                                "server_ms": 1000 * (time.monotonic() - arrived)})
             if good:
-                joints = [g[2].detector3d * self.FLIP for g in good]
-                if self._key is None:
-                    self._key = joints[0]
+                joints = np.stack([g[2].detector3d * self.FLIP for g in good])
                 try:
-                    motion = self._retarget(np.stack([self._key, *joints]), self.fps, skeleton, self.pairs, 0,
-                                            self.chains, twist=False)
+                    plan = self._plan
+                    if plan is None:
+                        plan = self._plan = self._retargeter(skeleton, self.pairs, joints[0], self.chains)
+                    local, root = plan.pose(joints)
                 except AnimacyError as err:
                     self.send({"type": "error", "message": str(err)})
-                    motion = None
-                for k, (frame_id, arrived, result) in enumerate(good if motion is not None else []):
+                    local = None
+                for k, (frame_id, arrived, result) in enumerate(good if local is not None else []):
                     self.send({"type": "pose", "id": frame_id, "detected": True,
-                               "rotations": np.round(motion.rotations[k + 1], 5).tolist(),
-                               "root": np.round(motion.root_positions[k + 1], 5).tolist(),
+                               "rotations": np.round(local[k], 5).tolist(),
+                               "root": np.round(root[k], 5).tolist(),
                                "keypoints": np.round(result.keypoints2d[:, :2], 1).tolist(),
                                "server_ms": 1000 * (time.monotonic() - arrived)})
             if done:

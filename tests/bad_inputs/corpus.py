@@ -92,6 +92,17 @@ def random_png(folder: Path) -> Path:
     return _write(folder, "noise.png", b"\x89PNG\r\n\x1a\n" + _random_bytes(seed=5))
 
 
+@kind("image with no person")
+def empty_image(folder: Path) -> Path:
+    import cv2
+
+    path = folder / "wall.png"
+    img = np.zeros((120, 160, 3), np.uint8)
+    img[:70], img[70:] = (170, 190, 200), (60, 90, 120)  # BGR: a wall and a floor
+    cv2.imwrite(str(path), img)
+    return path
+
+
 @kind("text renamed .mp4")
 def text_mp4(folder: Path) -> Path:
     return _write(folder, "notes.mp4", "this is not a video\n" * 20)
@@ -555,6 +566,30 @@ def gltf_sparse(folder: Path) -> Path:
     return _write(folder, "sparse.gltf", json.dumps(doc))
 
 
+@kind("glTF accessor claiming 10^12 elements")
+def gltf_huge_accessor(folder: Path) -> Path:
+    # A bufferView-less (all-zero) POSITION accessor of a trillion vertices: 200 bytes of JSON
+    # that used to ask numpy for 11 TiB.
+    import json
+
+    doc = _rig_gltf_json(folder)
+    accessor = doc["accessors"][doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]]
+    accessor.pop("bufferView")
+    accessor.pop("byteOffset", None)
+    accessor["count"] = 10**12
+    return _write(folder, "huge_accessor.gltf", json.dumps(doc))
+
+
+@kind("glTF buffer pointing outside its folder")
+def gltf_escaping_buffer(folder: Path) -> Path:
+    # An uploaded .gltf must not make the reader open the machine's files.
+    import json
+
+    doc = _rig_gltf_json(folder)
+    doc["buffers"][0]["uri"] = "../../../../../../../../etc/passwd"
+    return _write(folder, "escaping_buffer.gltf", json.dumps(doc))
+
+
 def sparse_expected_vertices() -> np.ndarray:
     """The vertices ``(40, 3)`` the sparse-accessor kind describes (vertex 0 at the origin)."""
     vertices = small_rig().vertices.copy()
@@ -571,6 +606,20 @@ def missing_file(folder: Path) -> Path:
 @kind("folder instead of a file")
 def folder_input(folder: Path) -> Path:
     path = folder / "a_folder.obj"
+    path.mkdir(exist_ok=True)
+    return path
+
+
+@kind("output under a file (folder cannot be made)")
+def output_under_file(folder: Path) -> Path:
+    # An *output* path: its folder would have to be made inside a regular file.
+    blocker = _write(folder, "blocker", "a file, not a folder\n")
+    return blocker / "out.ply"
+
+
+@kind("output path that is a folder")
+def output_is_folder(folder: Path) -> Path:
+    path = folder / "existing.ply"
     path.mkdir(exist_ok=True)
     return path
 
@@ -619,6 +668,21 @@ def tgf_out_of_range(folder: Path) -> Path:
 @kind("skeleton JSON that is a list")
 def skeleton_json_list(folder: Path) -> Path:
     return _write(folder, "list_skeleton.json", "[1, 2, 3]")
+
+
+@kind("BVH of a non-human skeleton")
+def bvh_not_human(folder: Path) -> Path:
+    return _write(folder, "not_human.bvh", _BVH_HEAD + "MOTION\nFrames: 1\nFrame Time: 0.033\n0 0 0 0 0 0 1 2 3\n")
+
+
+@kind("tracking JSON with nobody detected")
+def tracking_nobody(folder: Path) -> Path:
+    from animacy.io.posetrack_json import write_posetrack
+    from animacy.posetrack import PoseTrack
+
+    path = folder / "nobody_track.json"
+    write_posetrack(PoseTrack.empty(30.0, 640, 480, 15), path)
+    return path
 
 
 @kind("tracking JSON truncated")

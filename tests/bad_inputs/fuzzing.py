@@ -232,6 +232,28 @@ def _read_skeleton_json(path: Path) -> None:
     read_skeleton_json(path)
 
 
+def _read_gltf(path: Path) -> None:
+    import warnings
+
+    from animacy.io.gltf import read_gltf
+    from animacy.io.mesh import load_mesh
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # warnings about the file are allowed; exceptions are not
+        load_mesh(path)
+        read_gltf(path)
+
+
+def _gltf_seed() -> str:
+    """A skinned 2-joint tube written by our own writer, as glTF JSON with embedded buffers."""
+    import tempfile as _tempfile
+
+    from bad_inputs.corpus import _rig_gltf_json
+
+    with _tempfile.TemporaryDirectory() as folder:
+        return json.dumps(_rig_gltf_json(Path(folder)))
+
+
 def _read_track(path: Path) -> None:
     from animacy.io.posetrack_json import read_posetrack
 
@@ -247,6 +269,7 @@ TARGETS: dict[str, tuple[Callable[[Path], None], str, str, bool]] = {
     "map json": (_read_map, ".json", MAP_SEED, True),
     "skeleton json": (_read_skeleton_json, ".json", SKELETON_JSON_SEED, True),
     "tracking json": (_read_track, ".json", TRACK_SEED, True),
+    "gltf json": (_read_gltf, ".gltf", _gltf_seed(), True),
 }
 
 
