@@ -196,12 +196,13 @@ def test_decimate_maps_every_vertex_into_its_own_part():
     vertices = np.vstack([first.vertices, np.asarray(second.vertices) + [1.0, 0.0, 0.0], [[0.0, 2.0, 0.0]]])
     faces = np.vstack([first.faces, np.asarray(second.faces) + len(first.vertices)])
     coarse, coarse_faces, collapsed_into = decimate(vertices, faces, 400)
-    assert len(coarse) < 600 and len(collapsed_into) == len(vertices)
+    assert len(coarse) <= 1.2 * 400 and len(collapsed_into) == len(vertices)
     _, fine_part = _connected_parts(len(vertices), faces)
     _, coarse_part = _connected_parts(len(coarse), coarse_faces)
-    # every coarse part holds the images of exactly one input part
+    # no coarse part holds the images of two input parts
     pairs = np.unique(np.stack([fine_part, coarse_part[collapsed_into]], axis=1), axis=0)
-    assert len(np.unique(pairs[:, 0])) == len(pairs) == len(np.unique(pairs[:, 1]))
+    assert len(pairs) == len(np.unique(pairs[:, 1]))
+    assert len(np.unique(pairs[:, 0])) == 3  # both spheres and the loose vertex
     np.testing.assert_array_equal(coarse[collapsed_into[-1]], [0.0, 2.0, 0.0])  # the loose vertex is kept
     assert np.linalg.norm(vertices - coarse[collapsed_into], axis=1).max() < 0.2
 

@@ -202,10 +202,8 @@ def test_full_run_upload_rig_map_preview_export(client, performer_clip, tmp_path
     assert angles > 1e-3, "the exported character does not move"
     bvh = client.get(f"/api/jobs/{job}/export/bvh")
     assert bvh.status_code == 200 and bvh.text.startswith("HIERARCHY")
-    fbx = client.get(f"/api/jobs/{job}/export/fbx")
-    assert fbx.status_code in (200, 501)
-    if fbx.status_code == 501:
-        assert "not available yet" in fbx.json()["detail"]
+    fbx = client.get(f"/api/jobs/{job}/export/fbx")  # Blender converts (setup.sh installs it)
+    assert fbx.status_code == 200 and fbx.content.startswith(b"Kaydara FBX Binary")
 
     # edit the skeleton: move a leaf, delete another, re-skin
     sk = rig["skeleton"]

@@ -494,8 +494,7 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, max_vertices: int) -> tupl
         if count <= 1.2 * max_vertices:
             break
         cell *= np.sqrt(count / max_vertices)
-    coarse_vertices = np.zeros((count, 3))
-    np.add.at(coarse_vertices, collapsed_into, vertices)
+    coarse_vertices = np.stack([np.bincount(collapsed_into, vertices[:, k], count) for k in range(3)], axis=1)
     coarse_vertices /= np.bincount(collapsed_into, minlength=count)[:, None]
     mapped = collapsed_into[faces]
     mapped = mapped[(mapped[:, 0] != mapped[:, 1]) & (mapped[:, 1] != mapped[:, 2]) & (mapped[:, 0] != mapped[:, 2])]

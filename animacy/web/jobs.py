@@ -322,11 +322,10 @@ def export(job: Job, fmt: str) -> Path:
 
 
 def fbx_available() -> bool:
-    try:
-        stage_function("animacy.io.fbx", "write_fbx")
-    except StageUnavailable:
-        return False
-    return True
+    """FBX export needs Blender (see :mod:`animacy.io.fbx`)."""
+    from animacy.io.fbx import fbx_available as blender_fbx_available
+
+    return blender_fbx_available()
 
 
 # --------------------------------------------------------------------------- live

@@ -1,0 +1,27 @@
+"""Run inside Blender: import a glTF file and export it as FBX (armature, skin, animation).
+
+    blender -b --factory-startup --python animacy/io/blender_fbx.py -- IN.glb OUT.fbx
+
+Prints ``RESULT {json}`` with the bone, mesh-vertex and action counts it exported.
+"""
+import json
+import sys
+
+import numpy
+
+numpy.bool = bool  # Blender 3.4's glTF importer uses the alias removed in numpy 1.24
+
+import bpy  # noqa: E402
+
+source, target = sys.argv[sys.argv.index("--") + 1:][:2]
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.import_scene.gltf(filepath=source, merge_vertices=False)
+bpy.ops.export_scene.fbx(filepath=target, add_leaf_bones=False, bake_anim=True, bake_anim_use_all_actions=True,
+                         bake_anim_use_nla_strips=False, path_mode="COPY")
+armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+meshes = [o for o in bpy.data.objects if o.type == "MESH"]
+print("RESULT " + json.dumps({
+    "bones": sum(len(a.data.bones) for a in armatures),
+    "vertices": sum(len(m.data.vertices) for m in meshes),
+    "actions": len(bpy.data.actions),
+}))

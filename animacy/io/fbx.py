@@ -1,0 +1,42 @@
+"""FBX export through headless Blender (optional: needs Debian's ``blender``).
+
+FBX is a closed format with no well-kept Python writer; Blender's exporter is the
+reference open implementation, so animacy writes glTF and lets Blender convert it.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from animacy.eval.blender import BlenderUnavailable, blender_executable, run_blender_script
+from animacy.io.atomic import atomic_output
+from animacy.io.gltf import write_glb
+from animacy.motion import Motion
+from animacy.rig import Rig
+
+_SCRIPT = Path(__file__).with_name("blender_fbx.py")
+
+
+def fbx_available() -> bool:
+    """Whether FBX export can run here (Blender is installed)."""
+    try:
+        blender_executable()
+    except BlenderUnavailable:
+        return False
+    return True
+
+
+def write_fbx(path: str | os.PathLike, rig: Rig, animations: dict[str, Motion] | None = None,
+              timeout: float = 600.0) -> dict:
+    """Write ``rig`` and its ``animations`` as FBX (via glTF and Blender), atomically.
+
+    Returns Blender's report: ``{"bones": int, "vertices": int, "actions": int}``.
+    Raises :class:`animacy.eval.blender.BlenderUnavailable` when Blender is missing.
+    """
+    blender_executable()
+    with tempfile.TemporaryDirectory(prefix="animacy-fbx-") as folder:
+        glb = Path(folder) / "scene.glb"
+        write_glb(glb, rig, animations)
+        with atomic_output(path) as tmp:
+            return run_blender_script(_SCRIPT, glb, tmp, timeout=timeout)
