@@ -44,6 +44,7 @@ import numpy as np
 from fastapi import FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse, StreamingResponse
 
+from animacy.eval.blender import BlenderUnavailable
 from animacy.errors import AnimacyError, InputError
 from animacy.web import jobs as jobs_module
 from animacy.web.jobs import Job, JobStore, StageUnavailable
@@ -125,7 +126,7 @@ def _finite(array) -> list:
 
 
 def _error(err: Exception) -> HTTPException:
-    if isinstance(err, StageUnavailable):
+    if isinstance(err, (StageUnavailable, BlenderUnavailable)):  # a missing optional tool, not bad input
         return HTTPException(501, str(err))
     return HTTPException(400, str(err))
 
