@@ -149,7 +149,7 @@ def test_rignet_character_with_ground_truth_skeleton(data_dir):
     check_valid(weights, vertices, skeleton.num_joints)
     Rig(vertices, faces, skeleton, weights)  # the core's validation accepts it
     precision, recall = influence_precision_recall(weights, truth)
-    # measured 0.79 / 0.84 / 0.48 (bench/skin_accuracy.py); bounds leave room for tuning
+    # measured 0.82 / 0.85 / 0.43 (bench/skin_accuracy.py); bounds leave room for tuning
     assert precision > 0.7 and recall > 0.75
     assert average_l1(weights, truth) < 0.6
     # joints with several children carry no weight, as in the artist's file
