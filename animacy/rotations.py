@@ -36,10 +36,11 @@ def normalize(q: np.ndarray) -> np.ndarray:
 
 def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b`` (apply ``b`` first, then ``a``); broadcasts."""
-    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
-    fa, shape = _flat(a, 4)
-    fb, _ = _flat(b, 4)
-    return (Rotation.from_quat(fa) * Rotation.from_quat(fb)).as_quat().reshape(shape + (4,))
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    shape = np.broadcast_shapes(a.shape, b.shape)
+    fa, lead = _flat(np.broadcast_to(a, shape), 4)
+    fb, _ = _flat(np.broadcast_to(b, shape), 4)
+    return (Rotation.from_quat(fa) * Rotation.from_quat(fb)).as_quat().reshape(lead + (4,))
 
 
 def inverse(q: np.ndarray) -> np.ndarray:
