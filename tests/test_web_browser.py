@@ -153,9 +153,12 @@ def test_upload_rig_map_preview_export(page, inputs, tmp_path):
     page.wait_for_function("window.animacy.state.skel && (window.animacy.view.spheres || []).length > 5")
     names = page.evaluate("window.animacy.state.skel.names")
     parents = page.evaluate("window.animacy.state.skel.parents")
-    leaf = next(j for j in range(len(names)) if j not in parents)
+    # the leaf that stands furthest (on screen) from every other joint, so the click cannot pick a neighbour
+    screen = np.array([screen_of_joint(page, j) for j in range(len(names))])
+    gaps = np.linalg.norm(screen[:, None] - screen[None], axis=-1) + np.diag(np.full(len(names), np.inf))
+    leaf = max((j for j in range(len(names)) if j not in parents), key=lambda j: gaps[j].min())
     before = page.evaluate(f"window.animacy.state.skel.positions[{leaf}]")
-    x, y = screen_of_joint(page, leaf)
+    x, y = screen[leaf]
     page.mouse.move(x, y)
     page.mouse.down()
     page.mouse.move(x + 25, y - 25, steps=5)
