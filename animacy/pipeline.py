@@ -278,10 +278,28 @@ def write_outputs(rig: Rig, motion: Motion, output, bvh=None) -> None:
 
 
 # --------------------------------------------------------------------------- commands
+def map_stage(log: StageLog, console, rig: Rig, num_frames: int, map_path=None, keyframe: int | None = None,
+              write_map_path=None):
+    """The "map" stage of ``retarget`` and ``animate``: the correspondences (from the file
+    or proposed), checked against the motion's ``num_frames``, printed and optionally
+    written. Returns ``(pairs, keyframe, chains)``."""
+    from animacy.retarget.mapping import write_map
+
+    with log.stage("map", console) as note:
+        pairs, key, chains = correspondence(rig, map_path, keyframe)
+        if not 0 <= key < num_frames:
+            raise InputError("keyframe", f"{key} is outside the motion's {num_frames} frames")
+        if console is not None:
+            console.print(describe_map(pairs, chains, rig.skeleton), highlight=False)
+        if write_map_path is not None:
+            write_map(write_map_path, pairs, key)
+        note[0] = f"{len(pairs)} pairs ({'file' if map_path else 'proposed'}), {chains.body}"
+    return pairs, key, chains
+
+
 def retarget_file(motion_path, character_path, output, rig_path=None, map_path=None, write_map_path=None,
                   keyframe: int | None = None, bvh=None, console=None) -> StageLog:
     """``animacy retarget``: a motion file onto a rigged character, written as glTF."""
-    from animacy.retarget.mapping import write_map
     from animacy.retarget.transfer import retarget
 
     log = StageLog()
@@ -289,13 +307,7 @@ def retarget_file(motion_path, character_path, output, rig_path=None, map_path=N
         rig = load_character(character_path, rig_path)
         human = load_human_motion(motion_path)
         note[0] = f"{rig.num_vertices} vertices, {rig.skeleton.num_joints} joints; {human.num_frames} frames at {human.fps:g} fps"
-    with log.stage("map", console) as note:
-        pairs, key, chains = correspondence(rig, map_path, keyframe)
-        if console is not None:
-            console.print(describe_map(pairs, chains, rig.skeleton), highlight=False)
-        if write_map_path is not None:
-            write_map(write_map_path, pairs, key)
-        note[0] = f"{len(pairs)} pairs ({'file' if map_path else 'proposed'}), {chains.body}"
+    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path)
     with log.stage("transfer", console) as note:
         motion = retarget(human, None, rig.skeleton, pairs, key, chains)
         note[0] = f"{motion.num_frames} frames"
@@ -358,7 +370,6 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     -------
     (StageLog, dict) : timings, and the intermediate results (track, motion, rig, ...).
     """
-    from animacy.retarget.mapping import write_map
     from animacy.retarget.transfer import retarget
 
     track_video = _stage_function("animacy.capture.tracking", "track_video", "tracking")
@@ -398,15 +409,7 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         weights = bone_heat_weights(vertices, faces, skeleton)
         rig = Rig(vertices, faces, skeleton, weights)
         note[0] = f"{rig.num_vertices} vertices, ≤4 influences"
-    with log.stage("map", console) as note:
-        pairs, key, chains = correspondence(rig, map_path, keyframe)
-        if not 0 <= key < human.num_frames:
-            raise InputError("keyframe", f"{key} is outside the video's {human.num_frames} frames")
-        if console is not None:
-            console.print(describe_map(pairs, chains, rig.skeleton), highlight=False)
-        if write_map_path is not None:
-            write_map(write_map_path, pairs, key)
-        note[0] = f"{len(pairs)} pairs ({'file' if map_path else 'proposed'}), {chains.body}"
+    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path)
     with log.stage("transfer", console) as note:
         contacts = track.meta.get("foot_contacts")
         contacts = None if contacts is None else np.asarray(contacts, bool)
