@@ -153,13 +153,14 @@ def draw_skeleton_2d(frame: np.ndarray, keypoints: np.ndarray, color=(255, 60, 4
     bones are filled quadrilaterals ``width`` pixels wide (default ``min(H, W) / 120``),
     joints yellow dots.
     """
-    from skimage.draw import disk, polygon
+    import cv2
 
     from animacy import human
 
-    out = frame.copy()
+    out = np.ascontiguousarray(frame).copy()
     h, w = out.shape[:2]
     half = 0.5 * (min(h, w) / 120 if width is None else width)
+    sub = 16  # OpenCV's fixed-point coordinates (shift=4): sixteenths of a pixel
     for j, p in enumerate(human.PARENTS):
         if p < 0 or not np.all(np.isfinite(keypoints[[j, p], :2])):
             continue
@@ -167,12 +168,11 @@ def draw_skeleton_2d(frame: np.ndarray, keypoints: np.ndarray, color=(255, 60, 4
         along = b - a
         normal = np.array([-along[1], along[0]]) / max(np.linalg.norm(along), 1e-9) * half
         quad = np.array([a + normal, b + normal, b - normal, a - normal])
-        rr, cc = polygon(quad[:, 1], quad[:, 0], shape=(h, w))
-        out[rr, cc] = color
+        cv2.fillConvexPoly(out, np.round(quad * sub).astype(np.int32), tuple(int(c) for c in color), cv2.LINE_8, 4)
+    radius = int(round((1.6 * half + 1) * sub))
     for x, y in keypoints[:, :2]:
         if np.isfinite(x) and np.isfinite(y):
-            rr, cc = disk((y, x), 1.6 * half + 1, shape=(h, w))
-            out[rr, cc] = (255, 230, 0)
+            cv2.circle(out, (int(round(x * sub)), int(round(y * sub))), radius, (255, 230, 0), -1, cv2.LINE_8, 4)
     return out
 
 
@@ -230,7 +230,8 @@ def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, s
                     scale = size / image.shape[0]
                     rows = (np.arange(size) / scale).astype(int).clip(0, image.shape[0] - 1)
                     cols = (np.arange(int(image.shape[1] * scale) // 2 * 2) / scale).astype(int).clip(0, image.shape[1] - 1)
-                    image = image[rows][:, cols]
+                    if len(rows) != image.shape[0] or len(cols) != image.shape[1]:  # a copy only when resizing
+                        image = image[rows][:, cols]
                     if track is not None and f < track.num_frames:
                         keypoints = track.keypoints2d[f].copy()
                         keypoints[:, :2] *= scale

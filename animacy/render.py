@@ -158,9 +158,10 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     v = np.asarray(vertices, dtype=np.float64)
     tri = v[faces]
     face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    normals = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(normals, faces[:, k], face_n)
+    # One bincount per axis over all corners: the sums np.add.at gives, several times faster.
+    corners = np.asarray(faces).ravel()
+    per_corner = np.repeat(face_n, 3, axis=0)
+    normals = np.stack([np.bincount(corners, per_corner[:, k], minlength=len(v)) for k in range(3)], axis=1)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     return normals / np.where(length > 0, length, 1.0)
 
@@ -309,16 +310,21 @@ class Renderer:
         return sum(len(i) for i in indices) * 3
 
     def _draw_background(self, background) -> None:
-        import moderngl
-
         bg = np.asarray(background)
         if bg.ndim == 1:
             r, g, b = (float(x) for x in bg[:3])
             self._ms.clear(r, g, b, 1.0, depth=1.0)
             return
+        self._ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        self._draw_image(background)
+
+    def _draw_image(self, background: np.ndarray) -> None:
+        """Draw the ``(H, W, 3) uint8`` image over the bound framebuffer."""
+        import moderngl
+
+        bg = np.asarray(background)
         if bg.shape != (self.height, self.width, 3):
             raise InputError("background", f"image has shape {bg.shape}, expected ({self.height}, {self.width}, 3)")
-        self._ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         if self._bg_source is not background:  # upload once per image object
             self._bg_texture.write(np.ascontiguousarray(bg[::-1], dtype=np.uint8).tobytes())
             self._bg_source = background
@@ -364,7 +370,16 @@ class Renderer:
         count = self._upload(meshes)
         self._ms.use()
         self.ctx.disable(mgl.DEPTH_TEST)
-        self._draw_background(background)
+        # A multisampled full-screen textured quad costs about a third of the frame on a
+        # software driver, so with MSAA an image background goes in after the resolve:
+        # meshes over transparent black, resolved (colour times coverage, alpha =
+        # coverage), then the image blended behind them at one sample a pixel. Both give
+        # coverage·mesh + (1 − coverage)·image per pixel (the same up to 8-bit rounding).
+        behind = self._resolved is not self._ms and np.ndim(background) == 3
+        if behind:
+            self._ms.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        else:
+            self._draw_background(background)
         self.ctx.enable(mgl.DEPTH_TEST)
         if count:
             prog = self._program
@@ -375,6 +390,13 @@ class Renderer:
             self._vao.render(mgl.TRIANGLES, vertices=count)
         if self._resolved is not self._ms:
             self.ctx.copy_framebuffer(self._resolved, self._ms)
+        if behind:
+            self._resolved.use()
+            self.ctx.disable(mgl.DEPTH_TEST)
+            self.ctx.enable(mgl.BLEND)
+            self.ctx.blend_func = mgl.ONE_MINUS_DST_ALPHA, mgl.ONE
+            self._draw_image(background)
+            self.ctx.disable(mgl.BLEND)
         h, w = self.height, self.width
         rgb = np.frombuffer(self._resolved.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
         if not return_depth:

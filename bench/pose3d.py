@@ -130,6 +130,7 @@ def synthetic(fresh: bool) -> tuple[float, float, int]:
     print("| clip | azimuth | method | MPJPE mm | PA-MPJPE mm | accel err mm/f² | bone CV % | foot skate mm/f | focal err % |")
     print("|---|---:|---|---:|---:|---:|---:|---:|---:|")
     rows: dict[str, list] = {"mediapipe": [], "animacy": []}
+    still_accel = []  # a motionless prediction's acceleration error = the truth's own mean acceleration
     wall = cpu = 0.0
     frames_total = 0
     for name, source, span, azimuths in CLIPS:
@@ -145,6 +146,7 @@ def synthetic(fresh: bool) -> tuple[float, float, int]:
             wall += time.perf_counter() - t0
             cpu += time.process_time() - c0
             frames_total += count
+            still_accel.append(1000 * acceleration_error(np.repeat(truth[:1], count, axis=0), truth))
             truth_world = _to_world(truth, d["R"], d["t"])
             truth_world = truth_world - [0, np.percentile(truth_world[:, TOES, 1], 2), 0]
             contacts = ground.foot_contacts(truth_world, FPS)
@@ -171,6 +173,8 @@ def synthetic(fresh: bool) -> tuple[float, float, int]:
     print(f"\nanimacy vs raw: PA-MPJPE {100 * (1 - a[1] / b[1]):+.0f} % lower, accel error {100 * (1 - a[2] / b[2]):+.0f} % "
           f"lower, foot skate {100 * (1 - a[4] / b[4]):+.0f} % lower (targets: 30, 80, 50); bone CV {a[3]:.3f} % "
           f"(target < 1 %). fps {FPS:g}: 1 mm/frame² = {FPS ** 2 / 1000:.2f} m/s².")
+    print(f"Reference: a motionless pose (the first true frame held) scores accel error {np.mean(still_accel):.2f} "
+          "mm/f² (the truth's own mean acceleration); below it a method tracks real motion, not just less jitter.")
     return wall, cpu, frames_total
 
 

@@ -46,10 +46,13 @@ _HEATMAP = 64
 
 
 def _model_path(name: str) -> str:
-    import mediapipe
+    import importlib.util
 
+    # The package's folder without importing it: ``import mediapipe`` loads its drawing
+    # utilities and matplotlib (about a second) for a file path.
+    package = importlib.util.find_spec("mediapipe").submodule_search_locations[0]
     sub = {"pose_landmark_full.tflite": "pose_landmark", "pose_detection.tflite": "pose_detection"}[name]
-    return os.path.join(os.path.dirname(mediapipe.__file__), "modules", sub, name)
+    return os.path.join(package, "modules", sub, name)
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
