@@ -108,6 +108,18 @@ def test_jobs_are_isolated_and_expire(tmp_path):
         assert client.get(f"/api/jobs/{a}").status_code == 404
 
 
+def test_job_count_is_capped_until_idle_jobs_expire(tmp_path):
+    app = create_app(Settings(jobs_root=tmp_path, job_ttl=3600, max_jobs=3))
+    with TestClient(app) as client:
+        for _ in range(3):
+            new_job(client)
+        refused = client.post("/api/jobs")
+        assert refused.status_code == 503 and "3 jobs" in refused.json()["detail"]
+        assert len(list(client.app.state.store.root.iterdir())) == 3
+        client.app.state.store.sweep(now=time.monotonic() + 7200)
+        assert client.post("/api/jobs").status_code == 200
+
+
 def test_cors_off_by_default(client):
     r = client.post("/api/jobs", headers={"Origin": "http://evil.example"})
     assert "access-control-allow-origin" not in r.headers
@@ -258,3 +270,22 @@ def test_concurrent_jobs_keep_their_own_results(client, performer_clip, tmp_path
         heights[scale] = np.ptp([j["position"][1] for j in joints])
     assert heights[2.0] == pytest.approx(2 * heights[1.0], rel=0.05)
     assert client.get(f"/api/jobs/{jobs[1.0]}/character.glb").content != client.get(f"/api/jobs/{jobs[2.0]}/character.glb").content
+
+
+def test_failed_task_names_the_file_not_the_server_folder(client, performer_clip):
+    client.app.state.settings.max_upload_bytes = 50 * 1024 * 1024
+    job = new_job(client)
+    flat = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"  # one triangle: no volume to rig
+    assert client.put(f"/api/jobs/{job}/mesh", content=flat).status_code == 200
+    assert client.put(f"/api/jobs/{job}/video", content=performer_clip.read_bytes()).status_code == 200
+    assert client.post(f"/api/jobs/{job}/start").status_code == 200
+    end = time.monotonic() + 300
+    failed = {}
+    while not failed and time.monotonic() < end:
+        tasks = client.get(f"/api/jobs/{job}").json()["tasks"]
+        failed = {k: v for k, v in tasks.items() if v["state"] == "failed"}
+        time.sleep(0.2)
+    assert failed, "rigging a single triangle should fail"
+    message = next(iter(failed.values()))["message"]
+    assert "flat" in message
+    assert str(client.app.state.store.root) not in message and "/" not in message.split(":")[0]

@@ -47,7 +47,7 @@ from fastapi.responses import FileResponse, HTMLResponse, StreamingResponse
 from animacy.eval.blender import BlenderUnavailable
 from animacy.errors import AnimacyError, InputError
 from animacy.web import jobs as jobs_module
-from animacy.web.jobs import Job, JobStore, StageUnavailable
+from animacy.web.jobs import Job, JobLimitReached, JobStore, StageUnavailable
 
 log = logging.getLogger("animacy.web")
 
@@ -72,6 +72,9 @@ class Settings:
     jobs_root : path, optional
         Where job folders are made (default: the system temporary folder).
     static_dir : path, default the built front end inside the package
+    max_jobs : int, default 64
+        Most jobs alive at once; a new one beyond that is refused (HTTP 503) until idle
+        jobs expire, so a client cannot fill the disk with job folders.
     """
 
     max_upload_bytes: int = 500 * 1024 * 1024
@@ -80,6 +83,7 @@ class Settings:
     cors_origins: tuple[str, ...] = ()
     jobs_root: Path | None = None
     static_dir: Path = STATIC_DIR
+    max_jobs: int = 64
 
 
 # --------------------------------------------------------------------------- content sniffing
@@ -134,7 +138,7 @@ def _error(err: Exception) -> HTTPException:
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The FastAPI app; ``settings`` defaults to :class:`Settings`."""
     settings = settings or Settings()
-    store = JobStore(settings.jobs_root, settings.job_ttl, settings.workers)
+    store = JobStore(settings.jobs_root, settings.job_ttl, settings.workers, settings.max_jobs)
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI):
@@ -169,7 +173,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # ----------------------------------------------------------------- jobs and uploads
     @app.post("/api/jobs")
     def new_job() -> dict:
-        job = store.create()
+        try:
+            job = store.create()
+        except JobLimitReached as err:
+            raise HTTPException(503, str(err)) from None
         return {"id": job.id, "max_upload_bytes": settings.max_upload_bytes,
                 "examples": {"video": jobs_module.VIDEO_EXAMPLES, "mesh": jobs_module.EXAMPLES},
                 "fbx": jobs_module.fbx_available()}

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import logging
+import os
 import queue
 import secrets
 import shutil
@@ -78,6 +79,8 @@ class Job:
     motion: object = None         # character Motion
 
     def set_task(self, name: str, **values) -> None:
+        if "message" in values:  # the browser sees file names, never the server's folders
+            values["message"] = str(values["message"]).replace(f"{self.folder}{os.sep}", "")
         with self.lock:
             task = self.tasks.setdefault(name, {"state": "running", "done": 0, "total": 0, "message": ""})
             task.update(values)
@@ -105,6 +108,10 @@ class Job:
             }
 
 
+class JobLimitReached(AnimacyError):
+    """Too many jobs are alive at once."""
+
+
 class JobStore:
     """Jobs by id, each in its own temporary folder, removed ``ttl`` seconds after last use.
 
@@ -116,21 +123,25 @@ class JobStore:
         Seconds of inactivity after which a job and its folder are removed.
     workers : int, default 2
         Threads running pipeline tasks.
+    max_jobs : int, default 64
+        Most jobs alive at once; :meth:`create` raises JobLimitReached beyond it.
     """
 
-    def __init__(self, root: Path | None = None, ttl: float = 3600.0, workers: int = 2):
+    def __init__(self, root: Path | None = None, ttl: float = 3600.0, workers: int = 2, max_jobs: int = 64):
         self.root = Path(tempfile.mkdtemp(prefix="animacy-web-", dir=root))
         self.ttl = ttl
+        self.max_jobs = max_jobs
         self.jobs: dict[str, Job] = {}
         self.lock = threading.Lock()
         self.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="animacy-job")
 
     def create(self) -> Job:
         self.sweep()
-        job_id = secrets.token_urlsafe(16)
-        folder = Path(tempfile.mkdtemp(prefix="job-", dir=self.root))
-        job = Job(job_id, folder)
         with self.lock:
+            if len(self.jobs) >= self.max_jobs:
+                raise JobLimitReached(f"the server already holds {self.max_jobs} jobs; try again when idle ones expire")
+            job_id = secrets.token_urlsafe(16)
+            job = Job(job_id, Path(tempfile.mkdtemp(prefix="job-", dir=self.root)))
             self.jobs[job_id] = job
         return job
 
