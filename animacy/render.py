@@ -310,21 +310,16 @@ class Renderer:
         return sum(len(i) for i in indices) * 3
 
     def _draw_background(self, background) -> None:
+        import moderngl
+
         bg = np.asarray(background)
         if bg.ndim == 1:
             r, g, b = (float(x) for x in bg[:3])
             self._ms.clear(r, g, b, 1.0, depth=1.0)
             return
-        self._ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-        self._draw_image(background)
-
-    def _draw_image(self, background: np.ndarray) -> None:
-        """Draw the ``(H, W, 3) uint8`` image over the bound framebuffer."""
-        import moderngl
-
-        bg = np.asarray(background)
         if bg.shape != (self.height, self.width, 3):
             raise InputError("background", f"image has shape {bg.shape}, expected ({self.height}, {self.width}, 3)")
+        self._ms.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
         if self._bg_source is not background:  # upload once per image object
             self._bg_texture.write(np.ascontiguousarray(bg[::-1], dtype=np.uint8).tobytes())
             self._bg_source = background
@@ -370,16 +365,7 @@ class Renderer:
         count = self._upload(meshes)
         self._ms.use()
         self.ctx.disable(mgl.DEPTH_TEST)
-        # A multisampled full-screen textured quad costs about a third of the frame on a
-        # software driver, so with MSAA an image background goes in after the resolve:
-        # meshes over transparent black, resolved (colour times coverage, alpha =
-        # coverage), then the image blended behind them at one sample a pixel. Both give
-        # coverage·mesh + (1 − coverage)·image per pixel (the same up to 8-bit rounding).
-        behind = self._resolved is not self._ms and np.ndim(background) == 3
-        if behind:
-            self._ms.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        else:
-            self._draw_background(background)
+        self._draw_background(background)
         self.ctx.enable(mgl.DEPTH_TEST)
         if count:
             prog = self._program
@@ -390,13 +376,6 @@ class Renderer:
             self._vao.render(mgl.TRIANGLES, vertices=count)
         if self._resolved is not self._ms:
             self.ctx.copy_framebuffer(self._resolved, self._ms)
-        if behind:
-            self._resolved.use()
-            self.ctx.disable(mgl.DEPTH_TEST)
-            self.ctx.enable(mgl.BLEND)
-            self.ctx.blend_func = mgl.ONE_MINUS_DST_ALPHA, mgl.ONE
-            self._draw_image(background)
-            self.ctx.disable(mgl.BLEND)
         h, w = self.height, self.width
         rgb = np.frombuffer(self._resolved.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
         if not return_depth:
