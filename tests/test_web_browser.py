@@ -18,10 +18,9 @@ import pytest
 CHROMIUM = Path("/usr/bin/chromium")
 SHOTS = Path(__file__).resolve().parents[1] / "bench" / "out" / "web"
 
-pytestmark = [
-    pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium (apt-get install chromium)"),
-]
-playwright_sync = pytest.importorskip("playwright.sync_api")
+from playwright import sync_api as playwright_sync  # noqa: E402  (a test dependency: fail, never skip)
+
+PlaywrightTimeout = playwright_sync.TimeoutError
 
 
 def write_y4m(path: Path, frames) -> None:
@@ -86,6 +85,8 @@ def page(server, inputs, tmp_path_factory):
     """One chromium page (new empty profile, fake camera reading the y4m)."""
     SHOTS.mkdir(parents=True, exist_ok=True)
     profile = tmp_path_factory.mktemp("chromium_profile")
+    if not CHROMIUM.exists():
+        pytest.fail(f"{CHROMIUM} not found: install Debian's chromium (setup.sh does)")
     with playwright_sync.sync_playwright() as pw:
         context = pw.chromium.launch_persistent_context(
             str(profile), executable_path=str(CHROMIUM), headless=True, accept_downloads=True,
@@ -199,13 +200,17 @@ def test_upload_rig_map_preview_export(page, inputs, tmp_path):
     # preview: plays, the video frame and the character both advance
     page.click("#steps button[data-step=preview]")
     page.wait_for_function("window.animacy.view.mixer !== null && window.animacy.view.clips.length > 0")
-    rest = page.evaluate("Object.values(window.animacy.view.bones).map(b => b.quaternion.toArray())")
+    page.evaluate("window.__rest = Object.values(window.animacy.view.bones).map(b => b.quaternion.toArray())")
     page.click("#play")
     page.wait_for_function("window.animacy.state.frame >= 10", timeout=30_000)
+    # the bones are posed by the render loop; on a loaded machine that can lag the frame counter
+    moved = """() => Object.values(window.animacy.view.bones).some((b, i) =>
+        b.quaternion.toArray().some((v, k) => Math.abs(v - window.__rest[i][k]) > 1e-3))"""
+    try:
+        page.wait_for_function(moved, timeout=30_000)
+    except PlaywrightTimeout:
+        raise AssertionError("the character does not move in the preview") from None
     page.click("#play")  # pause
-    posed = page.evaluate("Object.values(window.animacy.view.bones).map(b => b.quaternion.toArray())")
-    change = np.abs(np.array(posed) - np.array(rest)).max()
-    assert change > 1e-3, "the character does not move in the preview"
     page.screenshot(path=str(SHOTS / "05_preview.png"))
     page.fill("#scrub", "3")
     page.dispatch_event("#scrub", "input")
