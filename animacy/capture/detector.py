@@ -21,7 +21,9 @@ All image coordinates are pixels of the frame given (``x`` right, ``y`` down).
 """
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -266,6 +268,21 @@ def heatmap_candidates(heatmaps: np.ndarray, k: int = 5, anchors: np.ndarray | N
     return points, scores, valid
 
 
+@contextlib.contextmanager
+def _native_stderr_silenced():
+    """Send file descriptor 2 to /dev/null for the block (C++ libraries bypass ``sys.stderr``)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
 class BlazePose:
     """The two bundled BlazePose models, run through ``ai_edge_litert``.
 
@@ -288,10 +305,11 @@ class BlazePose:
         self.num_candidates = num_candidates
         self.detection_threshold = detection_threshold
         self.nms_iou = nms_iou
-        self._det = Interpreter(_model_path("pose_detection.tflite"), num_threads=num_threads)
-        self._det.allocate_tensors()
-        self._lm = Interpreter(_model_path("pose_landmark_full.tflite"), num_threads=num_threads)
-        self._lm.allocate_tensors()
+        with _native_stderr_silenced():  # LiteRT prints an INFO line about its XNNPACK delegate
+            self._det = Interpreter(_model_path("pose_detection.tflite"), num_threads=num_threads)
+            self._det.allocate_tensors()
+            self._lm = Interpreter(_model_path("pose_landmark_full.tflite"), num_threads=num_threads)
+            self._lm.allocate_tensors()
         self._det_in = self._det.get_input_details()[0]["index"]
         outs = {d["name"]: d["index"] for d in self._det.get_output_details()}
         self._det_boxes, self._det_scores = outs["Identity"], outs["Identity_1"]
