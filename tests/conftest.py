@@ -14,3 +14,13 @@ def data_dir() -> Path:
     if not DATA.is_dir():
         pytest.fail(f"real test data not found at {DATA}")
     return DATA
+
+
+def assert_refused(read, path: Path, problem: str) -> None:
+    """``read(path)`` raises the project's InputError naming ``path`` and saying ``problem``."""
+    from animacy.errors import InputError
+
+    with pytest.raises(InputError) as info:
+        read(path)
+    assert info.value.source == str(path)
+    assert problem in info.value.problem

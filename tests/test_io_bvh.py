@@ -10,6 +10,8 @@ from animacy import rotations as R
 from animacy.eval.blender import BlenderUnavailable, run_blender_script
 from animacy.io.bvh import read_bvh, write_bvh
 
+from conftest import assert_refused
+
 TINY = """HIERARCHY
 ROOT root
 {
@@ -149,10 +151,7 @@ BAD = {
 def test_bad_files_name_file_and_line(tmp_path, case):
     text, expected = BAD[case]
     path = write(tmp_path, text, f"{case}.bvh")
-    with pytest.raises(InputError) as info:
-        read_bvh(path)
-    assert info.value.source == str(path)
-    assert expected in info.value.problem
+    assert_refused(read_bvh, path, expected)
 
 
 def test_missing_and_binary_files(tmp_path):

@@ -6,6 +6,8 @@ from animacy import InputError
 from animacy.io.mesh import load_mesh, save_mesh
 from animacy.io.rignet import read_rig_txt
 
+from conftest import assert_refused
+
 MESHES = ["c3d_homer.obj", "libigl_arm.obj", "libigl_armadillo.obj", "libigl_elephant.obj", "libigl_horse_quad.obj"]
 RIGNET = [11814, 1347, 15446, 17364, 17872, 2982, 3318, 8184, 8210, 8330, 8338, 9000]
 
@@ -142,10 +144,7 @@ def test_bad_meshes(tmp_path, name):
     data, expected = BAD[name]
     path = tmp_path / name
     path.write_bytes(data)
-    with pytest.raises(InputError) as info:
-        load_mesh(path)
-    assert info.value.source == str(path)
-    assert expected in info.value.problem
+    assert_refused(load_mesh, path, expected)
 
 
 def test_missing_file_and_bad_saves(tmp_path):

@@ -5,6 +5,8 @@ import scipy.sparse as sp
 from animacy import InputError, Skeleton
 from animacy.io.rignet import read_rig_txt, write_rig_txt
 
+from conftest import assert_refused
+
 RIGS = [f"{i}_ori_rig.txt" for i in (11814, 1347, 15446, 17364, 17872, 2982, 3318, 8184, 8210, 8330, 8338, 9000)]
 
 SMALL = """joints hip 0 1 0
@@ -92,10 +94,7 @@ def test_bad_rig_files(tmp_path, case):
     text, expected = BAD[case]
     path = tmp_path / f"{case}.txt"
     path.write_text(text)
-    with pytest.raises(InputError) as info:
-        read_rig_txt(path)
-    assert info.value.source == str(path)
-    assert expected in info.value.problem
+    assert_refused(read_rig_txt, path, expected)
 
 
 def test_vertex_out_of_range_missing_file_and_binary(tmp_path):

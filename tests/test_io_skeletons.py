@@ -8,6 +8,8 @@ from animacy.io.skeleton_files import read_skeleton, write_skeleton
 from animacy.io.skeleton_json import read_skeleton_json, write_skeleton_json
 from animacy.io.tgf import read_tgf, write_tgf
 
+from conftest import assert_refused
+
 TGF = "1 0 0 0\n2 0 1 0\n3 1 1 0\n4 -1 1 0\n#\n1 2\n2 3\n2 4\n#\n"
 
 
@@ -58,10 +60,7 @@ def test_bad_tgf(tmp_path, case):
     text, expected = TGF_BAD[case]
     path = tmp_path / f"{case}.tgf"
     path.write_text(text)
-    with pytest.raises(InputError) as info:
-        read_tgf(path)
-    assert info.value.source == str(path)
-    assert expected in info.value.problem
+    assert_refused(read_tgf, path, expected)
 
 
 def test_tgf_extra_columns_and_trailing_sections(tmp_path):
@@ -107,10 +106,7 @@ def test_bad_skeleton_json(tmp_path, case):
     text, expected = JSON_BAD[case]
     path = tmp_path / f"{case}.json"
     path.write_text(text)
-    with pytest.raises(InputError) as info:
-        read_skeleton_json(path)
-    assert info.value.source == str(path)
-    assert expected in info.value.problem
+    assert_refused(read_skeleton_json, path, expected)
 
 
 def test_dispatcher(data_dir, tmp_path):
