@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from animacy.errors import InputError
-from animacy.io.atomic import write_text_atomic
+from animacy.io.atomic import atomic_output
 from animacy.posetrack import PoseTrack
 
 _KNOWN = {"index", "time", "detected", "interpolated", "keypoints2d", "joints3d", "detector3d"}
@@ -34,10 +34,9 @@ def _rows(arr: np.ndarray | None, f: int, ok: bool, digits: int) -> list | None:
     return np.round(arr[f], digits).tolist()
 
 
-def posetrack_to_dict(track: PoseTrack) -> dict:
-    """The JSON-ready dictionary of a track."""
+def _frame_entries(track: PoseTrack):
+    """The JSON-ready entry of each frame, one at a time."""
     extras = track.meta.get("frame_extras")
-    frames = []
     for f in range(track.num_frames):
         det = bool(track.detected[f])
         entry = {
@@ -51,15 +50,34 @@ def posetrack_to_dict(track: PoseTrack) -> dict:
         }
         if extras is not None:
             entry.update(extras[f])
-        frames.append(entry)
-    meta = {k: v for k, v in track.meta.items() if k != "frame_extras"}
-    return {"fps": track.fps, "width": track.width, "height": track.height,
-            "joints": list(track.joints), "frames": frames, "meta": meta}
+        yield entry
+
+
+def _header(track: PoseTrack) -> dict:
+    return {"fps": track.fps, "width": track.width, "height": track.height, "joints": list(track.joints)}
+
+
+def _meta(track: PoseTrack) -> dict:
+    return {k: v for k, v in track.meta.items() if k != "frame_extras"}
+
+
+def posetrack_to_dict(track: PoseTrack) -> dict:
+    """The JSON-ready dictionary of a track."""
+    return {**_header(track), "frames": list(_frame_entries(track)), "meta": _meta(track)}
 
 
 def write_posetrack(track: PoseTrack, path: str | os.PathLike) -> None:
-    """Write ``track`` as tracking-schema JSON (atomically)."""
-    write_text_atomic(path, json.dumps(posetrack_to_dict(track), separators=(",", ":")))
+    """Write ``track`` as tracking-schema JSON (atomically).
+
+    Frames are encoded and written one at a time, so a long track never exists twice in
+    memory as text; the bytes equal ``json.dumps(posetrack_to_dict(track))`` (compact).
+    """
+    compact = {"separators": (",", ":")}
+    with atomic_output(path) as tmp, open(tmp, "w", encoding="utf-8") as out:
+        out.write(json.dumps(_header(track), **compact)[:-1] + ',"frames":[')
+        for f, entry in enumerate(_frame_entries(track)):
+            out.write(("," if f else "") + json.dumps(entry, **compact))
+        out.write('],"meta":' + json.dumps(_meta(track), **compact) + "}")
 
 
 def _array(frames: list[dict], key: str, joints: int, path) -> np.ndarray | None:
