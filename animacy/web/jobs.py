@@ -131,6 +131,7 @@ class JobStore:
         self.root = Path(tempfile.mkdtemp(prefix="animacy-web-", dir=root))
         self.ttl = ttl
         self.max_jobs = max_jobs
+        self.closed = False
         self.jobs: dict[str, Job] = {}
         self.lock = threading.Lock()
         self.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="animacy-job")
@@ -179,12 +180,17 @@ class JobStore:
             except AnimacyError as err:
                 job.set_task(name, state="failed", message=str(err))
             except Exception as err:  # a bug: keep the server up, tell the page, log the traceback
+                if self.closed:  # the server is shutting down and removed the job folders under it
+                    log.debug("task %s of job %s stopped by shutdown: %s", name, job.id, err)
+                    return
                 log.exception("task %s of job %s failed", name, job.id)
                 job.set_task(name, state="failed", message=f"internal error: {type(err).__name__}: {err}")
 
         self.pool.submit(run)
 
     def close(self) -> None:
+        """Stop taking tasks and remove every job folder (running tasks end quietly)."""
+        self.closed = True
         self.pool.shutdown(wait=False, cancel_futures=True)
         shutil.rmtree(self.root, ignore_errors=True)
 
