@@ -656,35 +656,24 @@ def simplify_curve_skeleton(
     return positions, edges
 
 
-def _default_skeleton(
-    vertices: np.ndarray,
-    faces: np.ndarray,
-    voxels: int = 100_000,
-    max_resolution: int = 160,
-    closing: int = 1,
-    symmetry: float = 0.8,
-    spur_factor: float = 1.5,
-    min_branch_length: float = 0.1,
-    merge_cost_limit: float = 1e-2,
-    max_bone_length: float = 0.1,
-    min_bone_length: float = 0.04,
-    tip_retraction: float = 1.5,
-    smoothing: int = 8,
-    narrow_window: int = 8,
-    narrow_prominence: float = 0.3,
-    min_part_fraction: float = 0.01,
-    thin_branch: float = 0.24,
-) -> tuple[np.ndarray, np.ndarray]:
+def _stage_parameters(stage, inputs: set[str]) -> set[str]:
+    """Names of a stage function's tuning parameters (its arguments other than ``inputs``)."""
+    return set(inspect.signature(stage).parameters) - inputs
+
+
+_GRAPH_INPUTS = {"vertices", "faces"}
+_SIMPLIFY_INPUTS = {"positions", "edges", "radius", "pitch"}
+
+
+def _default_skeleton(vertices: np.ndarray, faces: np.ndarray, **params) -> tuple[np.ndarray, np.ndarray]:
     """Joint positions and edges of the volumetric method, in unit-box coordinates:
-    :func:`curve_skeleton_graph`, then :func:`simplify_curve_skeleton`."""
+    :func:`curve_skeleton_graph`, then :func:`simplify_curve_skeleton`. ``params`` go to
+    whichever of the two takes them (their signatures hold the defaults)."""
+    graph_params = _stage_parameters(curve_skeleton_graph, _GRAPH_INPUTS)
     positions, edges, radius, origin, pitch = curve_skeleton_graph(
-        vertices, faces, voxels, max_resolution, closing, symmetry, spur_factor, min_branch_length, smoothing,
-        min_part_fraction, thin_branch,
-    )
+        vertices, faces, **{k: v for k, v in params.items() if k in graph_params})
     positions, edges = simplify_curve_skeleton(
-        positions, edges, radius, pitch, merge_cost_limit, max_bone_length, min_bone_length, tip_retraction,
-        narrow_window, narrow_prominence,
-    )
+        positions, edges, radius, pitch, **{k: v for k, v in params.items() if k not in graph_params})
     return origin + pitch * positions, edges
 
 
@@ -896,8 +885,13 @@ def extract_skeleton(
         raise InputError("mesh", "is flat (all vertices lie in one plane); a skeleton needs a mesh that encloses a volume")
     centre = (low + high) / 2
     unit = (vertices - centre) / size
-    build = _default_skeleton if method == "default" else _paper_skeleton
-    accepted = set(inspect.signature(build).parameters) - {"vertices", "faces"}
+    if method == "default":
+        build = _default_skeleton
+        accepted = (_stage_parameters(curve_skeleton_graph, _GRAPH_INPUTS)
+                    | _stage_parameters(simplify_curve_skeleton, _SIMPLIFY_INPUTS))
+    else:
+        build = _paper_skeleton
+        accepted = _stage_parameters(_paper_skeleton, _GRAPH_INPUTS)
     unknown = sorted(set(params) - accepted)
     if unknown:
         raise InputError("params", f"{method} method has no parameter {', '.join(unknown)}; it takes {', '.join(sorted(accepted))}")
