@@ -318,16 +318,6 @@ def retarget_file(motion_path, character_path, output, rig_path=None, map_path=N
     return log
 
 
-def _stage_function(module: str, name: str, stage: str):
-    """The named function of a stage module, or an InputError saying the stage is missing."""
-    import importlib
-
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError):
-        raise InputError(stage, f"stage not available in this build ({module}.{name})") from None
-
-
 def record_camera(index: int, path, seconds: float = 10.0, fps: float = 30.0, console=None) -> Path:
     """Record ``seconds`` of webcam ``index`` to the video ``path`` (for ``--camera``)."""
     from animacy.capture.tracking import camera_frames
@@ -373,10 +363,10 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     """
     from animacy.retarget.transfer import retarget
 
-    track_video = _stage_function("animacy.capture.tracking", "track_video", "tracking")
-    lift_track = _stage_function("animacy.capture.lift", "lift_track", "lifting")
-    extract_skeleton = _stage_function("animacy.rigging.skeleton_extraction", "extract_skeleton", "skeleton extraction")
-    bone_heat_weights = _stage_function("animacy.rigging.skinning", "bone_heat_weights", "skinning")
+    from animacy.capture.lift import lift_track
+    from animacy.capture.tracking import track_video
+    from animacy.rigging.skeleton_extraction import extract_skeleton
+    from animacy.rigging.skinning import bone_heat_weights
     log = StageLog()
     results: dict = {}
     if mesh_arrays is None:
