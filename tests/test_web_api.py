@@ -140,7 +140,7 @@ def _wait(client, job, done, timeout=300.0):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         status = client.get(f"/api/jobs/{job}").json()
-        failed = {k: v for k, v in status["tasks"].items() if v["state"] in ("failed", "unavailable")}
+        failed = {k: v for k, v in status["tasks"].items() if v["state"] == "failed"}
         assert not failed, failed
         if done(status):
             return status

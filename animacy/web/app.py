@@ -47,7 +47,7 @@ from fastapi.responses import FileResponse, HTMLResponse, StreamingResponse
 from animacy.eval.blender import BlenderUnavailable
 from animacy.errors import AnimacyError, InputError
 from animacy.web import jobs as jobs_module
-from animacy.web.jobs import Job, JobLimitReached, JobStore, StageUnavailable
+from animacy.web.jobs import Job, JobLimitReached, JobStore
 
 log = logging.getLogger("animacy.web")
 
@@ -130,7 +130,7 @@ def _finite(array) -> list:
 
 
 def _error(err: Exception) -> HTTPException:
-    if isinstance(err, (StageUnavailable, BlenderUnavailable)):  # a missing optional tool, not bad input
+    if isinstance(err, BlenderUnavailable):  # a missing optional tool, not bad input
         return HTTPException(501, str(err))
     return HTTPException(400, str(err))
 
@@ -440,12 +440,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             except RuntimeError:  # the connection's loop is gone
                 pass
 
-        try:
-            session = jobs_module.LiveSession(job.rig, list(job.pairs), job.chains, post)
-        except StageUnavailable as err:
-            await websocket.send_json({"type": "error", "message": str(err)})
-            await websocket.close()
-            return
+        session = jobs_module.LiveSession(job.rig, list(job.pairs), job.chains, post)
 
         async def sender() -> None:
             while True:

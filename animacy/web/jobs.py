@@ -1,14 +1,13 @@
 """Jobs of the web app: one folder, one state and one lock per job, run in a thread pool.
 
 Every call into the pipeline goes through the small adapters at the bottom of this
-module (``_track``, ``_rig``, ``_transfer``, ...), so a change of a stage's signature is
-fixed in one place. A stage whose module is missing raises :class:`StageUnavailable`,
-which the app reports as "not available yet" instead of faking a result.
+module (``_track``, ``_lift``, ``_bone_heat``, ...), so a change of a stage's signature is
+fixed in one place. The stages are imported inside the functions that use them so the
+server starts without loading MediaPipe, CHOLMOD or the renderer.
 """
 from __future__ import annotations
 
 import contextlib
-import importlib
 import logging
 import os
 import queue
@@ -32,24 +31,12 @@ log = logging.getLogger("animacy.web")
 FRAME_SIZE = 480
 
 
-class StageUnavailable(AnimacyError):
-    """A pipeline stage this build does not have yet."""
-
-
-def stage_function(module: str, name: str):
-    """``module.name``, or :class:`StageUnavailable` when it is missing."""
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError):
-        raise StageUnavailable(f"{module}.{name} is not available yet") from None
-
-
 @dataclass
 class Job:
     """One browser session's work: inputs, intermediate results and task states.
 
     ``tasks`` maps a task name (``video``, ``character``, ``skin``, ``transfer``) to
-    ``{"state": "running"|"done"|"failed"|"unavailable", "done": int, "total": int,
+    ``{"state": "running"|"done"|"failed", "done": int, "total": int,
     "message": str}``; ``version`` increases on every change (server-sent events).
     """
 
@@ -175,8 +162,6 @@ class JobStore:
         def run() -> None:
             try:
                 work(job, *args)
-            except StageUnavailable as err:
-                job.set_task(name, state="unavailable", message=str(err))
             except AnimacyError as err:
                 job.set_task(name, state="failed", message=str(err))
             except Exception as err:  # a bug: keep the server up, tell the page, log the traceback
@@ -277,7 +262,7 @@ def set_skeleton(job: Job, skeleton) -> None:
 
 def set_map(job: Job, pairs, keyframe: int) -> None:
     """Validate and store the correspondences and key frame."""
-    validate_pairs = stage_function("animacy.retarget.mapping", "validate_pairs")
+    from animacy.retarget.mapping import validate_pairs
     with job.lock:
         if job.skeleton is None:
             raise InputError("map", "the character has no skeleton yet")
@@ -326,12 +311,14 @@ def export(job: Job, fmt: str) -> Path:
     if fmt == "glb":
         return job.folder / "animated.glb"
     if fmt == "bvh":
-        write_bvh = stage_function("animacy.io.bvh", "write_bvh")
+        from animacy.io.bvh import write_bvh
+
         path = job.folder / "animated.bvh"
         write_bvh(motion, path)
         return path
     if fmt == "fbx":
-        write_fbx = stage_function("animacy.io.fbx", "write_fbx")
+        from animacy.io.fbx import write_fbx
+
         path = job.folder / "animated.fbx"
         write_fbx(path, rig, {"animate": motion})
         return path
@@ -378,8 +365,10 @@ class LiveSession:
     FLIP = np.array([1.0, -1.0, -1.0])
 
     def __init__(self, rig, pairs, chains, send, fps: float = 30.0):
-        self._track_frames = stage_function("animacy.capture.tracking", "track_frames")
-        self._retargeter = stage_function("animacy.retarget.transfer", "Retargeter")
+        from animacy.capture.tracking import track_frames
+        from animacy.retarget.transfer import Retargeter
+
+        self._track_frames, self._retargeter = track_frames, Retargeter
         self.rig, self.pairs, self.chains, self.send, self.fps = rig, pairs, chains, send, fps
         self._frames: queue.Queue = queue.Queue(maxsize=1)
         self._poses: queue.Queue = queue.Queue()
@@ -491,7 +480,7 @@ def make_example_video(job: Job, name: str) -> None:
     """Render a built-in performer clip into the job folder."""
     if name not in VIDEO_EXAMPLES:
         raise InputError("example", f"unknown video example {name!r}")
-    demo_video = stage_function("animacy.pipeline", "demo_video")
+    from animacy.pipeline import demo_video
     path = job.folder / "video.mp4"
     job.set_task("video", message="rendering the example performer")
     demo_video(path, seconds=3.0)
@@ -503,18 +492,18 @@ def make_example_video(job: Job, name: str) -> None:
 def _example_mesh(name: str):
     if name not in EXAMPLES:
         raise InputError("example", f"unknown character example {name!r}")
-    make_creature = stage_function("animacy.retarget.creature", "make_creature")
+    from animacy.retarget.creature import make_creature
     return make_creature()
 
 
 # --------------------------------------------------------------------------- adapters
 def _track(path: Path, progress):
-    track_video = stage_function("animacy.capture.tracking", "track_video")
+    from animacy.capture.tracking import track_video
     return track_video(path, progress=progress)
 
 
 def _lift(track):
-    lift_track = stage_function("animacy.capture.lift", "lift_track")
+    from animacy.capture.lift import lift_track
     return lift_track(track)
 
 
@@ -537,32 +526,32 @@ def _write_frames(video: Path, folder: Path) -> int:
 
 
 def _load_mesh(path: Path):
-    load_mesh = stage_function("animacy.io.mesh", "load_mesh")
+    from animacy.io.mesh import load_mesh
     return load_mesh(path)
 
 
 def _extract_skeleton(vertices, faces):
-    extract_skeleton = stage_function("animacy.rigging.skeleton_extraction", "extract_skeleton")
+    from animacy.rigging.skeleton_extraction import extract_skeleton
     return extract_skeleton(vertices, faces)
 
 
 def _bone_heat(vertices, faces, skeleton):
-    bone_heat_weights = stage_function("animacy.rigging.skinning", "bone_heat_weights")
+    from animacy.rigging.skinning import bone_heat_weights
     return bone_heat_weights(vertices, faces, skeleton)
 
 
 def _propose(rig):
     """``(pairs, chains)``: the automatic correspondence proposal."""
-    correspondence = stage_function("animacy.pipeline", "correspondence")
+    from animacy.pipeline import correspondence
     pairs, _, chains = correspondence(rig)
     return list(pairs), chains
 
 
 def _retarget(human, skeleton, pairs, keyframe, chains):
-    retarget = stage_function("animacy.retarget.transfer", "retarget")
+    from animacy.retarget.transfer import retarget
     return retarget(human, None, skeleton, pairs, keyframe, chains)
 
 
 def _write_glb(path: Path, rig, motion) -> None:
-    write_glb = stage_function("animacy.io.gltf", "write_glb")
+    from animacy.io.gltf import write_glb
     write_glb(path, rig, {"animate": motion} if motion is not None else None)

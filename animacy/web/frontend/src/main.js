@@ -616,7 +616,7 @@ function renderExport() {
     a.classList.toggle("disabled", !ready || (fmt === "fbx" && !state.job?.fbx));
   }
   $("export-info").textContent = !ready ? "no animation yet (it is being made, or tracking/rigging is not done)" :
-    state.job?.fbx ? "" : "fbx: not available yet in this build (glb and bvh are)";
+    state.job?.fbx ? "" : "fbx export needs Blender, which this server does not have (glb and bvh work)";
 }
 
 function renderTasks(status) {
@@ -629,7 +629,7 @@ function renderTasks(status) {
     div.dataset.task = name;
     div.dataset.state = t.state;
     const pct = t.total ? Math.round((100 * t.done) / t.total) : 0;
-    div.innerHTML = `<div>${names[name] || name}: <b>${t.state === "unavailable" ? "not available yet" : t.state}</b></div>
+    div.innerHTML = `<div>${names[name] || name}: <b>${t.state}</b></div>
       <div class="bar"><div style="width:${t.state === "running" ? pct : 100}%"></div></div>
       <div class="msg"></div>`;
     div.querySelector(".msg").textContent = `${t.message}${t.total && t.state === "running" ? ` (${t.done}/${t.total})` : ""}`;
@@ -641,7 +641,7 @@ function onStatus(status) {
   const before = state.status;
   state.status = status;
   renderTasks(status);
-  const failed = Object.entries(status.tasks).find(([, t]) => t.state === "failed" || t.state === "unavailable");
+  const failed = Object.entries(status.tasks).find(([, t]) => t.state === "failed");
   if (failed) say(`${failed[0]}: ${failed[1].message}`, true);
   const skinDone = status.tasks.skin?.state === "done" && before?.tasks.skin?.state === "running";
   if (skinDone && (state.step === "rig" || state.step === "map")) {
