@@ -76,20 +76,30 @@ def limit_influences(weights: sp.spmatrix, max_influences: int = 4, min_weight: 
     A non-empty row that would lose all its weights keeps its largest one. Rows with no
     weights stay empty (the caller decides how to fill them).
     """
-    w = sp.coo_matrix(weights, dtype=np.float64)
-    w.sum_duplicates()
-    order = np.lexsort((-w.data, w.row))  # by row, largest weight first
-    row, col, val = w.row[order], w.col[order], w.data[order]
-    first = np.r_[True, row[1:] != row[:-1]]
-    start = np.flatnonzero(first)
-    rank = np.arange(len(row)) - np.repeat(start, np.diff(np.r_[start, len(row)]))
-    keep = (rank < max_influences) & ((val > min_weight) | (rank == 0))
-    row, col, val = row[keep], col[keep], val[keep]
+    w = sp.csr_matrix(weights, dtype=np.float64, copy=True)
+    w.sum_duplicates()  # also sorts every row by column
+    counts = np.diff(w.indptr)
+    row = np.repeat(np.arange(w.shape[0]), counts)
+    slot = np.arange(w.nnz) - w.indptr[row]  # position in the row
+    # rank in the row, largest weight first, ties to the lower column (a stable sort)
+    longest = int(counts.max(initial=0))
+    if longest * w.shape[0] <= 4 * w.nnz + w.shape[0]:
+        # rows of similar length: one small sort per row of a padded table, much faster than lexsort
+        padded = np.full((w.shape[0], longest), np.inf)
+        padded[row, slot] = -w.data
+        rank = np.empty((w.shape[0], longest), dtype=np.int64)
+        np.put_along_axis(rank, np.argsort(padded, axis=1, kind="stable"), np.arange(longest)[None, :], axis=1)
+        rank = rank[row, slot]
+    else:
+        order = np.lexsort((-w.data, row))
+        rank = np.empty(w.nnz, dtype=np.int64)
+        rank[order] = slot
+    keep = (rank < max_influences) & ((w.data > min_weight) | (rank == 0))
+    row, val = row[keep], w.data[keep]
     sums = np.bincount(row, weights=val, minlength=w.shape[0])
     val = val / np.where(sums[row] > 0, sums[row], 1.0)
-    out = sp.csr_matrix((val, (row, col)), shape=w.shape)
-    out.sort_indices()
-    return out
+    indptr = np.r_[0, np.cumsum(np.bincount(row, minlength=w.shape[0]))]
+    return sp.csr_matrix((val, w.indices[keep], indptr), shape=w.shape)
 
 
 def deform(rig: Rig, joint_world_transforms: np.ndarray) -> np.ndarray:

@@ -8,9 +8,9 @@ Run by the skinning benchmarks, not by hand::
 Blender start serves many meshes; with REPEAT > 1 the binding is redone that many times
 and the fastest time is kept. Each input has ``vertices (V, 3)``, ``faces (T, 3)``, ``heads (B, 3)``
 and ``tails (B, 3)`` (one Blender bone per segment). Each output gets ``weights (V, B)``
-float32 (the vertex groups; a vertex Blender left unweighted has an all-zero row) and
+float32 (the vertex groups; a vertex Blender left unweighted has an all-zero row),
 ``seconds``: the wall time of ``parent_set(type='ARMATURE_AUTO')`` alone (the best of
-REPEAT runs).
+REPEAT runs), and ``cpu_seconds``: its CPU time (all threads; the best of REPEAT runs).
 """
 import sys
 import time
@@ -53,15 +53,15 @@ def auto_weights(vertices, faces, heads, tails):
     mesh_obj.select_set(True)
     arm_obj.select_set(True)
     bpy.context.view_layer.objects.active = arm_obj
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     bpy.ops.object.parent_set(type="ARMATURE_AUTO")
-    seconds = time.perf_counter() - start
+    seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu_start
     weights = np.zeros((len(vertices), len(heads)), dtype=np.float32)
     column = {g.index: int(g.name[1:]) for g in mesh_obj.vertex_groups}
     for vertex in mesh_obj.data.vertices:
         for g in vertex.groups:
             weights[vertex.index, column[g.group]] = g.weight
-    return weights, seconds
+    return weights, seconds, cpu_seconds
 
 
 def main():
@@ -72,8 +72,8 @@ def main():
         data = np.load(source)
         runs = [auto_weights(data["vertices"], data["faces"], data["heads"], data["tails"])
                 for _ in range(int(repeat[0]) if repeat else 1)]
-        weights, seconds = runs[0][0], min(run[1] for run in runs)
-        np.savez(target, weights=weights, seconds=seconds)
+        weights, seconds, cpu_seconds = runs[0][0], min(run[1] for run in runs), min(run[2] for run in runs)
+        np.savez(target, weights=weights, seconds=seconds, cpu_seconds=cpu_seconds)
         print(f"blender_auto_weights: {source} {seconds:.3f}s", flush=True)
 
 

@@ -97,7 +97,7 @@ def main() -> None:
                        "truth": truth, "ours": ours, "ours_s": seconds})
     if use_blender:
         cases = [(m["vertices"], m["faces"], bone_segments(m["skeleton"]), m["skeleton"].num_joints) for m in models]
-        weights, seconds, _ = blender_auto_weights(cases)
+        weights, seconds, _, _ = blender_auto_weights(cases)
         for m, w, s in zip(models, weights, seconds):
             m["blender"], m["blender_s"] = w, s
 

@@ -25,7 +25,7 @@ def blender_auto_weights(
     cases: list[tuple[np.ndarray, np.ndarray, BoneSegments, int]],
     max_influences: int = 4,
     repeats: list[int] | None = None,
-) -> tuple[list[sp.csr_matrix], list[float], float]:
+) -> tuple[list[sp.csr_matrix], list[float], float, list[float]]:
     """Blender's automatic weights for each ``(vertices, faces, segments, num_joints)``.
 
     Blender gets one bone per segment; the vertex groups are summed into the segments'
@@ -40,6 +40,9 @@ def blender_auto_weights(
         Time of ``parent_set(type='ARMATURE_AUTO')`` inside Blender, per case.
     total_seconds : float
         Wall time of the whole Blender subprocess (start-up, mesh building, reading back).
+    cpu_seconds : list of float
+        CPU time (all threads) of ``parent_set``, per case: on a shared machine it
+        varies less with the load than ``seconds``.
     """
     with tempfile.TemporaryDirectory(prefix="animacy_blender_") as tmp:
         tmp = Path(tmp)
@@ -56,10 +59,11 @@ def blender_auto_weights(
             check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         )
         total = time.perf_counter() - start
-        weights, seconds = [], []
+        weights, seconds, cpu_seconds = [], [], []
         for i, (_, _, segments, num_joints) in enumerate(cases):
             out = np.load(tmp / f"out{i}.npz")
             w = sp.csr_matrix(segment_weights_to_joints(out["weights"].astype(np.float64), segments, num_joints))
             weights.append(limit_influences(w, max_influences))
             seconds.append(float(out["seconds"]))
-    return weights, seconds, total
+            cpu_seconds.append(float(out["cpu_seconds"]))
+    return weights, seconds, total, cpu_seconds

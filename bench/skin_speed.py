@@ -2,16 +2,19 @@
 
 Two RigNet characters with their ground-truth skeletons, remeshed to about 5k, 50k and
 500k triangles (midpoint subdivision, then quadric decimation to the target), so the
-skeleton stays the same while the mesh grows. Ours is timed in this process, Blender's
-``parent_set(type='ARMATURE_AUTO')`` inside one headless Blender subprocess (start-up
-and mesh building excluded); both keep the best of ``--repeat`` runs (one run at 500k),
-which damps the noise of a shared machine.
+skeleton stays the same while the mesh grows. Ours is timed in this process (arrays in,
+sparse weights out), Blender's ``parent_set(type='ARMATURE_AUTO')`` inside one headless
+Blender subprocess (start-up, mesh building and reading the vertex groups back
+excluded); both keep the best of ``--repeat`` runs (one run at 500k), which damps the
+noise of a shared machine. Wall and CPU time (all threads) are both printed, with the
+load average: under load the CPU-time ratio is the steadier of the two.
 
     .venv/bin/python bench/skin_speed.py [--sizes 5000 50000 500000] [--no-blender]
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -55,17 +58,19 @@ def main() -> None:
     args = parser.parse_args()
     use_blender = blender_available() and not args.no_blender
 
+    load_before = os.getloadavg()[0]
     cases = []
     for name in CHARACTERS:
         vertices, faces = load_mesh(DATA / f"{name}_ori.obj")
         skeleton, _ = read_rig_txt(DATA / f"{name}_ori_rig.txt", num_vertices=len(vertices))
         for size in args.sizes:
             v, f = remeshed(vertices, faces, size)
-            best = np.inf
+            best = best_cpu = np.inf
             for _ in range(repeats(args.repeat, size)):
-                start = time.perf_counter()
+                start, cpu_start = time.perf_counter(), time.process_time()
                 weights = bone_heat_weights(v, f, skeleton)
                 best = min(best, time.perf_counter() - start)
+                best_cpu = min(best_cpu, time.process_time() - cpu_start)
             # the whole binding step of `animacy rig`: extracted skeleton, then its weights
             start = time.perf_counter()
             extracted = extract_skeleton(v, f)
@@ -74,18 +79,18 @@ def main() -> None:
             bone_heat_weights(v, f, extracted)
             rig_weights_seconds = time.perf_counter() - start
             cases.append({"name": name, "size": size, "vertices": v, "faces": f, "skeleton": skeleton,
-                          "ours": best, "empty": int(np.sum(np.diff(weights.indptr) == 0)),
+                          "ours": best, "ours_cpu": best_cpu, "empty": int(np.sum(np.diff(weights.indptr) == 0)),
                           "extract": skeleton_seconds, "rig_weights": rig_weights_seconds,
                           "rig_joints": extracted.num_joints})
     if use_blender:
-        _, seconds, total = blender_auto_weights(
+        _, seconds, total, cpu_seconds = blender_auto_weights(
             [(c["vertices"], c["faces"], bone_segments(c["skeleton"]), c["skeleton"].num_joints) for c in cases],
             repeats=[repeats(args.repeat, c["size"]) for c in cases])
-        for c, s in zip(cases, seconds):
-            c["blender"] = s
+        for c, s, cpu in zip(cases, seconds, cpu_seconds):
+            c["blender"], c["blender_cpu"] = s, cpu
 
     header = (f"{'model':>6} {'faces':>7} {'verts':>7} {'bones':>5} {'ours s':>7} {'blender s':>9} {'speed-up':>8}"
-              f" | {'extract s':>9} {'joints':>6} {'weights s':>9} {'rig total':>9}")
+              f" {'ours cpu':>8} {'bl. cpu':>7} {'cpu x':>6} | {'extract s':>9} {'joints':>6} {'weights s':>9} {'rig total':>9}")
     print(header)
     print("-" * len(header))
     for c in cases:
@@ -93,12 +98,15 @@ def main() -> None:
         blender = c.get("blender")
         ratio = f"{blender / c['ours']:7.1f}x" if blender else "       -"
         blender_text = f"{blender:9.2f}" if blender else "        -"
+        cpu = c.get("blender_cpu")
+        cpu_text = f"{cpu:7.2f} {cpu / c['ours_cpu']:5.1f}x" if cpu else "      -      -"
         print(f"{c['name']:>6} {len(c['faces']):7d} {len(c['vertices']):7d} {bones:5d} {c['ours']:7.2f} {blender_text} {ratio}"
-              f" | {c['extract']:9.2f} {c['rig_joints']:6d} {c['rig_weights']:9.2f} {c['extract'] + c['rig_weights']:9.2f}")
+              f" {c['ours_cpu']:8.2f} {cpu_text} | {c['extract']:9.2f} {c['rig_joints']:6d} {c['rig_weights']:9.2f} {c['extract'] + c['rig_weights']:9.2f}")
     print("left: weights for the ground-truth skeleton, ours vs Blender; right: `animacy rig`'s binding"
           " step, skeleton extraction then weights for the extracted skeleton")
     if use_blender:
         print(f"(Blender subprocess wall time, start-up and mesh building included: {total:.1f} s)")
+    print(f"1-minute load average on {os.cpu_count()} cores: {load_before:.1f} at the start, {os.getloadavg()[0]:.1f} at the end")
 
 
 if __name__ == "__main__":

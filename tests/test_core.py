@@ -90,6 +90,30 @@ def test_limit_influences_keeps_largest_and_renormalises():
     np.testing.assert_allclose(out[1], [0, 0, 1, 0, 0])
 
 
+@pytest.mark.parametrize("long_row", [False, True])  # one long row takes the lexsort path
+def test_limit_influences_matches_a_row_by_row_reference(long_row):
+    from animacy.rig import limit_influences
+
+    rng = np.random.default_rng(0)
+    dense = np.where(rng.random((40, 12)) < (0.1 if long_row else 0.3), rng.choice([0.004, 0.2, 0.5, 1.0], (40, 12)), 0.0)
+    if long_row:  # a full row among sparse ones: 12 × 40 slots > 4 × the entries + 40
+        dense[0] = rng.random(12) + 0.01
+        assert 12 * 40 > 4 * np.count_nonzero(dense) + 40
+    dense[5] = 0.0  # an empty row stays empty
+    dense[6] = [0.003] * 3 + [0.0] * 9  # all under min_weight: the first largest stays
+    coo = sp.coo_matrix(dense)
+    # duplicates are summed first
+    doubled = sp.coo_matrix((np.r_[coo.data, coo.data] / 2, (np.r_[coo.row, coo.row], np.r_[coo.col, coo.col])), dense.shape)
+    out = limit_influences(doubled, 3, min_weight=0.01)
+    assert out.has_sorted_indices
+    for row, weights in zip(out.toarray(), dense):
+        order = np.argsort(-weights, kind="stable")  # ties: the lower column first
+        kept = [j for rank, j in enumerate(order[:3]) if weights[j] > 0.01 or (rank == 0 and weights[j] > 0)]
+        expected = np.zeros(12)
+        expected[kept] = weights[kept] / weights[kept].sum() if kept else 0.0
+        np.testing.assert_allclose(row, expected, atol=1e-15)
+
+
 def test_atomic_output_leaves_previous_file_on_failure(tmp_path):
     target = tmp_path / "out.txt"
     target.write_text("old")

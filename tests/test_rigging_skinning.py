@@ -58,13 +58,57 @@ def test_cylinder_weights_follow_the_bones():
     # the leaf j2 (the part beyond the last joint) takes over; the leaf only grows
     assert np.all(np.diff(lower) <= 1e-6)
     peak = int(np.argmax(upper))
-    assert 0.1 < heights[peak] < 0.45
+    assert 0.05 < heights[peak] < 0.45  # measured 0.09
     assert np.all(np.diff(upper[:peak + 1]) >= -1e-6)
-    assert np.all(np.diff(leaf[:-1]) >= -1e-6) and leaf[-1] > 0.4
+    # the leaf shares the end with its parent bone (leaf_heat): measured 0.30 at the top ring
+    assert np.all(np.diff(leaf[:-1]) >= -1e-6) and leaf[-1] > 0.25
     assert lower[0] > 0.95 and lower[-1] < 0.05
     # the transition is at the middle joint: both bones share the ring at z = 0
     at_joint = dense[side][np.isclose(z, 0.0, atol=1e-6)]
     assert np.all(at_joint[:, 0] > 0.25) and np.all(at_joint[:, 1] > 0.25)
+
+
+def test_joint_offset_moves_the_boundary_and_leaf_heat_shares_the_end():
+    vertices, faces = cylinder()
+    skeleton = chain([-0.45, 0.0, 0.45])
+    side = np.abs(np.linalg.norm(vertices[:, :2], axis=1) - 0.1) < 1e-6
+    z = vertices[side, 2]
+    heights = np.unique(np.round(z, 6))
+
+    def profile(**options):
+        dense = bone_heat_weights(vertices, faces, skeleton, **options).toarray()
+        lower, upper, leaf = (ring_means(dense[side, j], z) for j in range(3))
+        return heights[np.argmax(upper > lower)], leaf[-1]
+
+    # with the segments of the skeleton itself the two bones cross at the joint (z = 0);
+    # joint_offset = 0.1 starts the upper bone 0.045 above it and the crossing follows
+    at_joint, leaf_shared = profile(joint_offset=0.0)
+    past_joint, _ = profile(joint_offset=0.1)
+    assert at_joint == pytest.approx(0.0, abs=0.02)
+    assert 0.02 < past_joint < 0.07
+    # a weaker leaf heat leaves more of the end to the parent bone (measured 0.30 vs 0.44)
+    _, leaf_full = profile(joint_offset=0.0, leaf_heat=1.0)
+    assert leaf_full > leaf_shared + 0.1
+
+
+def test_smooth_over_edges_spreads_to_neighbours_and_keeps_row_sums():
+    from animacy.rigging.skinning import smooth_over_edges
+
+    # a strip of two triangles 0-1-2, 1-3-2 and a loose vertex 4
+    faces = np.array([[0, 1, 2], [1, 3, 2]])
+    values = np.zeros((5, 2))
+    values[:, 1] = 1.0
+    values[0] = [1.0, 0.0]
+    values[4] = [1.0, 0.0]
+    once = smooth_over_edges(values, faces, iterations=1, amount=0.5)
+    np.testing.assert_allclose(once.sum(axis=1), 1.0)
+    np.testing.assert_allclose(once[0], [0.5, 0.5])  # half its own, half its neighbours' mean (1 and 2)
+    np.testing.assert_allclose(once[1], [0.5 / 3, 1 - 0.5 / 3])  # neighbours 0, 2, 3
+    np.testing.assert_allclose(once[3], [0.0, 1.0])  # 0 is not its neighbour
+    np.testing.assert_allclose(once[4], [1.0, 0.0])  # in no face: unchanged
+    twice = smooth_over_edges(values, faces, iterations=2, amount=0.5)
+    assert twice[3, 0] > 0  # two iterations reach two edges away
+    np.testing.assert_array_equal(smooth_over_edges(values, faces, iterations=0), values)
 
 
 def test_max_influences_and_min_weight():
@@ -149,7 +193,7 @@ def test_rignet_character_with_ground_truth_skeleton(data_dir):
     check_valid(weights, vertices, skeleton.num_joints)
     Rig(vertices, faces, skeleton, weights)  # the core's validation accepts it
     precision, recall = influence_precision_recall(weights, truth)
-    # measured 0.82 / 0.85 / 0.43 (bench/skin_accuracy.py); bounds leave room for tuning
+    # measured 0.85 / 0.86 / 0.38 (bench/skin_accuracy.py); bounds leave room for tuning
     assert precision > 0.7 and recall > 0.75
     assert average_l1(weights, truth) < 0.6
     # joints with several children carry no weight, as in the artist's file
@@ -207,25 +251,32 @@ def test_decimate_maps_every_vertex_into_its_own_part():
     assert np.linalg.norm(vertices - coarse[collapsed_into], axis=1).max() < 0.2
 
 
-def test_surface_interpolation_is_barycentric_and_stays_in_the_part():
-    from animacy.rigging.skinning import _connected_parts, surface_interpolation
+def test_surface_projection_is_barycentric_and_stays_in_the_part():
+    from animacy.rigging.skinning import _connected_parts, surface_projection
 
     sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
     vertices = np.vstack([sphere.vertices, np.asarray(sphere.vertices) + [1.2, 0.0, 0.0]])
     faces = np.vstack([sphere.faces, np.asarray(sphere.faces) + len(sphere.vertices)])
+    mesh = trimesh.Trimesh(vertices, faces)
     _, part = _connected_parts(len(vertices), faces)
-    points, _ = trimesh.sample.sample_surface(trimesh.Trimesh(vertices, faces), 200, seed=0)
-    point_part = part[trimesh.Trimesh(vertices, faces).nearest.vertex(points)[1]]
-    # a point between the spheres that is told it belongs to the far one
-    points = np.vstack([points, [0.55, 0.0, 0.0]])
-    point_part = np.append(point_part, part[len(sphere.vertices)])
-    matrix = surface_interpolation(points, point_part, vertices, faces, part, np.zeros(len(points), np.int64))
+    points, face_index = trimesh.sample.sample_surface(mesh, 200, seed=0)
+    normals = mesh.face_normals[face_index]
+    point_part = part[faces[face_index, 0]]
+    # a point between the spheres, facing and told it belongs to the far one; a point
+    # no ray of which reaches the surface
+    points = np.vstack([points, [0.55, 0.0, 0.0], [5.0, 5.0, 5.0]])
+    normals = np.vstack([normals, [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    point_part = np.append(point_part, [part[len(sphere.vertices)], part[0]])
+    fallback = np.full(len(points), 7)
+    matrix = surface_projection(points, normals, point_part, vertices, faces, part, fallback)
     np.testing.assert_allclose(np.asarray(matrix.sum(axis=1)).ravel(), 1.0)
-    # points on the surface: exactly the barycentric blend of their triangle, so a
-    # linear function of the position is reproduced
-    np.testing.assert_allclose(matrix[:-1] @ vertices, points[:-1], atol=1e-9)
-    assert set(matrix[-1].indices) <= set(np.flatnonzero(part == part[len(sphere.vertices)]))
-    np.testing.assert_allclose(matrix[-1] @ vertices, [[0.7, 0.0, 0.0]], atol=0.03)  # the far sphere's near side
+    assert matrix.min() >= 0
+    # points on the surface: the barycentric blend of their triangle (embree hits are
+    # float32), so a linear function of the position is reproduced
+    np.testing.assert_allclose(matrix[:-2] @ vertices, points[:-2], atol=1e-5)
+    assert set(matrix[-2].indices) <= set(np.flatnonzero(part == part[len(sphere.vertices)]))
+    np.testing.assert_allclose(matrix[-2] @ vertices, [[0.7, 0.0, 0.0]], atol=0.03)  # the far sphere's near side
+    np.testing.assert_array_equal(matrix[-1].toarray().ravel(), np.eye(len(vertices))[7])  # no hit: the fallback
 
 
 def test_large_mesh_solved_on_a_decimated_copy_is_close_to_the_full_solve():
@@ -240,10 +291,11 @@ def test_large_mesh_solved_on_a_decimated_copy_is_close_to_the_full_solve():
 def test_small_mesh_is_solved_on_a_refined_copy():
     vertices, faces = cylinder(sections=12, rings=11)  # 1k vertices
     skeleton = chain([-0.45, 0.0, 0.45])
-    as_is = bone_heat_weights(vertices, faces, skeleton, solve_vertices=None)
-    refined = bone_heat_weights(vertices, faces, skeleton, solve_vertices=4 * len(vertices))
+    # edge smoothing depends on the mesh's resolution, so it is off: this compares solves
+    as_is = bone_heat_weights(vertices, faces, skeleton, solve_vertices=None, smooth_iterations=0)
+    refined = bone_heat_weights(vertices, faces, skeleton, solve_vertices=4 * len(vertices), smooth_iterations=0)
     check_valid(refined, vertices, 3)
     # a much finer solve, kept at the input vertices (midpoint subdivision keeps them first)
     fine, fine_faces = trimesh.remesh.subdivide(*trimesh.remesh.subdivide(vertices, faces))
-    reference = bone_heat_weights(fine, fine_faces, skeleton, solve_vertices=None)[:len(vertices)]
+    reference = bone_heat_weights(fine, fine_faces, skeleton, solve_vertices=None, smooth_iterations=0)[:len(vertices)]
     assert average_l1(refined, reference) < 0.7 * average_l1(as_is, reference)  # measured 0.018 vs 0.031
