@@ -153,7 +153,7 @@ def retarget(
     rig_file: Optional[Path] = typer.Option(None, "--rig", help="RigNet rig .txt for a plain mesh."),
     map_file: Optional[Path] = typer.Option(None, "--map", help="MAP.json correspondences (proposed if omitted)."),
     write_map_file: Optional[Path] = typer.Option(None, "--write-map", help="Write the map used to this file."),
-    keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else 0)."),
+    keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else 0 for .bvh, the most typical pose for .json)."),
     bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
 ) -> None:
     """Transfer a human motion to a rigged character."""
@@ -172,7 +172,7 @@ def animate(
     write_map_file: Optional[Path] = typer.Option(None, "--write-map", help="Write the map used to this file."),
     bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
     preview: Optional[Path] = typer.Option(None, "--preview", help="Side-by-side preview .mp4."),
-    keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else 0)."),
+    keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else the most typical pose)."),
     camera: Optional[int] = typer.Option(None, "--camera", help="Record from webcam N instead of a video file."),
     seconds: float = typer.Option(10.0, "--seconds", help="Recording length with --camera."),
     height: float = typer.Option(1.70, "--height", help="Performer height in metres."),

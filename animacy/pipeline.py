@@ -123,8 +123,9 @@ def load_human_motion(path: str | os.PathLike, height: float = 1.70):
     raise InputError(path, "expected a motion .bvh or a tracking .json")
 
 
-def correspondence(rig: Rig, map_path=None, keyframe: int | None = None):
-    """``(pairs, keyframe, chains)``: the map file's pairs or the automatic proposal."""
+def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default_keyframe: int = 0):
+    """``(pairs, keyframe, chains)``: the map file's pairs or the automatic proposal; the
+    key frame is ``keyframe``, else the map file's, else ``default_keyframe``."""
     from animacy.retarget.chains import detect_chains, propose_map
     from animacy.retarget.mapping import read_map, validate_pairs
 
@@ -133,7 +134,7 @@ def correspondence(rig: Rig, map_path=None, keyframe: int | None = None):
         pairs, file_key = read_map(map_path, rig.skeleton)
         return pairs, file_key if keyframe is None else keyframe, chains
     pairs = validate_pairs(propose_map(rig.skeleton, rig.vertices, chains), rig.skeleton, "proposed map")
-    return pairs, 0 if keyframe is None else keyframe, chains
+    return pairs, default_keyframe if keyframe is None else keyframe, chains
 
 
 def describe_map(pairs, chains, skeleton) -> str:
@@ -280,35 +281,41 @@ def write_outputs(rig: Rig, motion: Motion, output, bvh=None) -> None:
 
 # --------------------------------------------------------------------------- commands
 def map_stage(log: StageLog, console, rig: Rig, num_frames: int, map_path=None, keyframe: int | None = None,
-              write_map_path=None):
+              write_map_path=None, default_keyframe: int = 0):
     """The "map" stage of ``retarget`` and ``animate``: the correspondences (from the file
-    or proposed), checked against the motion's ``num_frames``, printed and optionally
-    written. Returns ``(pairs, keyframe, chains)``."""
+    or proposed) and the key frame (see :func:`correspondence`), checked against the
+    motion's ``num_frames``, printed and optionally written. Returns ``(pairs, keyframe, chains)``."""
     from animacy.retarget.mapping import write_map
 
     with log.stage("map", console) as note:
-        pairs, key, chains = correspondence(rig, map_path, keyframe)
+        pairs, key, chains = correspondence(rig, map_path, keyframe, default_keyframe)
         if not 0 <= key < num_frames:
             raise InputError("keyframe", f"{key} is outside the motion's {num_frames} frames")
         if console is not None:
             console.print(describe_map(pairs, chains, rig.skeleton), highlight=False)
         if write_map_path is not None:
             write_map(write_map_path, pairs, key)
-        note[0] = f"{len(pairs)} pairs ({'file' if map_path else 'proposed'}), {chains.body}"
+        note[0] = f"{len(pairs)} pairs ({'file' if map_path else 'proposed'}), {chains.body}, key frame {key}"
     return pairs, key, chains
 
 
 def retarget_file(motion_path, character_path, output, rig_path=None, map_path=None, write_map_path=None,
                   keyframe: int | None = None, bvh=None, console=None) -> StageLog:
-    """``animacy retarget``: a motion file onto a rigged character, written as glTF."""
-    from animacy.retarget.transfer import retarget
+    """``animacy retarget``: a motion file onto a rigged character, written as glTF.
+
+    Without a key frame from ``keyframe`` or the map file, a lifted motion (tracking
+    ``.json``) is keyed on its most typical pose (:func:`~animacy.retarget.transfer.typical_keyframe`),
+    a mocap ``.bvh`` on frame 0."""
+    from animacy.retarget.transfer import retarget, typical_keyframe
 
     log = StageLog()
     with log.stage("load", console) as note:
         rig = load_character(character_path, rig_path)
         human = load_human_motion(motion_path)
         note[0] = f"{rig.num_vertices} vertices, {rig.skeleton.num_joints} joints; {human.num_frames} frames at {human.fps:g} fps"
-    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path)
+    # Lifted motion (a tracking .json) defaults to its most typical pose; mocap to frame 0.
+    default_key = typical_keyframe(human.world_positions()) if Path(motion_path).suffix.lower() == ".json" else 0
+    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, default_key)
     with log.stage("transfer", console) as note:
         motion = retarget(human, None, rig.skeleton, pairs, key, chains)
         note[0] = f"{motion.num_frames} frames"
@@ -350,7 +357,8 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     map_path : MAP.json, optional (proposed automatically otherwise)
     bvh, preview : optional output paths
     keyframe : int, optional
-        Overrides the map's key frame (default 0).
+        Overrides the map's key frame; without either, the lifted motion's most typical
+        pose (:func:`~animacy.retarget.transfer.typical_keyframe`).
     write_map_path : path to write the (proposed) map to, optional
     height : float, default 1.70
         Performer height in metres (lifting).
@@ -361,7 +369,7 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     -------
     (StageLog, dict) : timings, and the intermediate results (track, motion, rig, ...).
     """
-    from animacy.retarget.transfer import retarget
+    from animacy.retarget.transfer import retarget, typical_keyframe
 
     from animacy.capture.lift import lift_track
     from animacy.capture.tracking import track_video
@@ -400,7 +408,8 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         weights = bone_heat_weights(vertices, faces, skeleton)
         rig = Rig(vertices, faces, skeleton, weights)
         note[0] = f"{rig.num_vertices} vertices, ≤4 influences"
-    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path)
+    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path,
+                                   typical_keyframe(human.world_positions()))
     with log.stage("transfer", console) as note:
         contacts = track.meta.get("foot_contacts")
         contacts = None if contacts is None else np.asarray(contacts, bool)

@@ -1,6 +1,6 @@
 """Motion transfer benchmark (issue 8).
 
-    .venv/bin/python bench/transfer.py [accuracy] [speed] [pipeline] [outputs]
+    .venv/bin/python bench/transfer.py [accuracy] [speed] [pipeline] [clips] [outputs]
 
 * ``accuracy`` — CMU mocap (``../shared/data/mocap``) on the 12 RigNet ground-truth rigs
   with the automatic map: mean/max angle between each mapped character bone and its
@@ -12,11 +12,17 @@
   ≥100k-vertex character (a RigNet humanoid subdivided, weights interpolated), frames/s,
   against the core per-frame :func:`animacy.rig.deform` as the baseline, same process.
 * ``pipeline`` — ``animate`` on a 10 s 640×480 synthetic clip with the 17k-face demo
-  creature, stage by stage; and the whole pipeline's accuracy: the lifted motion and the
-  synthetic ground-truth motion retargeted onto a RigNet humanoid, mean angle between
-  the two results' mapped bones; preview videos and frames of a humanoid, a quadruped
+  creature, stage by stage; and the whole pipeline's accuracy as the issue defines it:
+  each mapped bone of a character driven by the lifted motion against the *true*
+  performer's corresponding stretch after the key frame's rest offset, on the 12 RigNet
+  rigs and on skeletons extracted from their meshes, with a breakdown: (a) the lifted
+  performer against the truth per schema bone, (b) the joints → rotations → FK round
+  trip, (c) the transfer alone (truth → character against the truth, lifted → character
+  against the lifted performer); preview videos and frames of a humanoid, a quadruped
   and a butterfly driven by the lifted motion (and by the truth, ``*_truth``) to
   ``bench/out/transfer/``.
+* ``clips`` — the same breakdown per clip and camera view on ``bench/pose3d.py``'s clips,
+  tracked by animacy (cached in ``bench/out/transfer/clips/``).
 * ``outputs`` — the demo's glb through the Khronos validator and Blender's importer.
 """
 from __future__ import annotations
@@ -39,8 +45,10 @@ from animacy.io.bvh import read_bvh  # noqa: E402
 from animacy.io.rignet import read_rig_txt  # noqa: E402
 from animacy.retarget.chains import detect_chains, propose_map  # noqa: E402
 from animacy import rotations  # noqa: E402
-from animacy.retarget.transfer import yaw_rotation, bone_direction_errors, heading, plan_transfer, retarget  # noqa: E402
+from animacy.retarget.transfer import (  # noqa: E402
+    bone_direction_errors, heading, plan_transfer, retarget, typical_keyframe, yaw_rotation)
 from animacy.rig import Rig, Skinner, deform  # noqa: E402
+from animacy.rigging.skeleton_extraction import extract_skeleton  # noqa: E402
 
 IDS = ["17364", "8210", "8330", "15446", "2982", "3318", "8338", "1347", "17872", "8184", "9000", "11814"]
 
@@ -195,42 +203,114 @@ def pipeline() -> None:
         print(f"| {name} | {seconds:.2f} | {note} |")
     print(f"| **animate wall-clock** | {wall:.2f} | target ≤ 15 s on 2 cores |")
 
+    gt_pos, lifted = truth.world_positions(), res["human"]
     print("\n## Whole pipeline vs ground truth (synthetic clip → track → lift → retarget)")
-    print("| rig | body | bone err mean / median / p90 (°), world | same, heading change removed |")
-    print("|---|---|---|---|")
-    lifted = res["human"]
-    gt_pos = truth.world_positions()
-    human_err, heading_err = human_errors(gt_pos, lifted.world_positions())
-    print(f"| (performer itself: lifted vs truth, each in its heading frame) | human | | "
-          f"{human_err.mean():.1f} / {np.median(human_err):.1f} / {np.percentile(human_err, 90):.1f} |")
-    print(f"| (performer heading change: lifted vs truth) | human | {np.abs(heading_err).mean():.1f} / "
-          f"{np.median(np.abs(heading_err)):.1f} / {np.percentile(np.abs(heading_err), 90):.1f} | |")
+    print("The issue's measure: each mapped character bone vs the TRUE performer's corresponding stretch after the "
+          "key frame's rest offset (bone_direction_errors with the truth as the performer; heading changes are "
+          "the truth's). Breakdown: (a) the lifted performer itself, (b) joints → rotations → FK, (c) the transfer "
+          "alone (GT motion → character vs GT; lifted motion → character vs the lifted performer), on the RigNet "
+          "rig and on the skeleton extracted from its mesh (what `animate` uses).")
+    key = res["keyframe"]
+    human_breakdown(gt_pos, lifted, truth.fps, key)
+    print(f"\n(c) per character at animate's key frame {key} (typical_keyframe; the truth is measured at the same "
+          "frame) and at frame 0 (the previous default, baseline); whole = the issue's measure (mean / median / p90 °); "
+          "alone = transfer loss with perfect input (mean °); old = the previous bench measure, the lifted-driven vs "
+          "the truth-driven character in world axes, key 0 (mean °)")
+    print(f"| rig | body | whole, RigNet rig, key {key} | whole, key 0 (baseline) | alone: truth → rig | alone: lifted → rig "
+          f"| whole, extracted skeleton, key {key} / key 0 | alone: truth → extracted | old (world) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     previews = {"17364": "humanoid", "15446": "quadruped", "9000": "butterfly"}
+    wholes, baselines, extracted = [], [], []
     for ident in IDS:
         skeleton, weights, verts, tris = character(ident)
         chains = detect_chains(skeleton, verts)
         pairs = propose_map(skeleton, verts, chains)
-        a = retarget(gt_pos, truth.fps, skeleton, pairs, 0, chains)
-        b = retarget(lifted, None, skeleton, pairs, 0, chains)
+        whole, alone_truth, alone_lifted, a, b = transfer_breakdown(gt_pos, lifted, truth.fps, skeleton, pairs, chains, key)
+        base, _, _, a0, b0 = transfer_breakdown(gt_pos, lifted, truth.fps, skeleton, pairs, chains, 0)
+        ex_skeleton = extract_skeleton(verts, tris)
+        ex_chains = detect_chains(ex_skeleton, verts)
+        ex_pairs = propose_map(ex_skeleton, verts, ex_chains)
+        ex_whole, ex_truth, _, _, _ = transfer_breakdown(gt_pos, lifted, truth.fps, ex_skeleton, ex_pairs, ex_chains, key)
+        ex_base = transfer_breakdown(gt_pos, lifted, truth.fps, ex_skeleton, ex_pairs, ex_chains, 0)[0]
         links = plan_transfer(skeleton, pairs, gt_pos[0], chains)
-        pa, pb = a.world_positions(), b.world_positions()
-        da = np.stack([pa[:, l.child] - pa[:, l.owner] for l in links], axis=1)
-        db = np.stack([pb[:, l.child] - pb[:, l.owner] for l in links], axis=1)
-        n = min(len(da), len(db))
-        ang = angles(da[:n], db[:n])
-        # The same with each result turned back by its performer's heading change.
-        ha, hb = heading(gt_pos)[:n], heading(lifted.world_positions())[:n]
-        turned = angles(rotations.apply(yaw_rotation(-(ha - ha[0]))[:, None], da[:n]),
-                        rotations.apply(yaw_rotation(-(hb - hb[0]))[:, None], db[:n]))
-        print(f"| {ident} | {chains.body} | {ang.mean():.1f} / {np.median(ang):.1f} / {np.percentile(ang, 90):.1f} "
-              f"| {turned.mean():.1f} / {np.median(turned):.1f} / {np.percentile(turned, 90):.1f} |")
+        pa, pb = a0.world_positions(), b0.world_positions()
+        old = angles(np.stack([pa[:, l.child] - pa[:, l.owner] for l in links], axis=1),
+                     np.stack([pb[:, l.child] - pb[:, l.owner] for l in links], axis=1))
+        wholes.append(whole.mean())
+        baselines.append(base.mean())
+        extracted.append((ex_whole.mean(), ex_base.mean()))
+        print(f"| {ident} | {chains.body} | {whole.mean():.1f} / {np.median(whole):.1f} / {np.percentile(whole, 90):.1f} "
+              f"| {base.mean():.1f} / {np.median(base):.1f} / {np.percentile(base, 90):.1f} "
+              f"| {alone_truth.mean():.2f} | {alone_lifted.mean():.2f} | {ex_whole.mean():.1f} / {ex_base.mean():.1f} "
+              f"| {ex_truth.mean():.2f} | {old.mean():.1f} |")
+        if ident == "17364":
+            humanoid_links = (links, whole)
         if ident in previews:  # from the lifted motion, and from the truth for comparison
             rig = Rig(verts, tris, skeleton, weights)
             for motion, suffix in ((b, ""), (a, "_truth")):
                 path = OUT / f"preview_{previews[ident]}{suffix}.mp4"
                 write_preview(path, rig, motion, video, res["track"], forward=chains.forward)
                 save_frames(path, OUT / f"preview_{previews[ident]}{suffix}", [60, 150, 240])
+    ex = np.mean(extracted, axis=0)
+    print(f"\nwhole pipeline, mean over the 12 rigs: {np.mean(wholes):.1f}° at key {key} (baseline key 0: "
+          f"{np.mean(baselines):.1f}°) on the RigNet rigs, {ex[0]:.1f}° (key 0: {ex[1]:.1f}°) on extracted "
+          "skeletons; target ≤ 15°")
+    links, whole = humanoid_links
+    print("\nhumanoid 17364, whole-pipeline error per mapped human stretch (°):",
+          ", ".join(f"{h}: {whole[:, [k for k, l in enumerate(links) if l.pair[0] == h]].mean():.1f}"
+                    for h in dict.fromkeys(l.pair[0] for l in links)))
     print(f"previews and frames in {OUT}")
+
+
+def transfer_breakdown(truth: np.ndarray, lifted, fps: float, skeleton, pairs, chains, keyframe: int):
+    """The three comparisons of the pipeline's breakdown on one character, each ``(F, L)`` °.
+
+    ``whole``: the character driven by the lifted Motion vs the true performer (schema
+    positions ``truth (F, 19, 3)``), the issue's measure; ``truth_alone``: driven by the
+    truth vs the truth; ``lifted_alone``: driven by the lifted motion vs the lifted
+    performer. Also returns the truth-driven and the lifted-driven character Motions.
+    """
+    lifted_pos = lifted.world_positions()
+    a = retarget(truth, fps, skeleton, pairs, keyframe, chains)
+    b = retarget(lifted, None, skeleton, pairs, keyframe, chains)
+    used = plan_transfer(skeleton, pairs, lifted_pos[keyframe], chains)  # the lifted transfer's own links
+    whole = bone_direction_errors(b, used, truth, chains.forward, keyframe)
+    truth_alone = bone_direction_errors(a, plan_transfer(skeleton, pairs, truth[keyframe], chains), truth,
+                                        chains.forward, keyframe)
+    lifted_alone = bone_direction_errors(b, used, lifted_pos, chains.forward, keyframe)
+    return whole, truth_alone, lifted_alone, a, b
+
+
+def human_breakdown(truth: np.ndarray, lifted, fps: float, keyframe: int) -> None:
+    """Print (a) the lifted performer vs the truth per schema bone and (b) the rotation
+    round trip of the truth's joints."""
+    from animacy import human
+    from animacy.capture.rotations_from_joints import motion_from_positions
+
+    lifted_pos = lifted.world_positions()
+    absolute, turn = human_errors(truth, lifted_pos)
+    relative = human_key_errors(truth, lifted_pos, keyframe)
+    relative0 = human_key_errors(truth, lifted_pos, 0)
+    child = np.flatnonzero(human.PARENTS >= 0)
+    print("\n(a) the lifted performer vs the truth, per schema bone (°): absolute = each pose in its own heading "
+          "frame; after key N = the bone's change since key frame N (what a character sees, heading change excluded)")
+    print(f"| bone | absolute mean / p90 | after key {keyframe} mean / p90 | after key 0 mean / p90 |")
+    print("|---|---|---|---|")
+    for k, c in enumerate(child):
+        print(f"| {human.JOINTS[human.PARENTS[c]]} → {human.JOINTS[c]} | {absolute[:, k].mean():.1f} / "
+              f"{np.percentile(absolute[:, k], 90):.1f} | {relative[:, k].mean():.1f} / {np.percentile(relative[:, k], 90):.1f} "
+              f"| {relative0[:, k].mean():.1f} / {np.percentile(relative0[:, k], 90):.1f} |")
+    print(f"| **all bones** | {absolute.mean():.1f} / {np.percentile(absolute, 90):.1f} | {relative.mean():.1f} / "
+          f"{np.percentile(relative, 90):.1f} | {relative0.mean():.1f} / {np.percentile(relative0, 90):.1f} |")
+    print(f"| heading change since frame 0 (lifted − truth) | {np.abs(turn).mean():.1f} / {np.percentile(np.abs(turn), 90):.1f} | | |")
+    seconds = 30
+    print(f"per second (frames 30s … 30s+29): after-key-{keyframe} bone error "
+          + ", ".join(f"{relative[s:s + seconds].mean():.0f}" for s in range(0, len(relative), seconds))
+          + "; |heading change error| " + ", ".join(f"{np.abs(turn[s:s + seconds]).mean():.0f}" for s in range(0, len(turn), seconds)))
+    for name, positions in (("truth", truth), ("lifted", lifted_pos)):
+        fk = motion_from_positions(positions, fps).world_positions()
+        print(f"(b) joints → rotations → FK round trip, {name} joints: {human_errors(positions, fk)[0].mean():.3f}° "
+              f"mean bone direction change")
 
 
 def angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -239,22 +319,111 @@ def angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos, -1, 1)))
 
 
+def schema_bones_facing(positions: np.ndarray) -> np.ndarray:
+    """Schema bones ``(F, 18, 3)`` of each pose turned to face +z by its own heading."""
+    from animacy import human
+
+    p = rotations.apply(yaw_rotation(-heading(positions))[:, None], positions - positions[:, :1])
+    child = np.flatnonzero(human.PARENTS >= 0)
+    return p[:, child] - p[:, human.PARENTS[child]]
+
+
 def human_errors(truth: np.ndarray, lifted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-frame, per-bone angle (°) between truth and lifted schema bones, each pose turned
     to face +z by its own heading; and the difference of heading changes since frame 0 (°)."""
-    from animacy import human
-
-    def facing(p):
-        return rotations.apply(yaw_rotation(-heading(p))[:, None], p - p[:, :1])
-
-    child = np.flatnonzero(human.PARENTS >= 0)
-    a, b = facing(truth), facing(lifted)
-    n = min(len(a), len(b))
-    da = a[:n, child] - a[:n, human.PARENTS[child]]
-    db = b[:n, child] - b[:n, human.PARENTS[child]]
+    n = min(len(truth), len(lifted))
     pa, pb = heading(truth)[:n], heading(lifted)[:n]
     turn = np.degrees(np.angle(np.exp(1j * ((pb - pb[0]) - (pa - pa[0])))))
-    return angles(da, db), turn
+    return angles(schema_bones_facing(truth[:n]), schema_bones_facing(lifted[:n])), turn
+
+
+def human_key_errors(truth: np.ndarray, lifted: np.ndarray, keyframe: int) -> np.ndarray:
+    """Per-frame, per-bone angle (°) between the lifted and the true bones' changes since
+    the key frame: each pose in its own heading frame, the true bones carried by the
+    key frame's offset (shortest rotation from the true to the lifted key-frame bone)."""
+    a, b = schema_bones_facing(truth), schema_bones_facing(lifted)
+    align = rotations.between(a[keyframe][None], b[keyframe][None])
+    return angles(rotations.apply(align, a), b)
+
+
+def tracked_clip(name: str, source: str, span, azimuth: float) -> dict:
+    """One of ``bench/pose3d.py``'s clips rendered (its seed and camera) and tracked by
+    animacy's tracker, cached in ``bench/out/transfer/clips/``: the true schema joints
+    in the world frame ``(F, 19, 3)`` and the track's 2D keypoints, detections and
+    MediaPipe world landmarks (``detector3d``, NaN where missing), all the lifting uses."""
+    from pose3d import FPS, SIZE, _motion, _to_world
+
+    path = OUT / "clips" / f"{name}_az{azimuth:g}.npz"
+    if path.exists():
+        return dict(np.load(path))
+    from animacy.capture.tracking import track_frames, track_from_results
+    from animacy.synth.clip import render_clip
+    from animacy.synth.scene import CameraSpec
+
+    clip = render_clip(_motion(source, span), seed=7, camera=CameraSpec(azimuth=azimuth, elevation=8.0, fov=50.0),
+                       size=SIZE, fps=FPS, keep_frames=True)
+    track = track_from_results(track_frames(((f / FPS, rgb) for f, rgb in enumerate(clip.frames)), fps=FPS),
+                               FPS, *SIZE)
+    cam = clip.truth.meta["camera"]
+    data = {"truth": _to_world(clip.truth.joints3d, np.array(cam["R"]), np.array(cam["t"])),
+            "keypoints2d": track.keypoints2d, "detected": track.detected,
+            "detector3d": np.full(track.keypoints2d.shape, np.nan) if track.detector3d is None else track.detector3d,
+            "stature": clip.truth.meta["performer_height"]}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **data)
+    return data
+
+
+def clips() -> None:
+    """The pipeline breakdown per clip and camera view: bench/pose3d.py's clips tracked by
+    animacy, lifted, and transferred to a humanoid, a quadruped and a butterfly."""
+    from pose3d import CLIPS, FPS, SIZE
+
+    from animacy import human
+    from animacy.capture.lift import lift_track
+    from animacy.posetrack import PoseTrack
+
+    print("\n## Whole pipeline per clip and view (bench/pose3d.py's clips, 640×480, tracked by animacy, "
+          "cached in bench/out/transfer/clips/)")
+    print("Each cell key 0 (baseline) / typical key frame (typical_keyframe, the truth measured at the same frame). "
+          "(a) performer = lifted vs truth, bone change since the key (°), and |heading change error| (°); "
+          "(c) whole = the issue's measure on the character (°); alone = lifted → character vs the lifted "
+          "performer, worst of all (°)")
+    rigs = {"17364": "humanoid", "15446": "quadruped", "9000": "butterfly"}
+    chars = {}
+    for ident in rigs:
+        skeleton, _, verts, _ = character(ident)
+        chains = detect_chains(skeleton, verts)
+        chars[ident] = (skeleton, chains, propose_map(skeleton, verts, chains))
+    print("| clip | azimuth | frames | typical key | (a) performer bones | (a) heading | " + " | ".join(
+        f"(c) {n} whole" for n in rigs.values()) + " | (c) alone, max |")
+    print("|---|---|---|---|---|---|" + "---|" * (len(rigs) + 1))
+    means = []
+    for name, source, span, azimuths in CLIPS:
+        for az in azimuths:
+            d = tracked_clip(name, source, span, az)
+            count = len(d["truth"])
+            track = PoseTrack(fps=FPS, width=SIZE[0], height=SIZE[1], joints=list(human.JOINTS),
+                              times=np.arange(count) / FPS, detected=d["detected"], keypoints2d=d["keypoints2d"],
+                              detector3d=d["detector3d"])
+            _, lifted = lift_track(track, height=float(d["stature"]))
+            truth = d["truth"]
+            key = typical_keyframe(lifted.world_positions())
+            relative = [human_key_errors(truth, lifted.world_positions(), k).mean() for k in (0, key)]
+            _, turn = human_errors(truth, lifted.world_positions())
+            row, alone = [], 0.0
+            for skeleton, chains, pairs in chars.values():
+                for k in (0, key):
+                    whole, _, lifted_alone, _, _ = transfer_breakdown(truth, lifted, FPS, skeleton, pairs, chains, k)
+                    row.append(whole.mean())
+                    alone = max(alone, lifted_alone.mean())
+            means.append([*relative, np.abs(turn).mean(), *row])
+            print(f"| {name} | {az:g} | {count} | {key} | {relative[0]:.1f} / {relative[1]:.1f} | {np.abs(turn).mean():.1f} | "
+                  + " | ".join(f"{row[i]:.1f} / {row[i + 1]:.1f}" for i in range(0, len(row), 2)) + f" | {alone:.2f} |",
+                  flush=True)
+    m = np.mean(means, axis=0)
+    print(f"| **mean** | | | | {m[0]:.1f} / {m[1]:.1f} | {m[2]:.1f} | "
+          + " | ".join(f"{m[i]:.1f} / {m[i + 1]:.1f}" for i in range(3, len(m), 2)) + " | |")
 
 
 def save_frames(video: Path, stem: Path, indices: list[int]) -> None:
@@ -290,6 +459,6 @@ def outputs() -> None:
 
 
 if __name__ == "__main__":
-    wanted = sys.argv[1:] or ["accuracy", "speed", "pipeline", "outputs"]
+    wanted = sys.argv[1:] or ["accuracy", "speed", "pipeline", "clips", "outputs"]
     for name in wanted:
         globals()[name]()

@@ -15,6 +15,9 @@ from animacy.capture.schema import schema_positions
 from animacy.retarget.chains import detect_chains, propose_map
 from animacy.retarget.mapping import read_map, validate_pairs, write_map
 from animacy.retarget.transfer import Retargeter, bone_direction_errors, plan_transfer, retarget, heading
+from animacy import human
+
+JOINT = {name: k for k, name in enumerate(human.JOINTS)}
 
 
 def _character(data_dir, ident):
@@ -145,6 +148,41 @@ def test_longer_character_chain_bends_with_the_arm(data_dir, walk):
     assert sum(l.end_weights[7] for l in links) > 0  # some stretch reaches the human wrist
     errors = bone_direction_errors(out, links, walk, chains.forward)
     assert np.all(np.isfinite(errors)) and errors.mean() < 10.0
+
+
+def _with_left_foot_backwards(positions, frames):
+    """A copy whose left toe tip points backwards (turned 180° about the vertical at the
+    ankle) in ``frames``, as a bad lifted foot does."""
+    from animacy import rotations
+
+    bad = positions.copy()
+    ankle, toe = JOINT["left_ankle"], JOINT["left_foot"]
+    half_turn = np.array([0.0, 1.0, 0.0, 0.0])  # 180° about +y
+    bad[frames, toe] = bad[frames, ankle] + rotations.apply(half_turn, bad[frames, toe] - bad[frames, ankle])
+    return bad
+
+
+def test_typical_keyframe_avoids_an_outlier_key_pose(data_dir, walk):
+    """A key frame whose pose is wrong biases every frame; the typical pose's key frame
+    does not, and the choice ignores where the clip is and which way it faces."""
+    from animacy import rotations
+    from animacy.retarget.transfer import typical_keyframe, yaw_rotation
+
+    clip = walk[:120]
+    noisy = _with_left_foot_backwards(clip, slice(0, 8))  # a bad start, as lifted clips often have
+    key = typical_keyframe(noisy)
+    assert key >= 8
+    moved = rotations.apply(yaw_rotation(np.array(1.2)), noisy) + np.array([3.0, 0.0, -2.0])
+    assert typical_keyframe(moved) == key
+    skeleton, vertices = _character(data_dir, "17364")
+    chains = detect_chains(skeleton, vertices)
+    pairs = propose_map(skeleton, vertices, chains)
+    errors = {}
+    for k in (0, key):  # against the clean clip, at the same key frame
+        out = retarget(noisy, 30.0, skeleton, pairs, keyframe=k, chains=chains)
+        links = plan_transfer(skeleton, pairs, clip[k], chains)
+        errors[k] = bone_direction_errors(out, links, clip, chains.forward, k)[8:].mean()
+    assert errors[key] < 0.01 and errors[0] > 2.0  # measured: 3e-7° and 5.4°
 
 
 @pytest.mark.parametrize("twist", [False, True])

@@ -171,6 +171,38 @@ def heading(positions: np.ndarray) -> np.ndarray:
     return np.arctan2(forward[:, 0], forward[:, 2])
 
 
+def typical_keyframe(positions: np.ndarray) -> int:
+    """The frame whose pose is closest to the clip's median pose: the default key frame
+    for lifted (video) motion.
+
+    Every frame's schema bones are taken in the performer's own heading frame; the
+    frame whose unit bone directions are, on average over bones, closest in angle to
+    each bone's median direction over the clip is returned. The key frame's pose sets
+    every bone's rest offset, so an error in it (a lifted foot pointing backwards, a
+    noisy first frame with little temporal context) biases every frame; a typical
+    pose is rarely such an outlier. On ``bench/transfer.py``'s 12 clips plus the demo
+    clip this lowers the whole-pipeline error against frame 0 (see the closing note).
+
+    Parameters
+    ----------
+    positions : (F, 19, 3) float
+        Schema joint positions, y up.
+
+    Returns
+    -------
+    int
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    child = np.flatnonzero(human.PARENTS >= 0)
+    facing = rotations.apply(yaw_rotation(-heading(pos))[:, None], pos)
+    bones = facing[:, child] - facing[:, human.PARENTS[child]]
+    bones /= np.maximum(np.linalg.norm(bones, axis=-1, keepdims=True), 1e-12)
+    median = np.median(bones, axis=0)
+    median /= np.maximum(np.linalg.norm(median, axis=-1, keepdims=True), 1e-12)
+    distance = np.arccos(np.clip(np.sum(bones * median, axis=-1), -1.0, 1.0)).mean(axis=1)
+    return int(np.argmin(distance))
+
+
 def _kabsch(rest_dirs: np.ndarray, target_dirs: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Rotations ``(F, 4)`` best taking ``rest_dirs (K, 3)`` to ``target_dirs (F, K, 3)``."""
     m = np.einsum("k,fki,kj->fij", weights, target_dirs, rest_dirs)
