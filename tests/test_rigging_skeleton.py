@@ -211,10 +211,12 @@ def test_real_rignet_character(data_dir):
     skeleton = extract_skeleton_from_mesh(data_dir / "rignet" / "8330_ori.obj")
     _check_valid(skeleton, vertices, faces)
     result = evaluate_skeleton(skeleton, gt, vertices, faces)
-    # Measured 3.51 / 0.67 when written; a PCA line of 8 joints scores about 12 / 0.4 here.
+    # Measured 3.93 / 0.72; a PCA line of 8 joints scores about 12 / 0.4 here.
     assert result["cd_j2j"] < 4.5
-    assert result["iou"] > 0.55
+    assert result["iou"] > 0.65  # 0.72 with per-chain joint budgets (0.64 before them)
     assert result["recall"] > 0.85
+    # 16 ground-truth joints; 23 predicted (34 before per-chain joint budgets).
+    assert skeleton.num_joints <= 26
 
 
 def test_rig_command_writes_skinned_txt_and_json(tmp_path, data_dir):
@@ -246,15 +248,81 @@ def test_rig_command_rejects_bad_suffix(tmp_path, data_dir):
 
 
 # ---------------------------------------------------------------- building blocks
-def test_narrow_points_finds_the_waist_of_a_chain():
-    from animacy.rigging.skeleton_extraction import narrow_points
+def test_graph_chains_cover_every_edge_once():
+    from animacy.rigging.skeleton_extraction import graph_chains
 
-    # A 21-node chain whose radius dips at node 10 (an elbow), plus a flat stretch.
-    edges = np.stack([np.arange(20), np.arange(1, 21)], axis=1)
-    radius = np.full(21, 4.0)
-    radius[7:14] = [3.6, 3.2, 2.8, 2.5, 2.8, 3.2, 3.6]
-    assert narrow_points(edges, radius, window=6, prominence=0.3).tolist() == [10]
-    assert narrow_points(edges, np.full(21, 4.0), window=6, prominence=0.3).size == 0
+    # A Y: junction 0 with arms 0-1-2, 0-3-4-5 and 0-6; plus a separate segment 7-8.
+    edges = np.array([(0, 1), (1, 2), (0, 3), (3, 4), (4, 5), (0, 6), (7, 8)])
+    chains, degree = graph_chains(edges, 9)
+    assert sorted(map(tuple, (c if c[0] < c[-1] else c[::-1] for c in chains))) == [
+        (0, 1, 2), (0, 3, 4, 5), (0, 6), (7, 8)]
+    assert degree.tolist() == [3, 2, 1, 2, 2, 1, 1, 1, 1]
+
+
+def test_place_chain_joints_takes_the_bend_or_spaces_evenly():
+    from animacy.rigging.skeleton_extraction import place_chain_joints
+
+    # An L (an arm bent at node 12 of 0..32): with a light spacing prior the joint goes
+    # to the elbow; the default prior keeps it between the elbow and the midpoint (16).
+    bent = np.array([(k, 0, 0) for k in range(13)] + [(12, k, 0) for k in range(1, 21)], float)
+    assert place_chain_joints(bent, 1, spacing_weight=0.1).tolist() == [12]
+    assert 12 <= place_chain_joints(bent, 1)[0] < 16
+    # A straight chain: joints at thirds; no room for more joints than nodes.
+    straight = np.stack([np.arange(31.0), np.zeros(31), np.zeros(31)], axis=1)
+    assert place_chain_joints(straight, 2).tolist() == [10, 20]
+    assert place_chain_joints(straight[:3], 5).tolist() == [1]
+    assert place_chain_joints(straight, 0).size == 0
+
+
+def _symmetric_creature(tail_radius: float, one_sided: bool = False):
+    """Voxel-unit curve skeleton: a spine and head on the x = 0 plane, paired legs and
+    arms along ±x, and a 30-node tail leaving the pelvis on the plane; radius 5 on the
+    body, ``tail_radius`` on the tail. ``one_sided`` drops the right arm and leg."""
+    spine = [(0, y, 0) for y in range(0, 26)]
+    legs = [(x, 0, 0) for x in range(1, 11)] + ([] if one_sided else [(-x, 0, 0) for x in range(1, 11)])
+    arms = [(x, 20, 0) for x in range(1, 16)] + ([] if one_sided else [(-x, 20, 0) for x in range(1, 16)])
+    tail = [(0, 0, -z) for z in range(1, 31)]
+    positions = np.array(spine + legs + arms + tail, float)
+    index = {tuple(p): k for k, p in enumerate(positions.astype(int).tolist())}
+    edges = [(index[tuple(a)], index[tuple(b)]) for a in index for b in index
+             if index[tuple(a)] < index[tuple(b)] and np.abs(np.subtract(a, b)).sum() == 1]
+    radius = np.where(positions[:, 2] < 0, tail_radius, 5.0)
+    return positions, np.array(edges), radius
+
+
+def test_truncate_midline_branches_shortens_tails_not_limbs():
+    from animacy.rigging.skeleton_extraction import truncate_midline_branches
+
+    positions, edges, radius = _symmetric_creature(tail_radius=1.0)
+    keep = truncate_midline_branches(positions, edges, radius, np.zeros(3), max_length=10, thin_fraction=0.4)
+    tail = positions[:, 2] < 0
+    # The tail loses everything beyond 10 along it; the spine, legs, arms and head stay.
+    np.testing.assert_array_equal(keep, ~tail | (positions[:, 2] >= -10))
+    # A thick unpaired part (a fish's body, a head) is kept whole, and so is every branch
+    # of a skeleton that is not mirror-symmetric (here: the right limbs missing).
+    thick = _symmetric_creature(tail_radius=4.0)
+    assert truncate_midline_branches(*thick, np.zeros(3), max_length=10, thin_fraction=0.4).all()
+    one_sided = _symmetric_creature(tail_radius=1.0, one_sided=True)
+    assert truncate_midline_branches(*one_sided, np.zeros(3), max_length=10, thin_fraction=0.4).all()
+
+
+def test_unpaired_tail_is_rigged_near_the_body_only(data_dir):
+    from animacy.io.mesh import load_mesh
+    from animacy.io.rignet import read_rig_txt
+
+    # 3318 is a quadruped whose artist rigged only the first 40 % of its long tail (the
+    # ground truth ends 0.35 of the bounding box from the tail's end of the box, along z).
+    vertices, faces = load_mesh(data_dir / "rignet" / "3318_ori.obj")
+    gt, _ = read_rig_txt(data_dir / "rignet" / "3318_ori_rig.txt")
+    low, size = vertices.min(axis=0), np.ptp(vertices, axis=0).max()
+    default = extract_skeleton(vertices, faces)
+    whole_tail = extract_skeleton(vertices, faces, midline_length=0)
+    _check_valid(default, vertices, faces)
+    assert (gt.rest_positions[:, 2].min() - low[2]) / size > 0.3
+    assert (default.rest_positions[:, 2].min() - low[2]) / size > 0.3  # measured 0.41
+    assert (whole_tail.rest_positions[:, 2].min() - low[2]) / size < 0.15  # measured 0.03
+    assert (evaluate_skeleton(default, gt, vertices, faces)["cd_j2j"]
+            < evaluate_skeleton(whole_tail, gt, vertices, faces)["cd_j2j"] - 0.5)  # 1.85 vs 3.21
 
 
 def test_prune_spurs_drops_thin_leaf_branches():
