@@ -18,7 +18,14 @@
 * Human3.6M: the 4 frames in ``../shared/data/pose3d/h36m/`` (static-image MediaPipe,
   each frame lifted alone). H36M's 17 joints are compared on the 13 it shares with the
   schema: pelvis (H36M 0, the root, ≈ mid-hips) ↔ pelvis, hips 4/1, knees 5/2,
-  ankles 6/3, shoulders 11/14, elbows 12/15, wrists 13/16 (left/right).
+  ankles 6/3, shoulders 11/14, elbows 12/15, wrists 13/16 (left/right). H36M's hip joints
+  are not MediaPipe's: in these frames its pelvis (their midpoint) sits 0.14-0.17 torso
+  lengths (≈ 6-8 cm) higher in the image than MediaPipe's, and they are 0.24-0.29 m apart against
+  MediaPipe's 0.17-0.22 m, so the pelvis and hips carry a definition offset that no
+  lifting removes; PA-MPJPE is also printed over the 10 joints whose definitions
+  agree (knees, ankles, shoulders, elbows, wrists). H36M's spine, thorax, neck/nose
+  and head top have no schema counterpart (the schema's neck is the shoulders'
+  midpoint, its head the ears' midpoint) and are not compared.
 * Speed: lifting time per frame (wall and process CPU time) over all synthetic clips.
 
 MediaPipe results are cached in ``bench/out/pose3d_cache/`` (``--fresh`` recomputes).
@@ -181,6 +188,9 @@ def synthetic(fresh: bool) -> tuple[float, float, int]:
 H36M_TO_SCHEMA = {0: "pelvis", 4: "left_hip", 5: "left_knee", 6: "left_ankle", 1: "right_hip", 2: "right_knee",
                   3: "right_ankle", 11: "left_shoulder", 12: "left_elbow", 13: "left_wrist", 14: "right_shoulder",
                   15: "right_elbow", 16: "right_wrist"}
+#: Positions (in ``H36M_TO_SCHEMA`` order) of the joints whose H36M and MediaPipe definitions agree.
+SAME_DEFINITION = [k for k, name in enumerate(H36M_TO_SCHEMA.values())
+                   if name != "pelvis" and not name.endswith("_hip")]
 
 
 def h36m() -> None:
@@ -191,27 +201,28 @@ def h36m() -> None:
     h_idx = list(H36M_TO_SCHEMA)
     s_idx = [J[n] for n in H36M_TO_SCHEMA.values()]
     print("\n## Human3.6M frames (13 shared joints, pelvis-aligned)\n")
-    print("| frame | method | MPJPE mm | PA-MPJPE mm | focal px |")
-    print("|---|---|---:|---:|---:|")
+    print("| frame | method | MPJPE mm | PA-MPJPE mm | PA-MPJPE 10 joints mm | focal px |")
+    print("|---|---|---:|---:|---:|---:|")
     res: dict[str, list] = {"mediapipe": [], "animacy": []}
     for k, rel in enumerate(npz["imgname"]):
         image = np.array(Image.open(folder / Path(str(rel)).name).convert("RGB"))
         track = _mediapipe_track(image[None], 50.0, static=True)
         truth = npz["S"][k, h_idx, :3][None]
         if not track.detected[0]:
-            print(f"| {Path(str(rel)).stem} | mediapipe | not detected | | |")
+            print(f"| {Path(str(rel)).stem} | mediapipe | not detected | | | |")
             continue
         lifted, _ = lift_track(track)
         for method, pred in (("mediapipe", track.detector3d), ("animacy", lifted.joints3d)):
             p = pred[:, s_idx]
-            row = [1000 * mpjpe(p, truth), 1000 * pa_mpjpe(p, truth)]
+            row = [1000 * mpjpe(p, truth), 1000 * pa_mpjpe(p, truth),
+                   1000 * pa_mpjpe(p[:, SAME_DEFINITION], truth[:, SAME_DEFINITION])]
             res[method].append(row)
             focal = f"{lifted.meta['camera']['fx']:.0f}" if method == "animacy" else ""
-            print(f"| {Path(str(rel)).stem} | {method} | {row[0]:.1f} | {row[1]:.1f} | {focal} |")
+            print(f"| {Path(str(rel)).stem} | {method} | {row[0]:.1f} | {row[1]:.1f} | {row[2]:.1f} | {focal} |")
     for method, r in res.items():
         if r:
             m = np.mean(r, axis=0)
-            print(f"| **mean** | {method} | {m[0]:.1f} | {m[1]:.1f} | |")
+            print(f"| **mean** | {method} | {m[0]:.1f} | {m[1]:.1f} | {m[2]:.1f} | |")
 
 
 def main() -> None:

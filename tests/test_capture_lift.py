@@ -11,7 +11,7 @@ from animacy.capture.rotations_from_joints import (
     bone_lengths_from_positions, human_skeleton, motion_from_positions, stature_of,
 )
 from animacy.errors import InputError
-from animacy.eval.pose import bone_length_cv, foot_skate, pa_mpjpe
+from animacy.eval.pose import bone_length_cv, foot_skate, mpjpe, pa_mpjpe
 from animacy.io.bvh import read_bvh, write_bvh
 from animacy.motion import Motion
 from animacy.posetrack import PoseTrack
@@ -38,11 +38,24 @@ def camera_view(world: np.ndarray, yaw_deg: float, distance: float = 4.5) -> np.
     return ((world - centre) @ rot.T) * [1, -1, -1] + [0, 0.1, distance]
 
 
+def ray_frame(cam: np.ndarray) -> np.ndarray:
+    """Pelvis-relative joints ``(F, 19, 3)`` in the frame of the viewing ray through the
+    pelvis (its depth axis along the ray), as MediaPipe's world landmarks come: the
+    landmark model sees a crop centred on the person."""
+    from scipy.spatial.transform import Rotation
+
+    ray = cam[:, J["pelvis"]] / np.linalg.norm(cam[:, J["pelvis"]], axis=-1, keepdims=True)
+    relative = cam - cam[:, [J["pelvis"]]]
+    return np.stack([Rotation.align_vectors([[0.0, 0.0, 1.0]], [r])[0].apply(p) for r, p in zip(ray, relative)])
+
+
 def projected_track(cam: np.ndarray, focal: float, fps: float, size=(640, 480), prior_noise: float = 0.0,
                     seed: int = 0) -> PoseTrack:
+    """The exact projections of camera-space joints ``cam``, with a detector3d prior in
+    the viewing ray's frame plus ``prior_noise`` metres of Gaussian noise."""
     uv = focal * cam[..., :2] / cam[..., 2:] + np.array(size) / 2
     rng = np.random.default_rng(seed)
-    prior = cam - cam[:, [J["pelvis"]]] + rng.normal(scale=prior_noise, size=cam.shape)
+    prior = ray_frame(cam) + rng.normal(scale=prior_noise, size=cam.shape)
     frames = len(cam)
     return PoseTrack(fps=fps, width=size[0], height=size[1], joints=list(human.JOINTS), times=np.arange(frames) / fps,
                      detected=np.ones(frames, bool), keypoints2d=np.concatenate([uv, np.ones((frames, 19, 1))], -1),
@@ -164,6 +177,43 @@ def test_lifted_motion_round_trips_through_bvh(lifted_walk, tmp_path):
     keep = [back.skeleton.names.index(n) for n in human.JOINTS]
     np.testing.assert_allclose(back.world_positions()[:, keep], motion.world_positions(), atol=1e-6)
     assert back.num_frames == motion.num_frames and back.fps == pytest.approx(motion.fps)
+
+
+def test_a_prior_in_the_viewing_rays_frame_is_turned_to_the_camera():
+    """MediaPipe's world landmarks come from a crop centred on the person: their depth
+    axis is the ray through the person. Lifting turns them back, so a person seen 15°
+    off-axis is recovered as well as one straight ahead."""
+    world = walk_positions(1.0)
+    cam = camera_view(world, yaw_deg=60.0) + [1.2, 0.0, 0.0]  # atan(1.2 / 4.5) = 15° to the right
+    track = projected_track(cam, focal=600.0, fps=30.0)
+    track.meta["camera"] = {"fx": 600.0, "cx": 320.0, "cy": 240.0}
+    height = stature_of(bone_lengths_from_positions(cam))
+    out, _ = lift_track(track, height=height)
+    assert mpjpe(out.joints3d, cam) < 0.02  # root-aligned, so the orientation counts
+    assert mpjpe(track.detector3d, cam) > 0.04  # the prior as given is 15° off
+
+
+def test_toes_point_ahead_of_the_ankles_despite_a_flipped_prior():
+    world = walk_positions(1.0)
+    cam = camera_view(world, yaw_deg=0.0)  # facing the camera: foot direction is mostly depth
+    track = projected_track(cam, focal=600.0, fps=30.0)
+    prior = track.detector3d
+    for side in ("left", "right"):  # toes behind the ankles in depth, as MediaPipe sometimes has them
+        foot = prior[:, J[f"{side}_foot"]] - prior[:, J[f"{side}_ankle"]]
+        prior[:, J[f"{side}_foot"]] = prior[:, J[f"{side}_ankle"]] + foot * [1.0, 1.0, -1.0]
+
+    def toes_ahead(joints):  # of the shin: the foot has a positive component along hip line × shin
+        lateral = joints[:, J["left_hip"]] - joints[:, J["right_hip"]]
+        ahead = []
+        for s in ("left", "right"):
+            forward = np.cross(lateral, joints[:, J[f"{s}_knee"]] - joints[:, J[f"{s}_ankle"]])
+            ahead.append(np.sum((joints[:, J[f"{s}_foot"]] - joints[:, J[f"{s}_ankle"]]) * forward, -1) > 0)
+        return np.stack(ahead)
+
+    assert toes_ahead(cam).all()
+    assert toes_ahead(prior).mean() < 0.3  # the prior has them behind in most frames
+    out, _ = lift_track(track, height=stature_of(bone_lengths_from_positions(cam)))
+    assert toes_ahead(out.joints3d).all()
 
 
 def test_lifting_without_detector3d_still_gives_a_rigid_motion():

@@ -20,11 +20,14 @@ lengths). Residuals, each divided by its standard deviation (the ``sigma_*`` fie
 * the hip and shoulder lines perpendicular to the spine (the rigid T-pose skeleton the
   motion is expressed on cannot represent anything else);
 * joint limits: knees bend backwards only, elbows do not bend the wrong way, elbows,
-  wrists and knees stay out of the torso (a capsule around pelvis → neck);
+  wrists and knees stay out of the torso (a capsule around pelvis → neck), toes point
+  ahead of the shin (the ankle hinge);
 * temporal smoothness: the acceleration ``X[t-1] - 2 X[t] + X[t+1]`` of the
-  pelvis-relative joints and, separately, of the pelvis;
+  pelvis-relative joints and, separately, of the pelvis, Huber-like per joint;
 * MediaPipe's world landmarks (``track.detector3d``) as the initialisation (rescaled to
   the person's height) and a weak prior: each bone along MediaPipe's direction for it.
+  MediaPipe predicts them in a crop centred on the person, so they are first turned
+  from the frame of the viewing ray through the pelvis to the camera's axes.
 
 It runs in two passes: a *calibration* pass over up to ``calibration_frames`` frames
 spread over the clip (focal length, bone lengths and those frames' poses, no smoothness)
@@ -51,7 +54,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from animacy import human
+from animacy import human, rotations
 from animacy.capture import ground
 from animacy.capture.rotations_from_joints import (
     BONE_NAMES, bone_lengths_from_positions, bone_pairs, human_skeleton, motion_from_positions, stature_of,
@@ -109,9 +112,22 @@ class LiftParams:
         triple product for the hinges).
     torso_radius : float, default 0.08
         Radius (metres, for a 1.70 m person) of the capsule limbs must stay out of.
+    foot_forward : float, default 0.5
+        Smallest cosine between a foot (ankle → toe tip) and the leg's forward
+        direction (hip line × shin) before a penalty: the ankle hinge keeps the toes
+        ahead of the shin (the cosine is ≥ 0.64 in 99 % of the bench's mocap frames;
+        MediaPipe's world landmarks put it below 0.3 in 9.5 %).
     sigma_accel : float, default 10.0
         Acceleration prior of the pelvis-relative joints, m/s² (converted to m/frame²
         with the track's fps).
+    robust_accel : float, default 2.0
+        A joint's acceleration beyond this many ``sigma_accel`` is penalised linearly,
+        not quadratically (Huber-like), so jitter is smoothed away while the large,
+        brief accelerations of foot strikes, jumps and arm swings survive; ``inf``
+        makes the smoothness purely quadratic (bench clips: acceleration error 5.14 →
+        5.07 mm/frame², PA-MPJPE 59.8 → 59.5 mm). Stronger smoothing (``sigma_accel``
+        3, ``robust_accel`` 0.5) reaches ≈ 4.9 mm/frame² but moves the reprojection of
+        exact 2D input from 1.5 to 3.3 px (median).
     sigma_root_accel : float, default 2.0
         Acceleration prior of the pelvis (the body's trajectory), m/s².
     sigma_prior : float, default 0.05
@@ -134,6 +150,11 @@ class LiftParams:
         Frames used to estimate the focal length and bone lengths.
     max_nfev : int, default 30
         Iteration cap of each least-squares solve.
+    tolerance : float, default 0.01
+        A tracking-window solve stops when an accepted step lowers its cost by less
+        than this fraction (bench clips: 0.001 gives the same MPJPE / PA-MPJPE /
+        acceleration error within 0.05 mm and 0.03 mm/frame² for 1.5× the time). The
+        calibration pass, whose focal length converges slowly, always uses 0.001.
     foot_lock_time : float, default 3.0
         Recovery time (s) of foot locking (:func:`animacy.capture.ground.lock_feet`).
     """
@@ -144,7 +165,9 @@ class LiftParams:
     sigma_perpendicular: float = 0.05
     sigma_limit: float = 0.02
     torso_radius: float = 0.08
+    foot_forward: float = 0.5
     sigma_accel: float = 10.0
+    robust_accel: float = 2.0
     sigma_root_accel: float = 2.0
     sigma_prior: float = 0.05
     prior_image_factor: float = 3.0
@@ -154,6 +177,7 @@ class LiftParams:
     overlap: int = 16
     calibration_frames: int = 40
     max_nfev: int = 30
+    tolerance: float = 0.01
     foot_lock_time: float = 3.0
 
 
@@ -204,6 +228,8 @@ class _Problem:
         self.capsule_points = [j[f"{s}_{p}"] for s in ("left", "right") for p in ("elbow", "wrist", "knee")]
         for q in self.capsule_points:
             dep.append([q, j["pelvis"], j["neck"]])
+        for side in ("left", "right"):
+            dep.append([j[f"{side}_knee"], j[f"{side}_ankle"], j[f"{side}_foot"], j["left_hip"], j["right_hip"]])
         self.prior_links = np.array([(p, c) for c, p in enumerate(human.PARENTS) if p >= 0])
         if self.prior is not None:
             for p_, c_ in self.prior_links:
@@ -350,6 +376,29 @@ class _Problem:
                 dx[:, row, _J["pelvis"]] += (1 - s)[:, None] * un
                 dx[:, row, _J["neck"]] += s[:, None] * un
             row += 1
+        # ankle hinge, toes ahead of the shin: foot · (hip line × shin) ≥ foot_forward · |foot| |hip line| |shin|
+        # (the leg's own forward direction: its rows couple leg joints only, which keeps the
+        # normal matrix as sparse as the knee hinge leaves it)
+        for side in ("left", "right"):
+            ik, ia, it = (_J[f"{side}_{n}"] for n in ("knee", "ankle", "foot"))
+            foot = x[:, it] - x[:, ia]
+            shin = x[:, ik] - x[:, ia]
+            denom = lb["foot"] * lb["hip_width"] * lb["shin"]
+            forward = np.cross(lateral, shin)
+            excess = self.p.foot_forward - np.sum(foot * forward, -1) / denom
+            active = excess > 0
+            res[:, row] = np.where(active, excess, 0.0) / self.p.sigma_limit
+            if want_jac:
+                coef = (-1.0 * active / (denom * self.p.sigma_limit))[:, None]
+                g_foot = forward * coef
+                g_lat = np.cross(shin, foot) * coef
+                g_shin = np.cross(foot, lateral) * coef
+                dx[:, row, it] += g_foot
+                dx[:, row, ik] += g_shin
+                dx[:, row, ia] -= g_foot + g_shin
+                dx[:, row, _J["left_hip"]] += g_lat
+                dx[:, row, _J["right_hip"]] -= g_lat
+            row += 1
         # weak prior: each bone along MediaPipe's direction for it
         if self.prior is not None:
             parent, child = self.prior_links[:, 0], self.prior_links[:, 1]
@@ -374,11 +423,20 @@ class _Problem:
             (stature_of(lengths) - self.height) / 0.001,
         ])
 
+    def _accel_weight(self, acc: np.ndarray) -> np.ndarray:
+        """Huber-like weights ``(n_acc,)`` of the acceleration rows ``acc`` (in sigmas),
+        one per joint: its three components share the weight of their norm."""
+        if not np.isfinite(self.p.robust_accel):
+            return np.ones_like(acc)
+        norm = np.repeat(np.linalg.norm(acc.reshape(-1, 3), axis=1), 3)
+        return np.sqrt(self.p.robust_accel / np.maximum(norm, self.p.robust_accel))
+
     def residuals(self, z: np.ndarray) -> np.ndarray:
         res, _, _, _, focal, lengths = self._frame_terms(z, False)
         parts = [res.ravel()]
         if self.acc_rows:
-            parts.append(self.acc_matrix @ z)
+            acc = self.acc_matrix @ z
+            parts.append(acc * self._accel_weight(acc))
         parts.append(self._global_terms(focal, lengths))
         return np.concatenate(parts)
 
@@ -400,7 +458,7 @@ class _Problem:
         )
         blocks = [frame_part]
         if self.acc_rows:
-            blocks.append(self.acc_matrix)
+            blocks.append(sp.diags(self._accel_weight(self.acc_matrix @ z)) @ self.acc_matrix)
         if self.free_globals:
             g = np.zeros((2, self.n_vars))
             g[0, 0] = 1.0 / self.p.sigma_log_focal
@@ -411,7 +469,8 @@ class _Problem:
         return sp.vstack(blocks, format="csr")
 
     def solve(self, z0: np.ndarray) -> np.ndarray:
-        return levenberg_marquardt(self.residuals, self.jacobian, z0, self.p.max_nfev)
+        tolerance = 1e-3 if self.free_globals else self.p.tolerance
+        return levenberg_marquardt(self.residuals, self.jacobian, z0, self.p.max_nfev, tolerance)
 
 
 def levenberg_marquardt(fun, jac, z0: np.ndarray, max_iterations: int = 30, tolerance: float = 1e-3) -> np.ndarray:
@@ -544,6 +603,43 @@ def _initial_focal(shape: np.ndarray, obs: np.ndarray, conf: np.ndarray, cx: flo
     return float(sol[0])
 
 
+def _ray_aligned(shape: np.ndarray, obs: np.ndarray, camera: _Camera) -> np.ndarray:
+    """Pelvis-relative shapes ``(F, 19, 3)`` turned from the viewing ray's frame to the camera's.
+
+    MediaPipe predicts its world landmarks in a crop centred on the person, so their
+    depth axis is the ray through the person rather than the optical axis; a person
+    seen 10° off-axis has every bone direction off by 10° in camera coordinates
+    (measured on the bench clips: raw MPJPE 104.3 → 99.8 mm once turned). The ray is
+    that of the pelvis pixel (``obs (F, 19, 2)``, gaps interpolated).
+    """
+    pelvis = _fill_gaps(obs[:, _J["pelvis"]])
+    ray = np.concatenate([(pelvis - [camera.cx, camera.cy]) / camera.focal, np.ones((len(obs), 1))], axis=1)
+    turn = rotations.between(np.array([0.0, 0.0, 1.0]), np.nan_to_num(ray, nan=0.0) + [0.0, 0.0, 1e-9])
+    return rotations.apply(turn[:, None], shape)
+
+
+def _toes_forward(shape: np.ndarray) -> np.ndarray:
+    """Shapes ``(F, 19, 3)`` (camera axes) with each foot whose toes point behind the
+    shin (``foot · (hip line × shin) < 0``, an ankle bent past its limit) given the
+    mirrored depth offset from its ankle when that puts the toes ahead.
+
+    MediaPipe's world landmarks put the toes behind the shin in 5.7 % of the bench's
+    frames; the image-plane offset, which the 2D keypoints confirm, is kept. Starting
+    from this prior the ankle-hinge residuals are active less often, so the solver
+    spends fewer iterations on them (bench: about 10 % less lifting time).
+    """
+    out = shape.copy()
+    lateral = shape[:, _J["left_hip"]] - shape[:, _J["right_hip"]]
+    for side in ("left", "right"):
+        ik, ia, it = (_J[f"{side}_{n}"] for n in ("knee", "ankle", "foot"))
+        forward = np.cross(lateral, shape[:, ik] - shape[:, ia])
+        foot = shape[:, it] - shape[:, ia]
+        mirrored = foot * [1.0, 1.0, -1.0]
+        flip = (np.sum(foot * forward, -1) < 0) & (np.sum(mirrored * forward, -1) > 0)
+        out[flip, it] = shape[flip, ia] + mirrored[flip]
+    return out
+
+
 def _person_height_px(kp: np.ndarray) -> float:
     span = np.nanmax(kp[..., 1], axis=1) - np.nanmin(kp[..., 1], axis=1)
     span = span[np.isfinite(span)]
@@ -551,7 +647,8 @@ def _person_height_px(kp: np.ndarray) -> float:
 
 
 # ---------------------------------------------------------------------- driver
-def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = LiftParams()) -> dict:
+def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = LiftParams(),
+                calibration: tuple[float, np.ndarray] | None = None) -> dict:
     """Solve for focal length, bone lengths and camera-space joints.
 
     Parameters
@@ -561,6 +658,10 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     height : float, default 1.70
         The person's height in metres (sets the scale, hence the depth).
     params : LiftParams
+    calibration : (focal px, lengths (9,)), optional
+        Keep this focal length and these bone lengths instead of estimating them (no
+        calibration pass): a later section of a long clip lifted in bounded windows
+        (:mod:`animacy.capture.lift_stream`).
 
     Returns
     -------
@@ -582,7 +683,7 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     cam_meta = track.meta.get("camera", {}) if isinstance(track.meta.get("camera"), dict) else {}
     cx = float(cam_meta.get("cx", track.width / 2))
     cy = float(cam_meta.get("cy", track.height / 2))
-    known_focal = cam_meta.get("fx")
+    known_focal = cam_meta.get("fx") if calibration is None else calibration[0]
     if track.detector3d is not None and np.isfinite(track.detector3d).all(-1).any():
         shape = _fill_gaps(track.detector3d - track.detector3d[:, [_J["pelvis"]]])
         has_prior = True
@@ -591,7 +692,7 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
         has_prior = False
     # scale the detector's shape to a person of ``height``
     lengths = bone_lengths_from_positions(shape[good])
-    lengths = lengths * height / stature_of(lengths)
+    lengths = lengths * height / stature_of(lengths) if calibration is None else np.asarray(calibration[1], float)
     shape = shape * (height / stature_of(bone_lengths_from_positions(shape[good])))
     long_side = float(max(track.width, track.height))
     sigma_px = params.sigma_px * _person_height_px(kp)
@@ -607,6 +708,9 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
         if not np.isfinite(focal) or not (0.3 * long_side < focal < 5 * long_side):
             focal = params.focal_prior * long_side
     camera = _Camera(focal, cx, cy)
+    detector_shape = shape
+    if has_prior:
+        shape = _toes_forward(_ray_aligned(detector_shape, obs, camera))
     trans = _fill_gaps(_translations(shape, obs, conf, camera))
     init = shape + trans[:, None]
     prob = _Problem(obs[calib], conf[calib], shape[calib] if has_prior else None, camera, lengths, sigma_px,
@@ -616,10 +720,11 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     if known_focal is not None:
         prob.p = replace(params, sigma_log_focal=1e-4)
         prob.log_focal_prior = np.log(focal)
-    z = prob.solve(z0)
+    z = prob.solve(z0) if calibration is None else z0
     focal, lengths = float(np.exp(z[0])), z[1:1 + len(BONE_NAMES)].copy()
     camera = _Camera(focal, cx, cy)
-    if has_prior:  # rescale the prior to the estimated bones
+    if has_prior:  # rescale the prior to the estimated bones, turn it with the estimated focal length
+        shape = _toes_forward(_ray_aligned(detector_shape, obs, camera))
         shape = shape * (stature_of(lengths) / stature_of(bone_lengths_from_positions(shape[good])))
 
     # ---- tracking pass: overlapping windows, focal and bones fixed
