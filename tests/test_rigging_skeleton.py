@@ -290,6 +290,27 @@ def _symmetric_creature(tail_radius: float, one_sided: bool = False):
     return positions, np.array(edges), radius
 
 
+def test_trunk_chains_get_denser_joints_than_limbs():
+    from animacy.rigging.skeleton_extraction import simplify_curve_skeleton
+
+    # Voxels of 0.015: the spine between the hip (y = 0) and shoulder (y = 20) junctions
+    # is 0.3 long, a leg 0.15 (10 voxels).
+    positions, edges, radius = _symmetric_creature(tail_radius=5.0)
+    pitch = 0.015
+
+    def interior_joints(**params):
+        joints, _ = simplify_curve_skeleton(positions, edges, radius, pitch, tip_retraction=0.0, **params)
+        on_spine = (joints[:, 0] == 0) & (joints[:, 2] == 0) & (joints[:, 1] > 0) & (joints[:, 1] < 20)
+        on_leg = (joints[:, 1] == 0) & (joints[:, 2] == 0) & (joints[:, 0] > 0) & (joints[:, 0] < 10)
+        return int(on_spine.sum()), int(on_leg.sum())
+
+    # Trunk: round(0.3 / 0.06) − 1 = 4 interior joints; leg: round(0.15 / 0.09) − 1 = 1.
+    assert interior_joints() == (4, 1)
+    # With the limbs' bone length the spine gets round(0.3 / 0.09) − 1 = 2.
+    assert interior_joints(trunk_bone_length=0.09) == (2, 1)
+    assert interior_joints(trunk_max_interior=1) == (1, 1)
+
+
 def test_truncate_midline_branches_shortens_tails_not_limbs():
     from animacy.rigging.skeleton_extraction import truncate_midline_branches
 

@@ -19,8 +19,10 @@ Two methods share the mesh clean-up, the paper's node-merging cost and the final
        rig paired limbs to their ends but such appendages only near the body;
     3. every chain between tips and junctions (:func:`graph_chains`) gets a budget of
        interior joints from its length (``round(L / bone_length) − 1``, at most
-       ``max_interior``: an arm or leg gets elbow/knee-level joints, a short neck or
-       spine piece none or one), placed by dynamic programming
+       ``max_interior``: an arm or leg gets elbow/knee-level joints); a trunk chain
+       (between two junctions: spine, neck) uses the shorter ``trunk_bone_length``, up
+       to ``trunk_max_interior``, as animators space spine joints closer than limb
+       joints; joints are placed by dynamic programming
        (:func:`place_chain_joints`: close to even spacing, pulled towards bends);
        bones shorter than ``min_bone_length`` (junction clusters) are folded, cheapest
        first by the paper's merge cost (:func:`merge_cost`), and end joints are pulled
@@ -739,6 +741,8 @@ def simplify_curve_skeleton(
     pitch: float,
     bone_length: float = 0.09,
     max_interior: int = 3,
+    trunk_bone_length: float = 0.06,
+    trunk_max_interior: int = 4,
     spacing_weight: float = 3.0,
     min_bone_length: float = 0.04,
     tip_retraction: float = 1.0,
@@ -750,7 +754,8 @@ def simplify_curve_skeleton(
 
     Every chain between two key nodes (tips, junctions) gets a budget of
     ``round(L / bone_length) − 1`` interior joints (L its length), at most
-    ``max_interior``, placed by :func:`place_chain_joints`; then bones shorter than
+    ``max_interior`` (``trunk_bone_length`` and ``trunk_max_interior`` for a chain
+    between two junctions), placed by :func:`place_chain_joints`; then bones shorter than
     ``min_bone_length`` (junction clusters) are folded, cheapest first by the paper's
     merge cost, and end joints are pulled back about one limb radius from the tip.
 
@@ -764,7 +769,11 @@ def simplify_curve_skeleton(
     for chain in chains:
         points = positions[chain]
         length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) * pitch
-        count = int(np.clip(round(length / bone_length) - 1, 0, max_interior))
+        # Artists space spine and neck joints (chains between two junctions) closer than
+        # limb joints: the benchmark's trunk chains matched a shorter bone better.
+        trunk = degree[chain[0]] >= 3 and degree[chain[-1]] >= 3
+        step, cap = (trunk_bone_length, trunk_max_interior) if trunk else (bone_length, max_interior)
+        count = int(np.clip(round(length / step) - 1, 0, cap))
         nodes = [chain[0]] + [chain[k] for k in place_chain_joints(points, count, spacing_weight)] + [chain[-1]]
         joints.update(nodes)
         bones += list(zip(nodes, nodes[1:]))
@@ -1002,7 +1011,8 @@ def extract_skeleton(
         the thickest part's radius are pruned; 0 turns it off), ``smoothing``
         (8 iterations), ``midline_length`` (0.2; 0 keeps unpaired branches whole),
         ``midline_thin`` (0.4 of the thickest radius), ``bone_length`` (0.09),
-        ``max_interior`` (3 joints a chain), ``spacing_weight`` (3),
+        ``max_interior`` (3 joints a chain), ``trunk_bone_length`` (0.06) and
+        ``trunk_max_interior`` (4) for chains between two junctions, ``spacing_weight`` (3),
         ``min_bone_length`` (0.04), ``tip_retraction`` (1.0 × limb radius),
         ``min_part_fraction`` (0.01 of the largest part's voxels).
         Paper: ``n_regions`` (40), ``contact_distance`` (0.01). The defaults were tuned
