@@ -1,7 +1,8 @@
 """PoseTrack: per-frame 2D keypoints (and optionally 3D joints) of one person in a video."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Sequence
 
 import numpy as np
 
@@ -34,8 +35,9 @@ class PoseTrack:
         Frames whose keypoints were filled in across a short gap.
     detector3d : (F, J, 3) float, optional
         The detector's own 3D estimate (MediaPipe world landmarks mapped to ``joints``:
-        metres, pelvis-centred, camera-aligned axes x right, y down, z forward), NaN
-        where undetected; the lifting stage's initialisation and weak prior.
+        metres, pelvis-centred, x right, y down, z forward along the ray through the
+        person's crop rather than the optical axis: the lifting stage turns them to the
+        camera axes), NaN where undetected; the lifting stage's initialisation and weak prior.
     meta : dict
         Free-form extras written to JSON (camera intrinsics, source file, …).
     """
@@ -90,6 +92,27 @@ class PoseTrack:
             return self.joints.index(name)
         except ValueError:
             raise InputError("pose track", f"has no joint named {name!r}") from None
+
+    def section(self, start: int, stop: int) -> "PoseTrack":
+        """Frames ``start:stop`` as a new track (copies; same header and meta)."""
+        def part(arr):
+            return None if arr is None else arr[start:stop].copy()
+        return replace(self, times=part(self.times), detected=part(self.detected), keypoints2d=part(self.keypoints2d),
+                       joints3d=part(self.joints3d), interpolated=part(self.interpolated),
+                       detector3d=part(self.detector3d), meta=dict(self.meta))
+
+    @classmethod
+    def concatenate(cls, tracks: "Sequence[PoseTrack]") -> "PoseTrack":
+        """Consecutive sections of one clip as one track (header and meta of the first;
+        ``joints3d`` / ``detector3d`` kept only when every section has them)."""
+        first = tracks[0]
+
+        def joined(name):
+            parts = [getattr(t, name) for t in tracks]
+            return None if any(p is None for p in parts) else np.concatenate(parts)
+        return replace(first, times=joined("times"), detected=joined("detected"), keypoints2d=joined("keypoints2d"),
+                       joints3d=joined("joints3d"), interpolated=joined("interpolated"),
+                       detector3d=joined("detector3d"), meta=dict(first.meta))
 
     @classmethod
     def empty(cls, fps: float, width: int, height: int, frames: int, joints: list[str] | None = None) -> "PoseTrack":

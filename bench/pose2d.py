@@ -5,7 +5,9 @@
 * Synthetic truth (:func:`animacy.synth.clip.render_clip` of the procedural motions walk,
   wave, crouch and turn, each from the front, the side and the back): mean 2D error (px),
   error on joints the truth marks occluded, PCK@0.05 of the person's box height per
-  joint group, left/right swap rate, 2D acceleration error (px/frame²).
+  joint group, left/right swap rate, 2D acceleration error (px/frame²). Also the demo's
+  performer (:func:`animacy.pipeline.demo_video`: a 10 s walk on a circle seen from the
+  front, the side and the back in turn, ~120 px tall), view ``circle``.
 * Real videos in ``../shared/data/video/`` (no truth): detection rate, swap events found
   by the symmetric-consistency check, jitter (mean 2D acceleration, px/frame²), and an
   overlay video per clip in ``bench/out/<clip>_overlay.mp4`` (animacy thick, MediaPipe
@@ -134,13 +136,18 @@ def synthetic_clips(seconds: float = 3.0) -> list[tuple[str, str, Path]]:
                 motion = generate_motion(kind, seconds=seconds, fps=30.0, seed=m)
                 render_clip(motion, folder, seed=m, camera=CameraSpec(azimuth=azimuth, elevation=5.0), fps=30.0)
             clips.append((f"{kind}_{view}", view, folder))
+    folder = OUT / "pose2d_synth" / "walk_circle"
+    if not (folder / "truth.json").exists():  # the same clip as animacy.pipeline.demo_video
+        motion = generate_motion("walk", 10.0, 30.0, 0, turn_rate=0.6)
+        render_clip(motion, folder, seed=0, camera=CameraSpec(azimuth=30.0, elevation=10.0, fov=45.0), fps=30.0, msaa=2)
+    clips.append(("walk_circle", "circle", folder))
     return clips
 
 
 def synthetic() -> None:
     from animacy.io.posetrack_json import read_posetrack
 
-    print("\n## Synthetic truth (640×480, 30 fps, 3 s per clip)\n")
+    print("\n## Synthetic truth (640×480, 30 fps, 3 s per clip; walk_circle 10 s)\n")
     print("| clip | tracker | detected | mean err px | err occluded px | PCK@0.05 torso | arms | legs | swap rate | acc err px/f² |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     summary: dict = {}
@@ -164,7 +171,7 @@ def synthetic() -> None:
     print("\n### Mean per view\n")
     print("| view | tracker | mean err px | err occluded px | PCK torso | arms | legs | swap rate | acc err px/f² |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
-    for view in VIEWS:
+    for view in [*VIEWS, "circle"]:
         for tracker in TRACKERS:
             m = np.nanmean(np.array(summary[(view, tracker)]), axis=0)
             print(f"| {view} | {tracker} | {m[1]:.1f} | {m[2]:.1f} | {m[3]:.3f} | {m[4]:.3f} | {m[5]:.3f} | "

@@ -220,3 +220,65 @@ def test_noise_frames_are_undetected(detector):
     results = list(track_frames(frames, detector=detector))
     assert [r.detected for r in results] == [False, False, False]
     assert all(r.keypoints2d is None for r in results)
+
+
+def _results(detected, fps=20.0, seed=0):
+    from animacy.capture.tracking import FrameResult
+
+    rng = np.random.default_rng(seed)
+    j = len(human.JOINTS)
+    return [FrameResult(i, i / fps, bool(d), rng.normal(size=(j, 3)) if d else None,
+                        rng.normal(size=(j, 3)) if d else None) for i, d in enumerate(detected)]
+
+
+def test_track_stream_sections_join_to_the_whole_track():
+    from animacy.capture.tracking import TrackStream, track_from_results
+
+    detected = np.ones(90, bool)
+    detected[:3] = False  # first frames: left empty
+    detected[10:14] = False  # 0.2 s: filled
+    detected[20:40] = False  # 1.0 s: left empty
+    detected[85:] = False  # last frames: left empty
+    results = _results(detected)
+    whole = track_from_results(results, 20.0, 64, 48)
+    assert whole.interpolated.sum() == 4 and len(whole.meta["warnings"]) == 3
+    for size in (1, 7, 256):
+        stream = TrackStream(results, 20.0, 64, 48, section_frames=size)
+        sections = list(stream)
+        assert [s.num_frames for s in sections[:-1]] == [size] * (len(sections) - 1)
+        joined = PoseTrack.concatenate(sections)
+        for name in ("times", "detected", "interpolated", "keypoints2d", "detector3d"):
+            np.testing.assert_array_equal(getattr(joined, name), getattr(whole, name))
+        assert stream.warnings == whole.meta["warnings"]
+        assert (stream.frames, stream.detected) == (90, int(detected.sum()))
+
+
+def test_gap_filler_holds_frames_no_longer_than_the_longest_gap():
+    from animacy.capture.tracking import GapFiller
+
+    fps, max_gap = 20.0, 0.5
+    filler = GapFiller(max_gap)
+    kp = np.zeros((len(human.JOINTS), 3))
+    empty = np.full_like(kp, np.nan)
+    out = []
+    held_most = 0
+    for i in range(200):
+        detected = i % 100 == 0  # one detection, then 99 frames (5 s) without
+        out += filler.push(i / fps, detected, kp if detected else empty)
+        held_most = max(held_most, i + 1 - len(out))
+    out += filler.flush()
+    assert len(out) == 200 and held_most == int(max_gap * fps) + 1
+    assert [f[0] for f in out] == [i / fps for i in range(200)]
+    assert len(filler.warnings) == 2  # the long gap, and the last frames
+
+
+def test_detector_tiles_cover_the_frame_half_a_tile_apart():
+    from animacy.capture.detector import _tile_starts
+
+    assert _tile_starts(640, 320) == [0, 160, 320]
+    assert _tile_starts(360, 320) == [0, 40]
+    assert _tile_starts(240, 320) == [0]
+    for length, side in ((3840, 1920), (1000, 333), (641, 320)):
+        starts = _tile_starts(length, side)
+        assert starts[0] == 0 and starts[-1] == length - side
+        assert max(np.diff(starts)) <= side / 2 + 0.5

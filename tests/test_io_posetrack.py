@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from animacy import human
-from animacy.io.posetrack_json import posetrack_to_dict, read_posetrack, write_posetrack
+from animacy.io.posetrack_json import posetrack_to_dict, read_posetrack, write_posetrack, write_posetrack_sections
 from animacy.posetrack import PoseTrack
 
 from conftest import assert_refused
@@ -52,3 +52,28 @@ def test_bad_tracking_files(tmp_path, text, problem):
     path = tmp_path / "bad.json"
     path.write_text(text)
     assert_refused(read_posetrack, path, problem)
+
+
+def test_sections_write_the_same_file_as_the_whole_track(tmp_path):
+    track = sample_track()
+    del track.meta["frame_extras"]  # per-frame extras belong to a whole track
+    whole, parts = tmp_path / "whole.json", tmp_path / "parts.json"
+    write_posetrack(track, whole)
+    write_posetrack_sections([track.section(0, 2), track.section(2, 3), track.section(3, 5)], parts,
+                             meta=lambda: dict(track.meta))
+    assert parts.read_text() == whole.read_text()
+
+
+def test_a_failing_stream_leaves_no_file_and_keeps_the_previous_one(tmp_path):
+    track = sample_track()
+    path = tmp_path / "t.json"
+    path.write_text("previous")
+
+    def sections():
+        yield track.section(0, 2)
+        raise RuntimeError("decoder died")
+
+    with pytest.raises(RuntimeError):
+        write_posetrack_sections(sections(), path)
+    assert path.read_text() == "previous"
+    assert list(tmp_path.iterdir()) == [path]

@@ -47,7 +47,6 @@ class Case:
     names: str | None = None  # what the error line must name (default: the input's file name)
     after_work: bool = False  # the error comes after processing: earlier warning/progress lines allowed
     slow: bool = False
-    xfail: str | None = None
 
     @property
     def id(self) -> str:
@@ -180,8 +179,6 @@ ANIMATE_VIDEO = ("animate", "{in}", "{mesh}", "-o", "{out}/anim.glb")
 ANIMATE_MESH = ("animate", "{video}", "{in}", "-o", "{out}/anim.glb")
 SYNTH = ("synth", "{in}", "-o", "{out}/clip", "--size", "64x48")
 
-FAR_FIVE = ("the tracker loses a ~150 px tall person among four others (0 or 1 of 8 frames, and then on the wrong "
-            "person), though it tracks the same person alone at that size in 8/8 frames; capture-stage defect")
 
 CASES = [
     # any file
@@ -222,7 +219,8 @@ CASES = [
     Case("video with no person (empty room)", TRACK, "warn", track_out(10)),
     Case("video with no person (empty room)", ANIMATE_VIDEO, "error", after_work=True),
     Case("five people", TRACK_2D, "ok", track_out(8, 8, (640, 360), max_median_px=10)),
-    Case("five people, far (6 m)", TRACK_2D, "ok", track_out(8, 6, (640, 360), max_median_px=10), xfail=FAR_FIVE),
+    # ~150 px tall people: the whole-frame detector finds nobody, its tiled second look does
+    Case("five people, far (6 m)", TRACK_2D, "ok", track_out(8, 8, (640, 360), max_median_px=10)),
     Case("4K clip", TRACK_2D, "ok", track_out(3, 3, (3840, 2160), max_median_px=40)),
     Case("portrait clip with rotation metadata", TRACK_2D, "ok", track_out(8, 8, (360, 640), max_median_px=10)),
     Case("variable frame rate", TRACK_2D, "ok", track_out(10, 10, (320, 240), max_median_px=10, times=VFR_TIMES)),
@@ -298,8 +296,6 @@ assert {c.kind for c in CASES} == set(corpus.MAKERS), set(corpus.MAKERS) ^ {c.ki
 
 def _param(case: Case):
     marks = [pytest.mark.slow] if case.slow else []
-    if case.xfail:
-        marks.append(pytest.mark.xfail(reason=case.xfail, strict=True))
     return pytest.param(case, id=case.id, marks=marks)
 
 

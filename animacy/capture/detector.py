@@ -11,10 +11,12 @@ The two TFLite models bundled in the ``mediapipe`` 0.10.21 wheel run through
 
 The crop follows MediaPipe's own recipe (hip centre, twice the centre-to-scale-point
 distance, ×1.25, rotated so the body's axis is upright), and the regressed landmarks are
-refined from the heatmap as MediaPipe does (7×7 weighted mean). On top of that, each
-limb landmark gets several *candidate* locations — the regressed point, the regressed
-point of its mirror landmark, and the strongest other local maxima of its heatmap — so
-that the multi-frame inference (:mod:`animacy.capture.inference`) can choose among
+refined from the heatmap as MediaPipe does (7×7 weighted mean). Where that
+pass leaves a left/right pair in doubt (a hidden limb next to its mirror), the crop is
+also seen mirrored (the *flip test*, :func:`mirrored_outputs`) and both passes are
+averaged. On top of that, each limb landmark gets several *candidate* locations — the
+regressed point, the regressed point of its mirror landmark, and the strongest other
+local maxima of its heatmap — so that the multi-frame inference (:mod:`animacy.capture.inference`) can choose among
 hypotheses instead of trusting one.
 
 All image coordinates are pixels of the frame given (``x`` right, ``y`` down).
@@ -45,6 +47,9 @@ MIRROR_LANDMARK: np.ndarray = np.array([0, 4, 5, 6, 1, 2, 3, 8, 7, 10, 9, 12, 11
 _LANDMARK_INPUT = 256
 _DETECTOR_INPUT = 224
 _HEATMAP = 64
+
+#: Mirror of each of the 39 landmark-model outputs (the 6 auxiliary points are their own).
+_MIRROR_OUTPUT: np.ndarray = np.concatenate([MIRROR_LANDMARK, np.arange(NUM_LANDMARKS, 39)])
 
 
 def _model_path(name: str) -> str:
@@ -150,7 +155,8 @@ class LandmarkResult:
     visibility : (39,) float
         Per-landmark visibility probability.
     world : (33, 3) float
-        World landmarks, metres, hip-centred, camera axes (x right, y down, z forward).
+        World landmarks, metres, hip-centred, image axes turned upright (x right, y down)
+        with z forward along the ray through the crop centre, not the optical axis.
     candidates : (L, K, 2) float
         Candidate image locations for each of the ``L = len(LIMB_LANDMARKS)`` limb
         landmarks; candidate 0 is the regressed point, 1 the regressed mirror point.
@@ -161,6 +167,8 @@ class LandmarkResult:
         Mean RGB of a small patch (7×7 crop pixels, about 2.5 % of the crop) at each
         candidate: the appearance cue of the symmetric-limb edges.
     roi : Roi
+    flipped : bool
+        Whether the mirrored crop was averaged in (see ``BlazePose(flip_test=...)``).
     """
 
     presence: float
@@ -172,6 +180,7 @@ class LandmarkResult:
     candidate_valid: np.ndarray
     candidate_colours: np.ndarray
     roi: Roi
+    flipped: bool = False
 
     def person_box(self) -> np.ndarray:
         """``(x0, y0, x1, y1)`` px around the 33 body landmarks."""
@@ -296,15 +305,33 @@ class BlazePose:
         Minimum detector score.
     nms_iou : float, default 0.3
         Boxes overlapping more than this are merged (MediaPipe's weighted NMS).
+    tiled : bool, default True
+        When the whole frame shows nobody, search it again in overlapping tiles one
+        octave finer (see :meth:`detect`).
+    flip_test : {"doubtful", "always", "never"}, default "doubtful"
+        Also run the landmark model on the mirrored crop and average both passes
+        (:func:`mirrored_outputs`, :func:`average_passes`): always, never, or only where
+        the first pass leaves a symmetric pair in doubt (:func:`sides_in_doubt`). The
+        model's left/right labels are not mirror-symmetric: where one arm or leg hides
+        the other (profile, back views) the two passes disagree, and their average is
+        nearer the truth. Each mirrored pass costs one more landmark-model run.
+    doubt_visibility, doubt_distance : float, default 0.5, 0.1
+        The thresholds of :func:`sides_in_doubt`.
     """
 
     def __init__(self, num_threads: int = 2, num_candidates: int = 5, detection_threshold: float = 0.5,
-                 nms_iou: float = 0.3):
+                 nms_iou: float = 0.3, tiled: bool = True, flip_test: str = "doubtful",
+                 doubt_visibility: float = 0.5, doubt_distance: float = 0.1):
         from ai_edge_litert.interpreter import Interpreter
 
         self.num_candidates = num_candidates
+        if flip_test not in ("doubtful", "always", "never"):
+            raise ValueError(f"flip_test must be 'doubtful', 'always' or 'never', not {flip_test!r}")
+        self.flip_test = flip_test
+        self.doubt_visibility, self.doubt_distance = doubt_visibility, doubt_distance
         self.detection_threshold = detection_threshold
         self.nms_iou = nms_iou
+        self.tiled = tiled
         with _native_stderr_silenced():  # LiteRT prints an INFO line about its XNNPACK delegate
             self._det = Interpreter(_model_path("pose_detection.tflite"), num_threads=num_threads)
             self._det.allocate_tensors()
@@ -319,7 +346,32 @@ class BlazePose:
 
     # ------------------------------------------------------------------ detector
     def detect(self, rgb: np.ndarray) -> list[Detection]:
-        """All people in ``rgb`` ``(H, W, 3) uint8``, best score first."""
+        """All people in ``rgb`` ``(H, W, 3) uint8``, best score first.
+
+        The detector sees the frame letterboxed to 224², where a person far from the
+        camera, or one of several side by side in a wide frame, is only a few dozen
+        pixels tall and goes unseen (five people 6 m away in a 640×360 frame: none found,
+        best score 0.11, while a 320×360 crop around the middle one scores 0.97). So when the
+        whole frame gives nobody and ``tiled`` is set, the frame is searched again in
+        overlapping square tiles of half its long side (at most its short side; half a
+        tile apart), each seen at twice the scale, and the detections of all tiles go
+        through one weighted NMS.
+        """
+        scores, boxes, kps = self._raw_detections(rgb)
+        if not len(scores) and self.tiled:
+            h, w = rgb.shape[:2]
+            side = min(h, w, max(h, w) // 2)
+            found = []
+            for y0 in _tile_starts(h, side):
+                for x0 in _tile_starts(w, side):
+                    s, b, k = self._raw_detections(rgb[y0:y0 + side, x0:x0 + side])
+                    found.append((s, b + [x0, y0, x0, y0], k + [x0, y0]))
+            scores, boxes, kps = (np.concatenate(parts) for parts in zip(*found))
+        return _weighted_nms(scores, boxes, kps, self.nms_iou) if len(scores) else []
+
+    def _raw_detections(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Detector outputs above the threshold, before NMS: scores ``(N,)``, face boxes
+        ``(N, 4)`` and keypoints ``(N, 4, 2)`` in pixels of ``rgb``."""
         h, w = rgb.shape[:2]
         side = max(h, w)
         # Letterbox to a square (as MediaPipe), then resize to 224².
@@ -334,8 +386,6 @@ class BlazePose:
         raw = self._det.get_tensor(self._det_boxes)[0]
         score = _sigmoid(np.clip(self._det.get_tensor(self._det_scores)[0, :, 0], -100, 100))
         keep = np.nonzero(score >= self.detection_threshold)[0]
-        if len(keep) == 0:
-            return []
         anchors = _anchors()[keep] * _DETECTOR_INPUT
         raw = raw[keep]
         centres = raw[:, 0:2] + anchors
@@ -351,7 +401,7 @@ class BlazePose:
 
         boxes = to_image(boxes.reshape(-1, 2, 2)).reshape(-1, 4)
         kps = to_image(kps)
-        return _weighted_nms(score[keep], boxes, kps, self.nms_iou)
+        return score[keep], boxes, kps
 
     # ------------------------------------------------------------------ landmarks
     def landmarks(self, rgb: np.ndarray, roi: Roi) -> LandmarkResult:
@@ -360,24 +410,27 @@ class BlazePose:
         to_crop = cv2.invertAffineTransform(to_img)
         crop = cv2.warpAffine(rgb, to_crop, (_LANDMARK_INPUT, _LANDMARK_INPUT), flags=cv2.INTER_LINEAR,
                               borderMode=cv2.BORDER_REPLICATE)
-        self._lm.set_tensor(self._lm_in, (crop.astype(np.float32) / 255.0)[None])
-        self._lm.invoke()
-        reg = self._lm.get_tensor(self._lm_out[0])[0].reshape(39, 5)
-        presence = float(self._lm.get_tensor(self._lm_out[1])[0, 0])
-        heat = self._lm.get_tensor(self._lm_out[2])[0]  # (64, 64, 39) logits
-        world = self._lm.get_tensor(self._lm_out[3])[0].reshape(39, 3)[:NUM_LANDMARKS]
-        if not 0.0 <= presence <= 1.0:
-            presence = float(_sigmoid(presence))
-        cell = _LANDMARK_INPUT / _HEATMAP
-        reg_cells = reg[:, :2] / cell
         # MediaPipe's heatmap refinement of the regressed landmarks (kernel 7, min conf 0.5)
         # is candidate 0; the regressed mirror landmark is candidate 1, heatmap maxima follow.
         # Only the landmarks the schema joints are made of are refined (the rest of the
         # hands and face do not reach the output), which halves the heatmap work.
         limbs = np.array(LIMB_LANDMARKS)
         used = np.concatenate([limbs, [MP["left_ear"], MP["right_ear"]]])
+        reg, presence, heat, world = self._landmark_model(crop)
+        heat = heat[:, :, used]
+        flipped = self.flip_test == "always" or (self.flip_test == "doubtful" and sides_in_doubt(
+            reg[:NUM_LANDMARKS, :2], _sigmoid(reg[:NUM_LANDMARKS, 3]), self.doubt_visibility, self.doubt_distance))
+        if flipped:
+            m_reg, m_presence, m_heat, m_world = mirrored_outputs(
+                *self._landmark_model(np.ascontiguousarray(crop[:, ::-1])))
+            reg, presence, heat, world = average_passes((reg, presence, heat, world),
+                                                        (m_reg, m_presence, m_heat[:, :, used], m_world))
+        if not 0.0 <= presence <= 1.0:
+            presence = float(_sigmoid(presence))
+        cell = _LANDMARK_INPUT / _HEATMAP
+        reg_cells = reg[:, :2] / cell
         search = np.arange(len(used)) < len(limbs)
-        pts, sc, ok = heatmap_candidates(heat[:, :, used], k=self.num_candidates, search=search,
+        pts, sc, ok = heatmap_candidates(heat, k=self.num_candidates, search=search,
                                          anchors=np.stack([reg_cells[used], reg_cells[MIRROR_LANDMARK[used]]], axis=1))
         refined = reg_cells.copy()
         refine = sc[:, 0] >= 0.5
@@ -394,7 +447,103 @@ class BlazePose:
         world = world @ rz.T
         return LandmarkResult(presence=presence, landmarks=lm_img, visibility=_sigmoid(reg[:, 3]), world=world,
                               candidates=cand_img, candidate_scores=cscore, candidate_valid=cvalid,
-                              candidate_colours=colours, roi=roi)
+                              candidate_colours=colours, roi=roi, flipped=flipped)
+
+    def _landmark_model(self, crop: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+        """Raw outputs of the landmark model on a ``(256, 256, 3) uint8`` crop: regressed
+        ``(39, 5)`` (crop px x, y, z, visibility and presence logits), presence, heatmap
+        logits ``(64, 64, 39)``, world landmarks ``(33, 3)`` (upright crop axes)."""
+        self._lm.set_tensor(self._lm_in, (crop.astype(np.float32) / 255.0)[None])
+        self._lm.invoke()
+        # get_tensor returns copies, which the next invocation does not overwrite.
+        reg = self._lm.get_tensor(self._lm_out[0])[0].reshape(39, 5)
+        presence = float(self._lm.get_tensor(self._lm_out[1])[0, 0])
+        heat = self._lm.get_tensor(self._lm_out[2])[0]
+        world = self._lm.get_tensor(self._lm_out[3])[0].reshape(39, 3)[:NUM_LANDMARKS]
+        return reg, presence, heat, world
+
+
+def _tile_starts(length: int, side: int) -> list[int]:
+    """Starts of tiles of ``side`` px covering ``length`` px, about half a tile apart."""
+    if side >= length:
+        return [0]
+    count = int(np.ceil((length - side) / (side / 2))) + 1
+    return [int(v) for v in np.linspace(0, length - side, count).round()]
+
+
+#: Symmetric limb-end pairs (left, right landmark) checked by :func:`sides_in_doubt`.
+_DOUBT_PAIRS: np.ndarray = np.array([[MP["left_" + n], MP["right_" + n]] for n in ("elbow", "wrist", "knee", "ankle")])
+
+
+def sides_in_doubt(landmarks: np.ndarray, visibility: np.ndarray, visibility_below: float = 0.5,
+                   distance_below: float = 0.1) -> bool:
+    """Whether the left/right labels of a limb are in doubt: one of a symmetric pair of
+    limb ends (elbows, wrists, knees, ankles) is hidden (visibility below
+    ``visibility_below``) and the two lie within ``distance_below`` of the person's height
+    of each other, so the model may have put both on the visible limb.
+
+    Parameters
+    ----------
+    landmarks : (33, 2) float
+        Any pixel frame.
+    visibility : (33,) float
+    visibility_below, distance_below : float, default 0.5, 0.1
+    """
+    height = max(float(np.ptp(landmarks[:, 1])), 1e-9)
+    hidden = visibility[_DOUBT_PAIRS].min(axis=1) < visibility_below
+    near = np.linalg.norm(landmarks[_DOUBT_PAIRS[:, 0]] - landmarks[_DOUBT_PAIRS[:, 1]], axis=1) < distance_below * height
+    return bool((hidden & near).any())
+
+
+def mirrored_outputs(reg: np.ndarray, presence: float, heat: np.ndarray, world: np.ndarray
+                     ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    """Landmark-model outputs on a horizontally mirrored crop, mapped back onto the crop.
+
+    The model labels a mirrored person's left limbs as right ones, so the channels are
+    exchanged left↔right; x coordinates are reflected (crop pixel edges: ``x → 256 − x``;
+    world ``x → −x``), and the heatmap columns are reversed and shifted by one cell,
+    because a cell's coordinate is its index (cell ``j`` of the mirrored map lies at
+    crop x ``256 − 4j``, i.e. at index ``64 − j`` of the reversed map).
+
+    Parameters
+    ----------
+    reg : (39, 5) float
+    presence : float
+    heat : (64, 64, 39) float
+        All 39 channels (they are reordered left↔right).
+    world : (33, 3) float
+
+    Returns
+    -------
+    The same four, in the unmirrored crop's frame.
+    """
+    reg = reg[_MIRROR_OUTPUT].copy()
+    reg[:, 0] = _LANDMARK_INPUT - reg[:, 0]
+    flipped = heat[:, ::-1][:, :, _MIRROR_OUTPUT]
+    shifted = np.empty_like(flipped)
+    shifted[:, 1:], shifted[:, 0] = flipped[:, :-1], flipped[:, 0]
+    world = world[MIRROR_LANDMARK].copy()
+    world[:, 0] = -world[:, 0]
+    return reg, presence, shifted, world
+
+
+def _logit(p: np.ndarray) -> np.ndarray:
+    p = np.clip(p, 1e-7, 1 - 1e-7)
+    return np.log(p) - np.log1p(-p)
+
+
+def average_passes(a: tuple, b: tuple) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    """Average two passes ``(reg (39, 5), presence, heat (64, 64, C), world (33, 3))`` of the
+    landmark model (the flip test; the same C heatmap channels in both): coordinates are averaged, and heatmaps, visibility and presence as
+    probabilities (so that a maximum only one pass sees stays a candidate, at half its
+    probability, rather than being washed out in logit space)."""
+    reg = a[0].copy()
+    reg[:, :3] = 0.5 * (a[0][:, :3] + b[0][:, :3])
+    reg[:, 3:] = _logit(0.5 * (_sigmoid(a[0][:, 3:]) + _sigmoid(b[0][:, 3:])))
+    # The presence output is a probability or a logit depending on the model build.
+    presence = 0.5 * sum(p if 0.0 <= p <= 1.0 else float(_sigmoid(p)) for p in (a[1], b[1]))
+    heat = _logit(0.5 * (_sigmoid(a[2]) + _sigmoid(b[2])))
+    return reg, presence, heat, 0.5 * (a[3] + b[3])
 
 
 def _apply_affine(m: np.ndarray, pts: np.ndarray) -> np.ndarray:

@@ -23,8 +23,12 @@ After the discrete MAP (loopy max-product BP, damped), two passes follow:
 
 * :func:`relabel_swaps` decides, per limb group (legs, arms) and frame, whether to
   exchange left and right, by an exact Viterbi pass over a *second-order* (acceleration)
-  term: where two limbs cross, positions cannot tell left from right but velocities can,
-  which pairwise terms cannot express;
+  term, measured at several strides: where two limbs cross, positions cannot tell left
+  from right but velocities can, which pairwise terms cannot express; and where the
+  detector puts both limbs on one spot for a frame or two, only the velocities before
+  and after those frames can. The group's labels are decided jointly with the
+  torso: exchanging them costs more the wider the group's root pair (hips, shoulders)
+  appears, since a torso seen wide leaves no doubt about which side is which;
 * every landmark trajectory is smoothed by a penalised least-squares fit (second
   differences), which removes the detector's frame-to-frame jitter.
 
@@ -101,8 +105,11 @@ class InferenceParams:
         Typical displacement per 1/30 s, fraction of the person's height.
     cap_temporal : float, default 6.0
         Truncation of the squared temporal residual (robustness to fast motion).
-    omega_overlap : float, default 3.0
-        Penalty ω_O when left and right limb ends lie within ``tau_overlap`` (Λ).
+    omega_overlap : float, default 6.0
+        Penalty ω_O when left and right limb ends lie within ``tau_overlap`` (Λ): as
+        large as the temporal truncation, so that one limb is not counted twice for
+        long where the other one is hidden (e.g. the far arm in profile) and a weaker
+        maximum of its heatmap exists.
     tau_overlap : float, default 0.04
         Overlap distance τ_O, fraction of the person's height.
     omega_colour : float, default 1.0
@@ -124,10 +131,30 @@ class InferenceParams:
         left/right relabelling pass (:func:`relabel_swaps`).
     cap_acceleration : float, default 50.0
         Truncation of each joint's squared acceleration residual there.
-    swap_cost : float, default 0.5
+    acceleration_strides : tuple of int, default (1, 2, 3)
+        Strides ``j`` (frames) at which that acceleration is measured there,
+        ``x[t-2j] − 2 x[t-j] + x[t]`` (the energy is the mean over the strides). Stride 1
+        alone cannot tell a crossing from a bounce when the detector collapses both limbs
+        onto one spot for a frame or two (side-view walks); the longer strides see the
+        velocities around the collapse.
+    swap_cost : float, default 2.0
         Cost per frame of overriding the detector's left/right labels of a limb group.
+        Over the frames a window adds (``window − context``, 20 by default) it must
+        outweigh ``switch_cost`` by far: a wrong exchange is carried into the next window
+        by its clamped frames, and only this cost brings the labels back to the
+        detector's at the next crossing (at 0.5 a wrong exchange stayed for 60 frames on
+        the demo's circle walk).
     switch_cost : float, default 10.0
-        Cost of each change of that decision between consecutive frames.
+        Cost of each change of that decision between consecutive frames (a run of frames
+        starts from the detector's labels, so exchanging its first frames costs it too).
+    profile_width : float, default 0.5
+        Apparent width of a limb group's root pair (hips, shoulders), as a fraction of
+        its frontal width :data:`SWAP_ROOTS`, up to which exchanging the group's labels
+        costs only ``swap_cost``: the torso is within 60° of profile, where the detector's
+        sides are in doubt.
+    sigma_width : float, default 0.2
+        Beyond ``profile_width``, exchanging costs ``((width − profile_width) /
+        sigma_width)²`` more per frame.
     """
 
     w_heatmap: float = 1.0
@@ -141,7 +168,7 @@ class InferenceParams:
     w_temporal: float = 1.0
     sigma_temporal: float = 0.05
     cap_temporal: float = 6.0
-    omega_overlap: float = 3.0
+    omega_overlap: float = 6.0
     tau_overlap: float = 0.04
     omega_colour: float = 1.0
     tau_colour: float = 3.0
@@ -151,8 +178,11 @@ class InferenceParams:
     smooth: float = 3.0
     sigma_acceleration: float = 0.015
     cap_acceleration: float = 50.0
-    swap_cost: float = 0.5
+    acceleration_strides: tuple[int, ...] = (1, 2, 3)
+    swap_cost: float = 2.0
     switch_cost: float = 10.0
+    profile_width: float = 0.5
+    sigma_width: float = 0.2
 
 
 @dataclass
@@ -391,6 +421,55 @@ SWAP_GROUPS: list[tuple[np.ndarray, np.ndarray]] = [
     (_side_pairs(["shoulder", "elbow", "wrist", "pinky", "index", "thumb"]), _side_pairs(["elbow", "wrist"])),
 ]
 
+#: Root pair of each of :data:`SWAP_GROUPS` (left, right landmark) and its frontal width as
+#: a fraction of the person's height (anthropometric: hip joint centres ≈ 0.10 of stature
+#: apart, shoulder joints ≈ 0.21).
+SWAP_ROOTS: list[tuple[int, int, float]] = [(MP["left_hip"], MP["right_hip"], 0.10),
+                                            (MP["left_shoulder"], MP["right_shoulder"], 0.21)]
+
+
+def binary_chain_map(unary: np.ndarray, triples: list[tuple[int, np.ndarray]], switch_cost: float) -> np.ndarray:
+    """Exact MAP of a binary chain ``s[0..T-1]`` with energies on strided triples.
+
+    The energy is ``Σ_t unary[t, s[t]] + switch_cost · [s[t] ≠ s[t-1]]`` (``s[-1] = 0``)
+    plus, for every ``(j, cost)`` of ``triples``, ``Σ_{t ≥ 2j} cost[t, s[t-2j], s[t-j], s[t]]``.
+    Solved by Viterbi over states holding the last ``m = 2 max j`` labels (``2^m`` states).
+
+    Parameters
+    ----------
+    unary : (T, 2) float
+    triples : list of (int, (T, 2, 2, 2) float)
+        Stride ``j ≥ 1`` and the energy of each label triple ending at frame ``t`` (rows
+        ``t < 2j`` are ignored).
+    switch_cost : float
+
+    Returns
+    -------
+    (T,) int
+    """
+    t_count = len(unary)
+    m = max([2 * j for j, _ in triples] + [1])
+    states = np.arange(1 << m)  # bit i of a state = s[t - i]
+    newest = states & 1
+    preds = np.stack([(states >> 1) | (h << (m - 1)) for h in (0, 1)], axis=1)  # (S, 2)
+    score = np.full(len(states), np.inf)
+    score[:2] = unary[0] + switch_cost * np.arange(2)  # earlier labels are 0
+    back = np.zeros((t_count, len(states)), int)
+    for t in range(1, t_count):
+        total = score[preds] + unary[t, newest][:, None] + switch_cost * (newest[:, None] != (preds & 1))
+        for j, cost in triples:
+            if t >= 2 * j:
+                total += cost[t, (preds >> (2 * j - 1)) & 1, (preds >> (j - 1)) & 1, newest[:, None]]
+        best = total.argmin(axis=1)
+        back[t] = preds[states, best]
+        score = total[states, best]
+    labels = np.zeros(t_count, int)
+    state = int(np.argmin(score))
+    for t in range(t_count - 1, -1, -1):
+        labels[t] = state & 1
+        state = back[t, state]
+    return labels
+
 
 def relabel_swaps(landmarks: np.ndarray, fixed: np.ndarray, height: float, params: InferenceParams,
                   fps: float = 30.0) -> np.ndarray:
@@ -399,10 +478,25 @@ def relabel_swaps(landmarks: np.ndarray, fixed: np.ndarray, height: float, param
     A label error of the detector usually starts where two limbs cross (side views,
     walking): there the positions cannot tell left from right, but the velocities can
     — the swing foot keeps moving, the stance foot keeps still. This is a second-order
-    (three-frame) term, so it is solved exactly, per limb group, by a Viterbi pass over
-    states ``(s[t-1], s[t])``, ``s = 1`` meaning "exchange left and right": the energy is
-    the robust squared acceleration of the group's joints under the labels, plus
-    ``swap_cost`` per exchanged frame and ``switch_cost`` per change of ``s``.
+    term, so it is solved exactly, per limb group, by :func:`binary_chain_map` (``s = 1``
+    meaning "exchange left and right"): the energy is the robust squared acceleration of
+    the group's joints under the labels, averaged over the strides ``j`` of
+    ``acceleration_strides`` (``x[t-2j] − 2 x[t-j] + x[t]``, in units of its standard
+    deviation ``sigma_acceleration · √((2j³ + j) / 3)`` where the acceleration is white
+    noise of deviation ``sigma_acceleration``), plus ``swap_cost`` per exchanged frame and
+    ``switch_cost`` per change of ``s`` (the run starts from ``s = 0``: the detector's
+    labels). Strides above 1 matter where the detector collapses both legs onto one spot
+    at the crossing: there the stride-1 accelerations of "the legs pass" and "the legs
+    bounce" are alike, and a wrong "bounce" then stays locked in over later windows
+    (clamped frames keep it, and going back costs a label jump); the velocities before
+    and after the collapse still tell the swing foot from the planted one.
+
+    Exchanging a group exchanges its root pair (hips or shoulders) too, so it is only
+    cheap where the torso is seen nearly in profile: a frame whose root pair appears
+    wider than ``profile_width`` of its frontal width (:data:`SWAP_ROOTS`) adds
+    ``((width − profile_width) / sigma_width)²`` to the exchange. Without it a single
+    frame where the detector collapses both legs onto one (a "crossing" the acceleration
+    term cannot tell from a real one) can flip the labels of a frontal view for good.
 
     Parameters
     ----------
@@ -424,29 +518,24 @@ def relabel_swaps(landmarks: np.ndarray, fixed: np.ndarray, height: float, param
     if t_count < 3:
         return out
     sigma = params.sigma_acceleration * height * (30.0 / fps) ** 2
-    for g, (_, scored) in enumerate(SWAP_GROUPS):
+    for g, ((_, scored), (left, right, frontal)) in enumerate(zip(SWAP_GROUPS, SWAP_ROOTS)):
         # pos[t, s] = the scored joints of frame t under label choice s: (T, 2, P, 2 sides, 2).
         keep = landmarks[:, scored]
         pos = np.stack([keep, keep[:, :, ::-1]], axis=1)
-        # acc[t, a, b, c] for the triple (t-1, t, t+1), t = 1 .. T-2.
-        acc = (pos[:-2, :, None, None] - 2 * pos[1:-1, None, :, None] + pos[2:, None, None, :])
-        cost = np.minimum((acc ** 2).sum(-1) / sigma ** 2, params.cap_acceleration).sum(axis=(-1, -2))
-        unary = np.where(fixed[:, None], [0.0, _BIG], [0.0, params.swap_cost])  # (T, 2)
-        switch = params.switch_cost * (1.0 - np.eye(2))
-        # Viterbi over pair states (a, b) = (s[t-1], s[t]).
-        score = unary[0][:, None] + unary[1][None, :] + switch  # (2, 2) at t = 1
-        back = np.zeros((t_count, 2, 2), int)
-        for t in range(1, t_count - 1):
-            # new[b, c] = min_a score[a, b] + cost[t-1, a, b, c] + unary[t+1, c] + switch[b, c]
-            total = score[:, :, None] + cost[t - 1]
-            back[t + 1] = total.argmin(axis=0)
-            score = total.min(axis=0) + unary[t + 1][None, :] + switch
-        b, c = np.unravel_index(np.argmin(score), score.shape)
-        labels = np.zeros(t_count, int)
-        labels[-1], labels[-2] = c, b
-        for t in range(t_count - 1, 1, -1):
-            a = back[t, labels[t - 1], labels[t]]
-            labels[t - 2] = a
+        # Robust squared acceleration at every stride j: (s[t-2j], s[t-j], s[t]) -> energy.
+        triples = []
+        for j in params.acceleration_strides:
+            cost = np.zeros((t_count, 2, 2, 2))
+            if t_count > 2 * j:
+                acc = pos[:-2 * j, :, None, None] - 2 * pos[j:-j, None, :, None] + pos[2 * j:, None, None, :]
+                variance = sigma ** 2 * (2 * j ** 3 + j) / 3  # of Σ triangle-weighted white accelerations
+                cost[2 * j:] = np.minimum((acc ** 2).sum(-1) / variance, params.cap_acceleration).sum(axis=(-1, -2))
+            triples.append((j, cost / len(params.acceleration_strides)))
+        width = np.linalg.norm(landmarks[:, left] - landmarks[:, right], axis=-1) / (frontal * height)
+        against_torso = (np.maximum(width - params.profile_width, 0.0) / params.sigma_width) ** 2
+        unary = np.stack([np.zeros(t_count), params.swap_cost + against_torso], axis=1)  # (T, 2)
+        unary[fixed] = [0.0, _BIG]
+        labels = binary_chain_map(unary, triples, params.switch_cost)
         out[:, g] = labels.astype(bool)
     return out
 

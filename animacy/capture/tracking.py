@@ -1,9 +1,11 @@
 """Track one person's 2D pose through a video, an image or a live stream.
 
 :func:`track_frames` is the streaming API (an iterator of :class:`FrameResult`, each
-emitted ``lookahead`` frames after its frame arrived); :func:`track_video` and
-:func:`track_image` build a :class:`animacy.posetrack.PoseTrack` from a file, with short
-gaps interpolated (:func:`fill_gaps`).
+emitted ``lookahead`` frames after its frame arrived); :class:`TrackStream` turns it into
+consecutive :class:`animacy.posetrack.PoseTrack` sections with short gaps interpolated
+(:class:`GapFiller`), in memory independent of the clip's length (:func:`video_stream`,
+:func:`image_stream`); :func:`track_video` and :func:`track_image` collect those into
+one PoseTrack.
 
 One person is followed: the most prominent at the start (largest detector crop × score),
 or the one nearest ``person=(x, y)``; from then on the crop follows that person's own
@@ -250,43 +252,194 @@ def _frame_result(index: int, est: FrameEstimate, raw: np.ndarray | None) -> Fra
     return FrameResult(index, est.time, True, kp, world, est.landmarks, raw)
 
 
-def fill_gaps(track: PoseTrack, max_gap: float = 0.5) -> list[str]:
-    """Interpolate gaps of undetected frames no longer than ``max_gap`` seconds (in place).
+class GapFiller:
+    """Streaming gap filling: frames go in one at a time and come out in order, each as
+    soon as its values are final (a frame in a gap waits until the gap closes or grows
+    past ``max_gap``, so at most ``max_gap`` seconds of frames are held).
 
-    Filled frames get linearly interpolated keypoints (confidence the smaller of the two
-    ends) and ``interpolated = True``; ``detected`` stays False. Longer gaps stay empty.
+    A gap of undetected frames no longer than ``max_gap`` seconds between two detections
+    gets linearly interpolated keypoints (confidence the smaller of the two ends) and
+    ``interpolated = True``; ``detected`` stays False. Longer gaps stay empty and get a
+    warning (:attr:`warnings`, complete after :meth:`flush`).
+
+    Parameters
+    ----------
+    max_gap : float, default 0.5
+        Seconds.
+    """
+
+    def __init__(self, max_gap: float = 0.5):
+        self.max_gap = max_gap
+        self.warnings: list[str] = []
+        self._gaps: list[str] = []
+        self._first: str | None = None
+        self._count = 0
+        self._time = -np.inf
+        self._anchor: tuple[int, float, np.ndarray, np.ndarray | None] | None = None  # last detection
+        self._pending: list[list] = []  # the frames since it, while the gap may still be filled
+        self._gap_start: tuple[int, float] | None = None  # first frame of the current gap
+        self._gap_end = 0.0  # time of its latest frame
+        self._long = False  # the current gap is already longer than max_gap
+
+    def push(self, time: float, detected: bool, keypoints2d: np.ndarray,
+             detector3d: np.ndarray | None = None) -> list[tuple]:
+        """Add the next frame.
+
+        Parameters
+        ----------
+        time : float
+            Seconds; a time before the previous frame's is clamped to it (broken containers).
+        detected : bool
+        keypoints2d : (J, 3) float
+            NaN where not detected.
+        detector3d : (J, 3) float or None
+
+        Returns
+        -------
+        list of ``(time, detected, interpolated, keypoints2d (J, 3), detector3d (J, 3) or None)``
+            The frames finished by this one, in order.
+        """
+        index, self._count = self._count, self._count + 1
+        self._time = time = max(float(time), self._time)
+        frame = [time, bool(detected), False, keypoints2d, detector3d]
+        if not detected:
+            self._gap_end = time
+            if self._anchor is None or self._long:
+                return [tuple(frame)]
+            if self._gap_start is None:
+                self._gap_start = (index, time)
+            self._pending.append(frame)
+            if time - self._gap_start[1] > self.max_gap + 1e-9:  # it cannot be filled any more
+                self._long = True
+                out, self._pending = [tuple(f) for f in self._pending], []
+                return out
+            return []
+        out = []
+        if self._anchor is None:
+            if index > 0:
+                self._first = f"person not found in the first {index} frames; left empty"
+        elif self._gap_start is not None:
+            a, t_a, kp_a, d3_a = self._anchor
+            span = time - t_a
+            gap_len = self._gap_end - self._gap_start[1] + (span / (index - a))
+            if gap_len <= self.max_gap + 1e-9:
+                for f in self._pending:
+                    u = (f[0] - t_a) / max(span, 1e-9)
+                    kp = (1 - u) * kp_a + u * keypoints2d
+                    kp[:, 2] = np.minimum(kp_a[:, 2], keypoints2d[:, 2])
+                    f[3] = kp
+                    if d3_a is not None and detector3d is not None:
+                        f[4] = (1 - u) * d3_a + u * detector3d
+                    f[2] = True
+            else:
+                self._gaps.append(f"person not found for {gap_len:.2f} s (frames {a + 1}-{index - 1}, "
+                                  f"{self._gap_start[1]:.2f}-{self._gap_end:.2f} s); left empty")
+            out = [tuple(f) for f in self._pending]
+        self._pending, self._gap_start, self._long = [], None, False
+        self._anchor = (index, time, keypoints2d, detector3d)
+        out.append(tuple(frame))
+        return out
+
+    def flush(self) -> list[tuple]:
+        """The frames still held (the end of the clip leaves them empty); completes
+        :attr:`warnings`."""
+        out, self._pending = [tuple(f) for f in self._pending], []
+        if self._anchor is None:
+            self.warnings = ["no person was detected in any frame"] if self._count else []
+            return out
+        last = self._anchor[0]
+        self.warnings = self._gaps + ([self._first] if self._first else [])
+        if last < self._count - 1:
+            self.warnings.append(f"person not found in the last {self._count - 1 - last} frames; left empty")
+        return out
+
+
+def fill_gaps(track: PoseTrack, max_gap: float = 0.5) -> list[str]:
+    """Interpolate gaps of undetected frames no longer than ``max_gap`` seconds (in place),
+    as :class:`GapFiller` does.
 
     Returns
     -------
     list of str
         One warning per gap left empty.
     """
-    det = np.nonzero(track.detected)[0]
-    warnings = []
-    if len(det) == 0:
-        return ["no person was detected in any frame"] if track.num_frames else []
-    for a, b in zip(det[:-1], det[1:]):
-        if b == a + 1:
-            continue
-        span = track.times[b] - track.times[a]
-        gap_len = track.times[b - 1] - track.times[a + 1] + (span / (b - a))
-        if gap_len <= max_gap + 1e-9:
-            for f in range(a + 1, b):
-                u = (track.times[f] - track.times[a]) / max(span, 1e-9)
-                kp = (1 - u) * track.keypoints2d[a] + u * track.keypoints2d[b]
-                kp[:, 2] = np.minimum(track.keypoints2d[a, :, 2], track.keypoints2d[b, :, 2])
-                track.keypoints2d[f] = kp
-                if track.detector3d is not None:
-                    track.detector3d[f] = (1 - u) * track.detector3d[a] + u * track.detector3d[b]
-                track.interpolated[f] = True
-        else:
-            warnings.append(f"person not found for {gap_len:.2f} s (frames {a + 1}-{b - 1}, "
-                            f"{track.times[a + 1]:.2f}-{track.times[b - 1]:.2f} s); left empty")
-    if det[0] > 0:
-        warnings.append(f"person not found in the first {det[0]} frames; left empty")
-    if det[-1] < track.num_frames - 1:
-        warnings.append(f"person not found in the last {track.num_frames - 1 - det[-1]} frames; left empty")
-    return warnings
+    filler = GapFiller(max_gap)
+    d3 = track.detector3d
+    done = []
+    for f in range(track.num_frames):
+        done += filler.push(track.times[f], track.detected[f], track.keypoints2d[f], None if d3 is None else d3[f])
+    done += filler.flush()
+    for f, (_, _, interpolated, kp, d) in enumerate(done):
+        if interpolated:
+            track.keypoints2d[f] = kp
+            if d3 is not None:
+                d3[f] = d
+            track.interpolated[f] = True
+    return filler.warnings
+
+
+class TrackStream:
+    """Streamed :class:`FrameResult` s → consecutive :class:`PoseTrack` sections of one
+    clip, short gaps filled (:class:`GapFiller`), in memory independent of the clip's
+    length.
+
+    Parameters
+    ----------
+    results : iterable of FrameResult
+    fps : float
+    width, height : int
+    max_gap : float, default 0.5
+        Longest gap (seconds) that is interpolated.
+    meta : dict, optional
+        Each section's ``meta``.
+    section_frames : int, default 256
+        Frames per section (the last may be shorter; a clip of no frames gives one empty
+        section).
+
+    Iterate once. :attr:`warnings` (as :func:`fill_gaps` gives them for the whole clip)
+    and :attr:`frames` / :attr:`detected` counts are complete when the last section is
+    yielded.
+    """
+
+    def __init__(self, results: Iterable[FrameResult], fps: float, width: int, height: int, max_gap: float = 0.5,
+                 meta: dict | None = None, section_frames: int = 256):
+        self.results, self.fps, self.width, self.height = results, fps, width, height
+        self.max_gap, self.meta, self.section_frames = max_gap, dict(meta or {}), section_frames
+        self.warnings: list[str] = []
+        self.frames = self.detected = 0
+
+    def _section(self, frames: list[tuple]) -> PoseTrack:
+        j = len(human.JOINTS)
+        self.frames += len(frames)
+        self.detected += sum(f[1] for f in frames)
+        return PoseTrack(fps=self.fps, width=self.width, height=self.height, joints=list(human.JOINTS),
+                         times=[f[0] for f in frames], detected=[f[1] for f in frames],
+                         interpolated=[f[2] for f in frames],
+                         keypoints2d=np.array([f[3] for f in frames]).reshape(-1, j, 3),
+                         detector3d=np.array([f[4] for f in frames]).reshape(-1, j, 3), meta=dict(self.meta))
+
+    def __iter__(self) -> Iterator[PoseTrack]:
+        filler = GapFiller(self.max_gap)
+        empty = np.full((len(human.JOINTS), 3), np.nan)
+        done: list[tuple] = []
+        sections = 0
+        for r in self.results:
+            done += filler.push(r.time, r.detected, r.keypoints2d if r.detected else empty.copy(),
+                                r.detector3d if r.detected else empty.copy())
+            if len(done) >= self.section_frames:
+                yield self._section(done[:self.section_frames])
+                done, sections = done[self.section_frames:], sections + 1
+        done += filler.flush()
+        self.warnings = filler.warnings
+        while done or not sections:
+            yield self._section(done[:self.section_frames])
+            done, sections = done[self.section_frames:], sections + 1
+
+    def collect(self) -> PoseTrack:
+        """The whole clip as one track, ``meta["warnings"]`` set."""
+        track = PoseTrack.concatenate(list(self))
+        track.meta["warnings"] = self.warnings
+        return track
 
 
 def track_from_results(results: Iterable[FrameResult], fps: float, width: int, height: int,
@@ -295,22 +448,23 @@ def track_from_results(results: Iterable[FrameResult], fps: float, width: int, h
 
     Warnings about long gaps go to ``track.meta["warnings"]``.
     """
-    times, detected, kp, d3 = [], [], [], []
-    j = len(human.JOINTS)
-    for r in results:
-        times.append(r.time)
-        detected.append(r.detected)
-        kp.append(r.keypoints2d if r.detected else np.full((j, 3), np.nan))
-        d3.append(r.detector3d if r.detected else np.full((j, 3), np.nan))
-    times_arr = np.array(times, float)
-    # Timestamps must not go backwards (broken containers): keep order, clamp.
-    if len(times_arr) > 1:
-        times_arr = np.maximum.accumulate(times_arr)
-    track = PoseTrack(fps=fps, width=width, height=height, joints=list(human.JOINTS), times=times_arr,
-                      detected=np.array(detected, bool), keypoints2d=np.array(kp).reshape(-1, j, 3),
-                      detector3d=np.array(d3).reshape(-1, j, 3), meta=dict(meta or {}))
-    track.meta["warnings"] = fill_gaps(track, max_gap)
-    return track
+    return TrackStream(results, fps, width, height, max_gap, meta).collect()
+
+
+def video_stream(path: str | os.PathLike, person: tuple[float, float] | None = None,
+                 params: InferenceParams | None = None, max_gap: float = 0.5, progress=None,
+                 **kwargs) -> TrackStream:
+    """Track one person through a video file as a :class:`TrackStream` (frames decoded,
+    tracked and handed on one at a time; parameters as :func:`track_video`)."""
+    from animacy.io.video import probe, read_frames
+
+    info = probe(path)
+    frames = read_frames(path)
+    if progress is not None:
+        frames = _counting(frames, progress, info.frames)
+    results = track_frames(frames, fps=info.fps, person=person, params=params, **kwargs)
+    return TrackStream(results, info.fps, info.width, info.height, max_gap,
+                       meta={"source": str(path), "rotation": info.rotation, "tracker": "animacy"})
 
 
 def track_video(path: str | os.PathLike, person: tuple[float, float] | None = None,
@@ -328,15 +482,7 @@ def track_video(path: str | os.PathLike, person: tuple[float, float] | None = No
     progress : callable(done_frames, total_frames), optional
     **kwargs : passed to :func:`track_frames` (window, context, lookahead, max_side, ...).
     """
-    from animacy.io.video import probe, read_frames
-
-    info = probe(path)
-    frames = read_frames(path)
-    if progress is not None:
-        frames = _counting(frames, progress, info.frames)
-    results = track_frames(frames, fps=info.fps, person=person, params=params, **kwargs)
-    return track_from_results(results, info.fps, info.width, info.height, max_gap,
-                              meta={"source": str(path), "rotation": info.rotation, "tracker": "animacy"})
+    return video_stream(path, person, params, max_gap, progress, **kwargs).collect()
 
 
 def _counting(frames, progress, total):
@@ -366,10 +512,16 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
 def track_image(path: str | os.PathLike, person: tuple[float, float] | None = None,
                 params: InferenceParams | None = None) -> PoseTrack:
     """Pose of one person in an image: a one-frame track."""
+    return image_stream(path, person, params).collect()
+
+
+def image_stream(path: str | os.PathLike, person: tuple[float, float] | None = None,
+                 params: InferenceParams | None = None) -> TrackStream:
+    """:func:`track_image` as a one-frame :class:`TrackStream`."""
     rgb = read_image(path)
     h, w = rgb.shape[:2]
     results = track_frames([(0.0, rgb)], fps=30.0, person=person, params=params, static=True)
-    return track_from_results(results, 30.0, w, h, meta={"source": str(path), "tracker": "animacy"})
+    return TrackStream(results, 30.0, w, h, meta={"source": str(path), "tracker": "animacy"})
 
 
 def camera_frames(index: int, max_frames: int | None = None) -> Iterator[tuple[float, np.ndarray]]:

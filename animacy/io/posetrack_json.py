@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -34,13 +35,14 @@ def _rows(arr: np.ndarray | None, f: int, ok: bool, digits: int) -> list | None:
     return np.round(arr[f], digits).tolist()
 
 
-def _frame_entries(track: PoseTrack):
-    """The JSON-ready entry of each frame, one at a time."""
+def _frame_entries(track: PoseTrack, first_index: int = 0):
+    """The JSON-ready entry of each frame, one at a time (``index`` counted from
+    ``first_index``: the track may be a section of a longer one)."""
     extras = track.meta.get("frame_extras")
     for f in range(track.num_frames):
         det = bool(track.detected[f])
         entry = {
-            "index": f,
+            "index": first_index + f,
             "time": round(float(track.times[f]), 6),
             "detected": det,
             "interpolated": bool(track.interpolated[f]),
@@ -72,12 +74,38 @@ def write_posetrack(track: PoseTrack, path: str | os.PathLike) -> None:
     Frames are encoded and written one at a time, so a long track never exists twice in
     memory as text; the bytes equal ``json.dumps(posetrack_to_dict(track))`` (compact).
     """
+    write_posetrack_sections([track], path)
+
+
+def write_posetrack_sections(sections: Iterable[PoseTrack], path: str | os.PathLike,
+                             meta: Callable[[], dict] | None = None) -> None:
+    """Write consecutive sections of one track as one tracking-schema JSON (atomically),
+    each section as it arrives, so a stream of any length is written in bounded memory.
+
+    Parameters
+    ----------
+    sections : iterable of PoseTrack
+        At least one; the header (fps, size, joints) is the first section's.
+    path : str or PathLike
+    meta : callable () -> dict, optional
+        Called after the last section for the file's ``meta`` (a stream knows its
+        warnings only at the end); default: the last section's meta.
+
+    An exception raised by the stream leaves no file (and a previous one intact).
+    """
     compact = {"separators": (",", ":")}
     with atomic_output(path) as tmp, open(tmp, "w", encoding="utf-8") as out:
-        out.write(json.dumps(_header(track), **compact)[:-1] + ',"frames":[')
-        for f, entry in enumerate(_frame_entries(track)):
-            out.write(("," if f else "") + json.dumps(entry, **compact))
-        out.write('],"meta":' + json.dumps(_meta(track), **compact) + "}")
+        count, last = 0, None
+        for section in sections:
+            if last is None:
+                out.write(json.dumps(_header(section), **compact)[:-1] + ',"frames":[')
+            for entry in _frame_entries(section, count):
+                out.write(("," if count else "") + json.dumps(entry, **compact))
+                count += 1
+            last = section
+        if last is None:
+            raise ValueError("write_posetrack_sections needs at least one section")
+        out.write('],"meta":' + json.dumps(_meta(last) if meta is None else meta(), **compact) + "}")
 
 
 def _array(frames: list[dict], key: str, joints: int, path) -> np.ndarray | None:
