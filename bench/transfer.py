@@ -350,10 +350,15 @@ def tracked_clip(name: str, source: str, span, azimuth: float) -> dict:
     """One of ``bench/pose3d.py``'s clips rendered (its seed and camera) and tracked by
     animacy's tracker, cached in ``bench/out/transfer/clips/``: the true schema joints
     in the world frame ``(F, 19, 3)`` and the track's 2D keypoints, detections and
-    MediaPipe world landmarks (``detector3d``, NaN where missing), all the lifting uses."""
+    MediaPipe world landmarks (``detector3d``, NaN where missing), all the lifting uses.
+    The cache is keyed by the tracker's source files, so a changed tracker tracks again."""
+    import hashlib
+
     from pose3d import FPS, SIZE, _motion, _to_world
 
-    path = OUT / "clips" / f"{name}_az{azimuth:g}.npz"
+    tracker = hashlib.sha1(b"".join((ROOT / "animacy" / "capture" / f).read_bytes()
+                                    for f in ("detector.py", "inference.py", "tracking.py"))).hexdigest()[:10]
+    path = OUT / "clips" / f"{name}_az{azimuth:g}_{tracker}.npz"
     if path.exists():
         return dict(np.load(path))
     from animacy.capture.tracking import track_frames, track_from_results
