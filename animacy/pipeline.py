@@ -132,8 +132,9 @@ def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default
     chains = detect_chains(rig.skeleton, rig.vertices)
     if map_path is not None:
         pairs, file_key = read_map(map_path, rig.skeleton)
-        return pairs, file_key if keyframe is None else keyframe, chains
-    pairs = validate_pairs(propose_map(rig.skeleton, rig.vertices, chains), rig.skeleton, "proposed map")
+        keyframe = file_key if keyframe is None else keyframe
+    else:
+        pairs = validate_pairs(propose_map(rig.skeleton, rig.vertices, chains), rig.skeleton, "proposed map")
     return pairs, default_keyframe if keyframe is None else keyframe, chains
 
 

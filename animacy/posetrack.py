@@ -94,25 +94,36 @@ class PoseTrack:
             raise InputError("pose track", f"has no joint named {name!r}") from None
 
     def section(self, start: int, stop: int) -> "PoseTrack":
-        """Frames ``start:stop`` as a new track (copies; same header and meta)."""
+        """Frames ``start:stop`` as a new track (copies; same header and meta, with the
+        per-frame ``meta["frame_extras"]`` cut to those frames)."""
         def part(arr):
             return None if arr is None else arr[start:stop].copy()
+        meta = dict(self.meta)
+        if meta.get("frame_extras") is not None:
+            meta["frame_extras"] = list(meta["frame_extras"][start:stop])
         return replace(self, times=part(self.times), detected=part(self.detected), keypoints2d=part(self.keypoints2d),
                        joints3d=part(self.joints3d), interpolated=part(self.interpolated),
-                       detector3d=part(self.detector3d), meta=dict(self.meta))
+                       detector3d=part(self.detector3d), meta=meta)
 
     @classmethod
     def concatenate(cls, tracks: "Sequence[PoseTrack]") -> "PoseTrack":
         """Consecutive sections of one clip as one track (header and meta of the first;
-        ``joints3d`` / ``detector3d`` kept only when every section has them)."""
+        ``joints3d`` / ``detector3d`` and ``meta["frame_extras"]`` kept only when every
+        section has them)."""
         first = tracks[0]
 
         def joined(name):
             parts = [getattr(t, name) for t in tracks]
             return None if any(p is None for p in parts) else np.concatenate(parts)
+        meta = dict(first.meta)
+        extras = [t.meta.get("frame_extras") for t in tracks]
+        if any(e is None for e in extras):
+            meta.pop("frame_extras", None)
+        else:
+            meta["frame_extras"] = [entry for e in extras for entry in e]
         return replace(first, times=joined("times"), detected=joined("detected"), keypoints2d=joined("keypoints2d"),
                        joints3d=joined("joints3d"), interpolated=joined("interpolated"),
-                       detector3d=joined("detector3d"), meta=dict(first.meta))
+                       detector3d=joined("detector3d"), meta=meta)
 
     @classmethod
     def empty(cls, fps: float, width: int, height: int, frames: int, joints: list[str] | None = None) -> "PoseTrack":

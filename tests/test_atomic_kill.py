@@ -109,7 +109,7 @@ def test_interrupted_synth_keeps_the_previous_clip(tmp_path, sig):
     """``synth`` streams its video into the temporary file frame by frame."""
     out = tmp_path / "clip"
     outputs = [out / "video.mp4", out / "truth.json"]
-    result = interrupt(["synth", "walk", "-o", str(out), "--size", "160x120", "--seconds", "20"],
+    result = interrupt(["synth", "walk", "-o", str(out), "--size", "160x120", "--seconds", "120"],
                        tmp_path, outputs, sig, "writing", 0.5)
     assert check_intact(result, tmp_path, outputs, lambda p: None) == "kept"
 

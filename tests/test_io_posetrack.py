@@ -55,13 +55,13 @@ def test_bad_tracking_files(tmp_path, text, problem):
 
 
 def test_sections_write_the_same_file_as_the_whole_track(tmp_path):
-    track = sample_track()
-    del track.meta["frame_extras"]  # per-frame extras belong to a whole track
+    track = sample_track()  # with per-frame extras, which each section carries for its frames
     whole, parts = tmp_path / "whole.json", tmp_path / "parts.json"
     write_posetrack(track, whole)
-    write_posetrack_sections([track.section(0, 2), track.section(2, 3), track.section(3, 5)], parts,
-                             meta=lambda: dict(track.meta))
+    sections = [track.section(0, 2), track.section(2, 3), track.section(3, 5)]
+    write_posetrack_sections(sections, parts, meta=lambda: dict(track.meta))
     assert parts.read_text() == whole.read_text()
+    assert PoseTrack.concatenate(sections).meta["frame_extras"] == track.meta["frame_extras"]
 
 
 def test_a_failing_stream_leaves_no_file_and_keeps_the_previous_one(tmp_path):

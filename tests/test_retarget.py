@@ -133,6 +133,8 @@ def test_map_round_trip(tmp_path, data_dir):
     write_map(path, pairs, keyframe=3)
     assert json.loads(path.read_text())["keyframe"] == 3
     assert read_map(path, skeleton) == (pairs, 3)
+    path.write_text(json.dumps({"pairs": [list(p) for p in pairs]}))  # no key frame: the caller's default
+    assert read_map(path, skeleton) == (pairs, None)
     assert validate_pairs([list(p) for p in pairs], skeleton) == pairs
 
 

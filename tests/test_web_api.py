@@ -192,6 +192,11 @@ def test_full_run_upload_rig_map_preview_export(client, performer_clip, tmp_path
     # the proposal: six pairs for this two-armed, four-legged creature's ends, head and chest
     m = client.get(f"/api/jobs/{job}/map").json()
     assert m["pairs"] == m["proposed"] and len(m["pairs"]) == 6
+    # keyed, as `animacy animate` is, on the video's most typical pose
+    from animacy.retarget.transfer import typical_keyframe
+
+    job_state = client.app.state.store.get(job)
+    assert m["keyframe"] == typical_keyframe(job_state.human.world_positions()) > 0
     # swap the wrists (one correction = two clicks in the page) and move the key frame
     pairs = [[{"left_wrist": "right_wrist", "right_wrist": "left_wrist"}.get(h, h), c] for h, c in m["pairs"]]
     r = client.put(f"/api/jobs/{job}/map", json={"pairs": pairs, "keyframe": 5})

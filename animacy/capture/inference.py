@@ -150,8 +150,8 @@ class InferenceParams:
     profile_width : float, default 0.5
         Apparent width of a limb group's root pair (hips, shoulders), as a fraction of
         its frontal width :data:`SWAP_ROOTS`, up to which exchanging the group's labels
-        costs only ``swap_cost``: the torso is within 60° of profile, where the detector's
-        sides are in doubt.
+        costs only ``swap_cost``: the torso is turned 60° or more from frontal
+        (cos 60° = 0.5; within 30° of profile), where the detector's sides are in doubt.
     sigma_width : float, default 0.2
         Beyond ``profile_width``, exchanging costs ``((width − profile_width) /
         sigma_width)²`` more per frame.

@@ -66,7 +66,7 @@ class LiftStream:
         default), and the head's lifting is the largest memory use of a long clip: on the
         320×240 memory bench a 60 s head peaked 24 MiB above the blocks' steady state.
     block_seconds : float, default 10
-        Length of each later block (at least ``2 × LiftParams.overlap`` frames).
+        Length of each later block (at least ``2 × LiftParams.overlap + 1`` frames).
     **params
         Overrides of :class:`~animacy.capture.lift.LiftParams` fields, plus
         ``lock_feet`` (bool, default True), as :func:`~animacy.capture.lift.lift_track`.
@@ -94,11 +94,12 @@ class LiftStream:
 
     def __iter__(self) -> Iterator[tuple[PoseTrack, Motion | None]]:
         stream = iter(self.sections)
-        head, frames, ended = [], 0, True
+        head, frames, seen, ended = [], 0, False, True
         for section in stream:
             head.append(section)
             frames += section.num_frames
-            if frames > self.calibration_seconds * section.fps and any(_liftable(s) for s in head):
+            seen = seen or _liftable(section)  # once per section: the head may grow long while nobody is seen
+            if frames > self.calibration_seconds * section.fps and seen:
                 ended = False
                 break
         if ended:

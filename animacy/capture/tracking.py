@@ -47,7 +47,8 @@ class FrameResult:
         Schema joints ``(x_px, y_px, confidence)`` in the original image's pixels.
     detector3d : (19, 3) float or None
         MediaPipe world landmarks mapped to the schema joints (metres, hip-centred,
-        x right, y down, z forward), relabelled left/right like the 2D joints.
+        x right, y down, z forward along the ray through the person's crop rather than
+        the optical axis), relabelled left/right like the 2D joints.
     landmarks : (33, 2) float or None
         The 33 BlazePose landmarks after inference, original pixels.
     raw_landmarks : (33, 2) float or None

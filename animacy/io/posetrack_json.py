@@ -9,7 +9,9 @@
                  "detector3d": [[x, y, z], ...] | null}, ...],
      "meta": {...}}
 
-3D values are metres in camera coordinates (x right, y down, z forward). Extra
+3D values are metres in camera coordinates (x right, y down, z forward); ``detector3d``
+is pelvis-centred with its z axis along the ray through the person's crop (see
+:class:`~animacy.posetrack.PoseTrack`). Extra
 per-frame keys (e.g. the synthetic renderer's ``occluded`` flags) are kept in
 ``meta["frame_extras"]`` on reading and written back.
 """
@@ -59,13 +61,14 @@ def _header(track: PoseTrack) -> dict:
     return {"fps": track.fps, "width": track.width, "height": track.height, "joints": list(track.joints)}
 
 
-def _meta(track: PoseTrack) -> dict:
-    return {k: v for k, v in track.meta.items() if k != "frame_extras"}
+def _meta(meta: dict) -> dict:
+    """The file's ``meta``: the per-frame extras go into the frames instead."""
+    return {k: v for k, v in meta.items() if k != "frame_extras"}
 
 
 def posetrack_to_dict(track: PoseTrack) -> dict:
     """The JSON-ready dictionary of a track."""
-    return {**_header(track), "frames": list(_frame_entries(track)), "meta": _meta(track)}
+    return {**_header(track), "frames": list(_frame_entries(track)), "meta": _meta(track.meta)}
 
 
 def write_posetrack(track: PoseTrack, path: str | os.PathLike) -> None:
@@ -89,7 +92,8 @@ def write_posetrack_sections(sections: Iterable[PoseTrack], path: str | os.PathL
     path : str or PathLike
     meta : callable () -> dict, optional
         Called after the last section for the file's ``meta`` (a stream knows its
-        warnings only at the end); default: the last section's meta.
+        warnings only at the end); default: the last section's meta. Its
+        ``frame_extras`` are left out either way (each section writes its own into its frames).
 
     An exception raised by the stream leaves no file (and a previous one intact).
     """
@@ -105,7 +109,7 @@ def write_posetrack_sections(sections: Iterable[PoseTrack], path: str | os.PathL
             last = section
         if last is None:
             raise ValueError("write_posetrack_sections needs at least one section")
-        out.write('],"meta":' + json.dumps(_meta(last) if meta is None else meta(), **compact) + "}")
+        out.write('],"meta":' + json.dumps(_meta(last.meta if meta is None else meta()), **compact) + "}")
 
 
 def _array(frames: list[dict], key: str, joints: int, path) -> np.ndarray | None:

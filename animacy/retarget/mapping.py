@@ -68,8 +68,9 @@ def validate_pairs(pairs, skeleton: Skeleton | None = None, source: str | os.Pat
     return out
 
 
-def read_map(path: str | os.PathLike, skeleton: Skeleton | None = None) -> tuple[list[tuple[str, str]], int]:
-    """Read ``MAP.json``; returns ``(pairs, keyframe)`` (see :func:`validate_pairs`)."""
+def read_map(path: str | os.PathLike, skeleton: Skeleton | None = None) -> tuple[list[tuple[str, str]], int | None]:
+    """Read ``MAP.json``; returns ``(pairs, keyframe)`` (see :func:`validate_pairs`);
+    ``keyframe`` is None when the file gives none (the caller's default applies)."""
     source = os.fspath(path)
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
@@ -79,8 +80,8 @@ def read_map(path: str | os.PathLike, skeleton: Skeleton | None = None) -> tuple
         raise InputError(source, f"not valid JSON ({err.__class__.__name__})") from None
     if not isinstance(data, dict) or "pairs" not in data:
         raise InputError(source, 'expected an object {"pairs": [[human, character], ...], "keyframe": N}')
-    keyframe = data.get("keyframe", 0)
-    if not isinstance(keyframe, int) or isinstance(keyframe, bool) or keyframe < 0:
+    keyframe = data.get("keyframe")
+    if keyframe is not None and (not isinstance(keyframe, int) or isinstance(keyframe, bool) or keyframe < 0):
         raise InputError(source, f"'keyframe' must be a non-negative whole number, got {keyframe!r}")
     return validate_pairs(data["pairs"], skeleton, source), keyframe
 

@@ -180,8 +180,8 @@ def typical_keyframe(positions: np.ndarray) -> int:
     each bone's median direction over the clip is returned. The key frame's pose sets
     every bone's rest offset, so an error in it (a lifted foot pointing backwards, a
     noisy first frame with little temporal context) biases every frame; a typical
-    pose is rarely such an outlier. On ``bench/transfer.py``'s 12 clips plus the demo
-    clip this lowers the whole-pipeline error against frame 0 (see the closing note).
+    pose is rarely such an outlier. Over ``bench/transfer.py``'s 12 tracked clips this
+    lowers the mean whole-pipeline error against frame 0 (13.1° → 11.3° on a humanoid).
 
     Parameters
     ----------

@@ -212,13 +212,11 @@ def merge_nodes(
     positions: np.ndarray,
     edges: np.ndarray,
     can_merge: Callable[[list[set[int]], int, int], bool],
-    max_cost: float = np.inf,
     shape_weight: float = 0.8,
     sampling_weight: float = 0.2,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Greedy node merging: repeatedly merge the cheapest edge (:func:`merge_cost`, both
-    directions tried) that ``can_merge(neighbours, i, j)`` allows, until none is allowed
-    or the cheapest costs more than ``max_cost``.
+    directions tried) that ``can_merge(neighbours, i, j)`` allows, until none is allowed.
 
     Parameters
     ----------
@@ -226,7 +224,8 @@ def merge_nodes(
     edges : (E, 2) int
     can_merge : callable(neighbours, i, j) -> bool
         Whether node ``i`` may be merged into node ``j`` in the current graph.
-    max_cost : float, default inf
+    shape_weight, sampling_weight : float, default 0.8, 0.2
+        The weights of :func:`merge_cost`.
 
     Returns
     -------
@@ -257,8 +256,6 @@ def merge_nodes(
         push(a)
     while heap:
         c, s, t, vs, vt = heapq.heappop(heap)
-        if c > max_cost:
-            break
         if not (alive[s] and alive[t]) or vs != version[s] or vt != version[t] or t not in neighbours[s]:
             continue
         if not can_merge(neighbours, s, t):

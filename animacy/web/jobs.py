@@ -62,7 +62,8 @@ class Job:
     chains: object = None
     pairs: list = field(default_factory=list)
     proposed: list = field(default_factory=list)
-    keyframe: int = 0
+    keyframe: int = 0             # the video's most typical pose once tracked, unless the user set one
+    keyframe_chosen: bool = False  # the user changed it (PUT map)
     motion: object = None         # character Motion
 
     def set_task(self, name: str, **values) -> None:
@@ -183,6 +184,8 @@ class JobStore:
 # --------------------------------------------------------------------------- tasks
 def analyse_video(job: Job) -> None:
     """Track and lift the job's video; keep downscaled JPEG frames for the page."""
+    from animacy.retarget.transfer import typical_keyframe
+
     def progress(done: int, total: int) -> None:
         job.set_task("video", done=done, total=total, message="tracking")
 
@@ -199,7 +202,9 @@ def analyse_video(job: Job) -> None:
     count = _write_frames(job.video_path, job.folder / "frames")
     with job.lock:
         job.track, job.human, job.frame_count = track, human, min(count, track.num_frames)
-        job.keyframe = min(job.keyframe, human.num_frames - 1)
+        # as ``animacy animate``: a tracked video is keyed on its most typical pose by default
+        job.keyframe = (min(job.keyframe, human.num_frames - 1) if job.keyframe_chosen
+                        else typical_keyframe(human.world_positions()))
     job.set_task("video", state="done", message=f"{int(track.detected.sum())}/{track.num_frames} frames with a person")
     _transfer_if_ready(job)
 
@@ -271,6 +276,7 @@ def set_map(job: Job, pairs, keyframe: int) -> None:
             raise InputError("keyframe", f"{keyframe} is outside the video's {job.human.num_frames} frames")
         if keyframe < 0:
             raise InputError("keyframe", "must not be negative")
+        job.keyframe_chosen = job.keyframe_chosen or int(keyframe) != job.keyframe
         job.pairs, job.keyframe = checked, int(keyframe)
         job.motion = None
         job.version += 1
