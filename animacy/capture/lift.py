@@ -760,6 +760,18 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     return {"joints": joints, "focal": focal, "cx": cx, "cy": cy, "lengths": lengths}
 
 
+def lift_settings(params: dict) -> tuple[bool, LiftParams]:
+    """``(lock_feet, LiftParams)`` from :func:`lift_track`'s keyword arguments: ``lock_feet``
+    (default True) and overrides of :class:`LiftParams` fields; any other name is an
+    :class:`~animacy.errors.InputError`."""
+    fields = dict(params)
+    lock = bool(fields.pop("lock_feet", True))
+    unknown = set(fields) - set(LiftParams.__dataclass_fields__)
+    if unknown:
+        raise InputError("lift_track", f"unknown parameter(s): {', '.join(sorted(unknown))}")
+    return lock, LiftParams(**fields)
+
+
 def lift_track(track: PoseTrack, height: float = 1.70, **params) -> tuple[PoseTrack, Motion]:
     """Lift a 2D pose track to 3D joints and a motion on the human skeleton.
 
@@ -785,11 +797,7 @@ def lift_track(track: PoseTrack, height: float = 1.70, **params) -> tuple[PoseTr
         lengths (T-pose rest, y-up world frame on the ground plane, metres, facing +z
         when the person faces the camera); ``world_positions()`` are the lifted joints.
     """
-    lock = bool(params.pop("lock_feet", True))
-    unknown = set(params) - set(LiftParams.__dataclass_fields__)
-    if unknown:
-        raise InputError("lift_track", f"unknown parameter(s): {', '.join(sorted(unknown))}")
-    settings = LiftParams(**params)
+    lock, settings = lift_settings(params)
     fit = lift_joints(track, height, settings)
     cam = fit["joints"]
     world_from_camera = ground.world_frame(cam, track.fps, track.keypoints2d)

@@ -32,9 +32,8 @@ import numpy as np
 
 from animacy import human
 from animacy.capture import ground
-from animacy.capture.lift import LiftParams, lift_joints, lift_track
+from animacy.capture.lift import lift_joints, lift_settings, lift_track
 from animacy.capture.rotations_from_joints import BONE_NAMES, human_skeleton, motion_from_positions
-from animacy.errors import InputError
 from animacy.motion import Motion
 from animacy.posetrack import PoseTrack
 
@@ -83,12 +82,8 @@ class LiftStream:
                  block_seconds: float = 10.0, **params):
         self.sections, self.height = sections, height
         self.calibration_seconds, self.block_seconds = calibration_seconds, block_seconds
-        self.lock = bool(params.pop("lock_feet", True))
-        unknown = set(params) - set(LiftParams.__dataclass_fields__)
-        if unknown:
-            raise InputError("lift_track", f"unknown parameter(s): {', '.join(sorted(unknown))}")
-        self.params = params
-        self.settings = LiftParams(**params)
+        self.lock, self.settings = lift_settings(params)
+        self.params = {k: v for k, v in params.items() if k != "lock_feet"}
         self.lifted = False
         self.meta: dict = {}
 
