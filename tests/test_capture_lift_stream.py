@@ -9,6 +9,7 @@ from animacy.capture.lift import lift_track
 from animacy.capture.lift_stream import LIFT_META, LiftStream
 from animacy.capture.rotations_from_joints import bone_lengths_from_positions, stature_of
 from animacy.eval.pose import pa_mpjpe
+from animacy.io.bvh import read_bvh, write_bvh_sections
 from animacy.posetrack import PoseTrack
 from test_capture_lift import camera_view, projected_track, walk_positions
 
@@ -37,7 +38,7 @@ def test_a_clip_within_the_calibration_length_is_lifted_exactly_as_lift_track(wa
     assert stream.meta == {k: whole.meta[k] for k in LIFT_META}
 
 
-def test_a_longer_clip_is_lifted_in_blocks_with_the_head_calibration(walk):
+def test_a_longer_clip_is_lifted_in_blocks_with_the_head_calibration(walk, tmp_path):
     cam, track, height, whole, motion = walk
     stream = LiftStream(sections_of(track), height=height, calibration_seconds=2.0, block_seconds=1.5)
     out = list(stream)
@@ -59,6 +60,12 @@ def test_a_longer_clip_is_lifted_in_blocks_with_the_head_calibration(walk):
     back = world @ np.linalg.inv(np.array(stream.meta["world_from_camera"]))[:3, :3].T
     back += np.linalg.inv(np.array(stream.meta["world_from_camera"]))[:3, 3]
     np.testing.assert_allclose(back, joined.joints3d, atol=1e-9)
+    # the blocks written one at a time make one BVH of the whole clip (what `track -o x.bvh` writes)
+    write_bvh_sections((m for _, m in out), tmp_path / "clip.bvh")
+    again = read_bvh(tmp_path / "clip.bvh")
+    assert again.num_frames == track.num_frames
+    names = out[0][1].skeleton.names  # BVH adds an End Site to each leaf
+    np.testing.assert_allclose(again.world_positions()[:, [again.skeleton.index(n) for n in names]], world, atol=1e-6)
     # no jump at the seams: the pose (pelvis-relative) and the foot-locked root move
     # there no more than between any other two frames
     seams = np.cumsum([section.num_frames for section, _ in out])[:-1] - 1

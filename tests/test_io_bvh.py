@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from animacy import InputError, Motion, Skeleton
 from animacy import rotations as R
 from animacy.eval.blender import BlenderUnavailable, run_blender_script
-from animacy.io.bvh import read_bvh, write_bvh
+from animacy.io.bvh import read_bvh, write_bvh, write_bvh_sections
 
 from conftest import assert_refused
 
@@ -181,6 +181,38 @@ def test_write_rejects_bad_order_and_leaves_no_file(tmp_path, data_dir):
     with pytest.raises(InputError, match="permutation"):
         write_bvh(motion, out, "XXY")
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_sections_write_the_same_file_as_the_whole_motion(tmp_path, data_dir):
+    motion, orders = read_bvh(data_dir / "mocap" / "cmu_131_01_scaled.bvh", return_rotation_orders=True)
+    whole, parts = tmp_path / "whole.bvh", tmp_path / "parts.bvh"
+    write_bvh(motion, whole, orders)
+    write_bvh_sections((motion.slice(s, min(s + 100, motion.num_frames)) for s in range(0, motion.num_frames, 100)),
+                       parts, orders)
+    assert parts.read_bytes() == whole.read_bytes()
+    assert read_bvh(parts).num_frames == motion.num_frames == 995
+
+
+def test_sections_refuse_mixed_input_and_a_failing_source_leaves_the_old_file(tmp_path, data_dir):
+    motion = read_bvh(data_dir / "mocap" / "cmu_131_01_scaled.bvh").slice(0, 20)
+    out = tmp_path / "x.bvh"
+    out.write_text("previous")
+    other_rate = Motion(motion.skeleton, motion.rotations, motion.root_positions, 60.0)
+    moved = Motion(motion.skeleton, motion.rotations, motion.root_positions, motion.fps,
+                   offsets=motion.skeleton.offsets()[None].repeat(20, 0) + 0.1)
+    for second, problem in ((other_rate, "frame rate"), (moved, "position channels")):
+        with pytest.raises(ValueError, match=problem):
+            write_bvh_sections([motion, second], out)
+
+    def failing():
+        yield motion
+        raise InputError("clip.mp4", "no person was detected")
+
+    with pytest.raises(InputError, match="no person"):
+        write_bvh_sections(failing(), out)
+    with pytest.raises(ValueError, match="at least one"):
+        write_bvh_sections([], out)
+    assert out.read_text() == "previous" and [p.name for p in tmp_path.iterdir()] == ["x.bvh"]
 
 
 BLENDER_SCRIPT = """

@@ -5,8 +5,6 @@ import time
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
 from animacy.errors import InputError
 
 
@@ -26,8 +24,8 @@ def run_track(source: Path | None, output: Path, camera: int | None = None, pers
     """Track, optionally lift to 3D, and write ``output`` (.json or .bvh).
 
     A video is decoded, tracked, lifted (:class:`~animacy.capture.lift_stream.LiftStream`)
-    and written frame by frame (:func:`write_track`), so its length does not change the
-    memory used (except for .bvh output, whose motion is collected before writing).
+    and written frame by frame (:func:`write_track`), as JSON or BVH, so its length does
+    not change the memory used.
     """
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -106,8 +104,8 @@ def write_track(stream, output: Path, name, two_d_only: bool = False, height: fl
     ----------
     stream : animacy.capture.tracking.TrackStream
     output : Path
-        ``.json`` (tracking schema, written as the sections arrive) or ``.bvh`` (the
-        lifted motion, collected first).
+        ``.json`` (tracking schema) or ``.bvh`` (the lifted motion), either written as
+        the sections arrive.
     name : str or Path
         What an error about the clip names (the video file, ``--camera N``).
     two_d_only : bool, default False
@@ -137,12 +135,11 @@ def write_track(stream, output: Path, name, two_d_only: bool = False, height: fl
     if output.suffix.lower() == ".json":
         write_posetrack_sections((section for section, _ in lifted), output, meta=lambda: meta(lifted.meta))
         return
-    from animacy.io.bvh import write_bvh
-    from animacy.motion import Motion
+    from animacy.io.bvh import write_bvh_sections
 
-    motions = [motion for _, motion in lifted if motion is not None]
-    if not lifted.lifted:
-        raise InputError(name, "no person was detected, nothing to lift to 3D")
-    first = motions[0]
-    write_bvh(Motion(first.skeleton, np.concatenate([m.rotations for m in motions]),
-                     np.concatenate([m.root_positions for m in motions]), first.fps), output)
+    def motions():
+        yield from (motion for _, motion in lifted if motion is not None)
+        if not lifted.lifted:  # raised inside the writer, so no file is left
+            raise InputError(name, "no person was detected, nothing to lift to 3D")
+
+    write_bvh_sections(motions(), output)

@@ -23,10 +23,13 @@ Conventions (those of common BVH players and of the CMU files in ``shared/data``
 """
 from __future__ import annotations
 
+import itertools
 import os
 import re
+import shutil
+import tempfile
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -388,19 +391,61 @@ def write_bvh(
     depth-first (BVH nests children inside their parent), so a skeleton listed in
     another order reads back re-ordered.
     """
-    skeleton = motion.skeleton
+    translated = np.any(np.abs(_translations(motion)) > 1e-12, axis=0).any(axis=1)
+    _write_sections(motion.skeleton, [motion], path, rotation_order, precision, translated)
+
+
+def write_bvh_sections(
+    sections: Iterable[Motion],
+    path: str | os.PathLike,
+    rotation_order: str | Mapping[str, str] = DEFAULT_ORDER,
+    precision: int = 10,
+) -> None:
+    """Write consecutive Motions of one skeleton as one BVH file, a section at a time.
+
+    The file is what :func:`write_bvh` writes for the sections joined end to end, but
+    only one section's frames are held in memory: the rows go to an anonymous temporary
+    file and follow the header (whose ``Frames:`` count is known only at the end) into
+    the atomically written output. Only the root has position channels, so every
+    section's ``offsets`` must be None or the rest offsets. An exception raised while
+    the sections are produced leaves no output (and a previous file intact).
+
+    Parameters
+    ----------
+    sections : iterable of Motion
+        At least one; all with the first one's skeleton (same names, parents and rest
+        positions) and frame rate.
+    path, rotation_order, precision
+        As :func:`write_bvh`.
+    """
+    stream = iter(sections)
+    first = next(stream, None)
+    if first is None:
+        raise ValueError("write_bvh_sections needs at least one section")
+    translated = np.zeros(first.skeleton.num_joints, dtype=bool)
+    translated[first.skeleton.root] = True
+    _write_sections(first.skeleton, itertools.chain([first], stream), path, rotation_order, precision, translated)
+
+
+def _translations(motion: Motion) -> np.ndarray:
+    """Each joint's translation channels ``(F, J, 3)``: its offset from the rest offset,
+    and the root's absolute position (the root is written with a zero OFFSET)."""
+    if motion.offsets is None:
+        translation = np.zeros((motion.num_frames, motion.skeleton.num_joints, 3))
+    else:
+        translation = motion.offsets - motion.skeleton.offsets()[None]
+    translation[:, motion.skeleton.root] = motion.root_positions
+    return translation
+
+
+def _write_sections(skeleton: Skeleton, sections: Iterable[Motion], path: str | os.PathLike,
+                    rotation_order: str | Mapping[str, str], precision: int, translated: np.ndarray) -> None:
+    """Write the BVH of ``sections`` (Motions of ``skeleton``) with position channels on
+    the joints where ``translated (J,)`` is True."""
     bad = [n for n in skeleton.names if not n.strip() or n != n.strip() or any(c in n for c in "{}\n\r")]
     if bad:
         raise InputError(os.fspath(path), f"BVH cannot hold the joint name {bad[0]!r} (empty, padded, or with braces/newlines)")
-    count = skeleton.num_joints
     rest_offsets = skeleton.offsets()
-    if motion.offsets is None:
-        translation = np.zeros((motion.num_frames, count, 3))
-    else:
-        translation = motion.offsets - rest_offsets[None]
-    translation[:, skeleton.root] = motion.root_positions
-    translated = np.any(np.abs(translation) > 1e-12, axis=0).any(axis=1)
-    translated[skeleton.root] = True
 
     def order_of(name: str) -> str:
         order = rotation_order if isinstance(rotation_order, str) else rotation_order.get(name, DEFAULT_ORDER)
@@ -410,7 +455,7 @@ def write_bvh(
 
     number = f"%.{precision}g"
     lines = ["HIERARCHY"]
-    columns: list[np.ndarray] = []
+    channels_of: list[tuple[int, str | None]] = []  # (joint, None: position | Euler order), in file order
 
     def emit(joint: int, depth: int) -> None:
         pad = "\t" * depth
@@ -424,11 +469,8 @@ def write_bvh(
         channels += [f"{a}rotation" for a in order]
         lines.append(f"{pad}\tCHANNELS {len(channels)} " + " ".join(channels))
         if translated[joint]:
-            columns.append(translation[:, joint])
-        with warnings.catch_warnings():
-            # Gimbal lock only makes the angle split ambiguous; the rotation is exact.
-            warnings.simplefilter("ignore", UserWarning)
-            columns.append(Rotation.from_quat(motion.rotations[:, joint]).as_euler(order, degrees=True))
+            channels_of.append((joint, None))
+        channels_of.append((joint, order))
         children = skeleton.children(joint)
         for child in children:
             if _is_end_site(skeleton, child, translated):
@@ -444,9 +486,31 @@ def write_bvh(
         lines.append(f"{pad}}}")
 
     emit(skeleton.root, 0)
-    lines.extend(["MOTION", f"Frames: {motion.num_frames}", f"Frame Time: {1.0 / motion.fps:.10g}"])
-    table = np.concatenate(columns, axis=1)
-    row_format = " ".join([number] * table.shape[1])
-    lines.extend(row_format % tuple(row) for row in table)
-    with atomic_output(path) as tmp:
-        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    row_format = " ".join([number] * (3 * len(channels_of)))
+    frames, fps = 0, None
+    with atomic_output(path) as tmp, tempfile.TemporaryFile("w+", encoding="utf-8") as rows:
+        for motion in sections:
+            same = (motion.skeleton is skeleton or (motion.skeleton.names == skeleton.names
+                    and np.array_equal(motion.skeleton.parents, skeleton.parents)
+                    and np.allclose(motion.skeleton.rest_positions, skeleton.rest_positions)))
+            if not same or (fps is not None and motion.fps != fps):
+                raise ValueError("BVH sections must share one skeleton and one frame rate")
+            translation = _translations(motion)
+            if np.any(np.abs(translation[:, ~translated]) > 1e-12):
+                raise ValueError("a BVH section moves a joint written without position channels")
+            fps = motion.fps
+            columns = []
+            with warnings.catch_warnings():
+                # Gimbal lock only makes the angle split ambiguous; the rotation is exact.
+                warnings.simplefilter("ignore", UserWarning)
+                for joint, order in channels_of:
+                    columns.append(translation[:, joint] if order is None else
+                                   Rotation.from_quat(motion.rotations[:, joint]).as_euler(order, degrees=True))
+            table = np.concatenate(columns, axis=1)
+            rows.writelines(row_format % tuple(row) + "\n" for row in table)
+            frames += motion.num_frames
+        lines.extend(["MOTION", f"Frames: {frames}", f"Frame Time: {1.0 / fps:.10g}"])
+        rows.seek(0)
+        with open(tmp, "w", encoding="utf-8") as out:
+            out.write("\n".join(lines) + "\n")
+            shutil.copyfileobj(rows, out)
