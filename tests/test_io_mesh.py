@@ -129,6 +129,7 @@ BAD = {
     "inf.off": (b"OFF\n3 1 0\n0 0 0\n1 0 0\ninf 1 0\n3 0 1 2\n", "vertex 2 has NaN or infinite"),
     "range.obj": (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "out of range for 3 vertices"),
     "range.off": (b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", "outside the range"),
+    "huge_index.obj": (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 21000000000000000003 2 3\n", "line 4: face corner '21000000000000000003' is out of range"),  # found by bench/fuzz.py
     "zero.obj": (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "line 4: face uses vertex 0"),
     "cloud.obj": (b"v 0 0 0\nv 1 0 0\n", "has no faces"),
     "cloud.ply": (b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 0 0\n", "not a triangle mesh"),

@@ -112,6 +112,8 @@ def _read_obj(source: str) -> tuple[np.ndarray, np.ndarray]:
                     raise InputError(source, f"line {number}: face corner {token!r} is not a vertex number") from None
                 if index == 0:
                     raise InputError(source, f"line {number}: face uses vertex 0 (OBJ numbers vertices from 1)")
+                if abs(index) > 2**62:  # beyond any mesh, and beyond what an index array holds
+                    raise InputError(source, f"line {number}: face corner {token!r} is out of range")
                 # Negative numbers count back from the vertices read so far.
                 corners.append(index - 1 if index > 0 else len(vertex_rows) + index)
             if len(corners) < 3:
