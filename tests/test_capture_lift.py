@@ -216,30 +216,6 @@ def test_toes_point_ahead_of_the_ankles_despite_a_flipped_prior():
     assert toes_ahead(out.joints3d).all()
 
 
-
-def test_feet_turned_sideways_in_depth_by_the_prior_are_turned_back():
-    world = walk_positions(1.0)
-    cam = camera_view(world, yaw_deg=90.0)  # seen from the side: the hip line is depth
-    track = projected_track(cam, focal=600.0, fps=30.0)
-    prior = track.detector3d
-    lateral = prior[:, J["left_hip"]] - prior[:, J["right_hip"]]
-    for side, out in (("left", 1.0), ("right", -1.0)):  # toes turned out through depth only: the 2D cannot tell
-        foot = prior[:, J[f"{side}_foot"]] - prior[:, J[f"{side}_ankle"]]
-        prior[:, J[f"{side}_foot"], 2] += out * np.sign(lateral[:, 2]) * np.linalg.norm(foot, axis=-1)
-
-    def across(joints):  # sine of each foot's angle to the plane perpendicular to the hip line
-        lat = joints[:, J["left_hip"]] - joints[:, J["right_hip"]]
-        lat /= np.linalg.norm(lat, axis=-1, keepdims=True)
-        feet = [joints[:, J[f"{s}_foot"]] - joints[:, J[f"{s}_ankle"]] for s in ("left", "right")]
-        return np.abs(np.stack([np.sum(f * lat, -1) / np.linalg.norm(f, axis=-1) for f in feet]))
-
-    height = stature_of(bone_lengths_from_positions(cam))
-    assert np.percentile(across(cam), 95) < 0.3 and np.median(across(prior)) > 0.6
-    turned, _ = lift_track(track, height=height, toe_out=np.inf)  # without the limit the prior wins
-    limited, _ = lift_track(track, height=height)
-    assert np.median(across(turned.joints3d)) > 0.65
-    assert np.percentile(across(limited.joints3d), 95) < 0.5  # held near toe_out = 0.4 (a soft limit)
-
 def test_lifting_without_detector3d_still_gives_a_rigid_motion():
     world = walk_positions(1.0)
     cam = camera_view(world, yaw_deg=30.0)

@@ -117,11 +117,6 @@ class LiftParams:
         direction (hip line × shin) before a penalty: the ankle hinge keeps the toes
         ahead of the shin (the cosine is ≥ 0.64 in 99 % of the bench's mocap frames;
         MediaPipe's world landmarks put it below 0.3 in 9.5 %).
-    toe_out : float, default 0.4
-        Largest sine of the angle between a foot and the plane perpendicular to the hip
-        line (toes turned in or out) before a penalty. On the bench's mocap the sine lies
-        within ±0.4 in 95 % of frames (median 0.1 out); MediaPipe's world landmarks turn
-        feet sideways far more often, which reads as a foot twisting on the character.
     sigma_accel : float, default 10.0
         Acceleration prior of the pelvis-relative joints, m/s² (converted to m/frame²
         with the track's fps).
@@ -171,7 +166,6 @@ class LiftParams:
     sigma_limit: float = 0.02
     torso_radius: float = 0.08
     foot_forward: float = 0.5
-    toe_out: float = 0.4
     sigma_accel: float = 10.0
     robust_accel: float = 2.0
     sigma_root_accel: float = 2.0
@@ -236,8 +230,6 @@ class _Problem:
             dep.append([q, j["pelvis"], j["neck"]])
         for side in ("left", "right"):
             dep.append([j[f"{side}_knee"], j[f"{side}_ankle"], j[f"{side}_foot"], j["left_hip"], j["right_hip"]])
-        for side in ("left", "right"):
-            dep.append([j[f"{side}_ankle"], j[f"{side}_foot"], j["left_hip"], j["right_hip"]])
         self.prior_links = np.array([(p, c) for c, p in enumerate(human.PARENTS) if p >= 0])
         if self.prior is not None:
             for p_, c_ in self.prior_links:
@@ -406,23 +398,6 @@ class _Problem:
                 dx[:, row, ia] -= g_foot + g_shin
                 dx[:, row, _J["left_hip"]] += g_lat
                 dx[:, row, _J["right_hip"]] -= g_lat
-            row += 1
-        # foot yaw: the toes cross the hip line's direction by at most toe_out (a sine), as
-        # far as the ankle and the hip's rotation let a foot turn in or out
-        denom = lb["foot"] * lb["hip_width"]
-        for side in ("left", "right"):
-            ia, it = _J[f"{side}_ankle"], _J[f"{side}_foot"]
-            foot = x[:, it] - x[:, ia]
-            across = np.sum(foot * lateral, -1) / denom
-            excess = np.abs(across) - self.p.toe_out
-            active = excess > 0
-            res[:, row] = np.where(active, excess, 0.0) / self.p.sigma_limit
-            if want_jac:
-                coef = (np.sign(across) * active / (denom * self.p.sigma_limit))[:, None]
-                dx[:, row, it] += lateral * coef
-                dx[:, row, ia] -= lateral * coef
-                dx[:, row, _J["left_hip"]] += foot * coef
-                dx[:, row, _J["right_hip"]] -= foot * coef
             row += 1
         # weak prior: each bone along MediaPipe's direction for it
         if self.prior is not None:
