@@ -6,7 +6,11 @@ both are compared with the artist weights of ``*_ori_rig.txt`` by the metrics of
 error under 20 random poses of up to 45° per joint, seed 0). Blender 3.4's automatic
 weights run headless in one subprocess (bench/blender_auto_weights.py).
 
-    .venv/bin/python bench/skin_accuracy.py [--no-blender] [--no-render]
+    .venv/bin/python bench/skin_accuracy.py [--no-blender] [--no-render] [--large]
+
+``--large`` checks the path of large meshes: every character is subdivided (midpoint
+subdivision, which keeps its vertices first) past 25k triangles, so that ours solves on
+a decimated copy and interpolates back; both methods are scored on the original vertices.
 
 Prints one row per character and method, then the means; writes
 ``bench/out/weights.png`` (characters coloured by dominant joint: artist, ours, Blender).
@@ -19,6 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -82,6 +87,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--no-blender", action="store_true", help="skip Blender's automatic weights")
     parser.add_argument("--no-render", action="store_true", help="skip bench/out/weights.png")
+    parser.add_argument("--large", action="store_true", help="bind the characters subdivided past 25k faces")
     args = parser.parse_args()
     use_blender = blender_available() and not args.no_blender
 
@@ -90,16 +96,19 @@ def main() -> None:
         name = mesh_path.name.split("_")[0]
         vertices, faces = load_mesh(mesh_path)
         skeleton, truth = read_rig_txt(mesh_path.with_name(f"{name}_ori_rig.txt"), num_vertices=len(vertices))
+        bound, bound_faces = vertices, faces
+        while args.large and len(bound_faces) <= 25000:
+            bound, bound_faces = trimesh.remesh.subdivide(bound, bound_faces)
         start = time.perf_counter()
-        ours = bone_heat_weights(vertices, faces, skeleton)
+        ours = bone_heat_weights(bound, bound_faces, skeleton)[:len(vertices)]
         seconds = time.perf_counter() - start
-        models.append({"name": name, "vertices": vertices, "faces": faces, "skeleton": skeleton,
-                       "truth": truth, "ours": ours, "ours_s": seconds})
+        models.append({"name": name, "vertices": vertices, "faces": faces, "skeleton": skeleton, "truth": truth,
+                       "bound": bound, "bound_faces": bound_faces, "ours": ours, "ours_s": seconds})
     if use_blender:
-        cases = [(m["vertices"], m["faces"], bone_segments(m["skeleton"]), m["skeleton"].num_joints) for m in models]
+        cases = [(m["bound"], m["bound_faces"], bone_segments(m["skeleton"]), m["skeleton"].num_joints) for m in models]
         weights, seconds, _, _ = blender_auto_weights(cases)
         for m, w, s in zip(models, weights, seconds):
-            m["blender"], m["blender_s"] = w, s
+            m["blender"], m["blender_s"] = w[:len(m["vertices"])], s
 
     methods = ["ours"] + (["blender"] if use_blender else [])
     header = f"{'model':>6} {'V':>5} {'J':>3} {'method':>8} {'prec':>6} {'recall':>6} {'L1':>6} {'def.mean':>8} {'def.max':>7} {'unweighted':>10} {'sec':>6}"
@@ -132,7 +141,7 @@ def main() -> None:
             print(f"mean*: the {len(worked)} characters where Blender's bone heat did not fail outright")
     else:
         print("(Blender not run)")
-    if not args.no_render:
+    if not args.no_render and not args.large:
         render(OUT / "weights.png", [m for m in models if m["name"] in RENDERED])
         print(f"wrote {OUT / 'weights.png'}")
 

@@ -159,6 +159,17 @@ def test_uv_seams_are_welded():
     np.testing.assert_allclose(soup, joined[faces.ravel()], atol=1e-6)
 
 
+def test_welding_survives_colliding_vertex_keys():
+    # with unit grid cells the keys are the coordinates, and (0, 1, 0) and (0, 0, 2**21)
+    # pack to the same integer: they must stay apart, the true duplicate must merge
+    vertices = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0**21], [0.0, 1.0, 0.0]])
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    welded, welded_faces, index = weld_vertices(vertices, faces, tolerance=1.0 / np.sqrt(1.0 + 2.0**42))
+    np.testing.assert_array_equal(index, [0, 1, 2, 1])
+    np.testing.assert_array_equal(welded, vertices[:3])
+    np.testing.assert_array_equal(welded_faces, [[0, 1, 2], [0, 2, 1]])
+
+
 def test_duplicate_joints_follow_rignet():
     # a hip with two legs, written the RigNet way: hip_dup_0/1 beside hip, one per bone
     names = ["hip", "hip_dup_0", "hip_dup_1", "knee_l", "knee_r"]
@@ -251,32 +262,74 @@ def test_decimate_maps_every_vertex_into_its_own_part():
     assert np.linalg.norm(vertices - coarse[collapsed_into], axis=1).max() < 0.2
 
 
-def test_surface_projection_is_barycentric_and_stays_in_the_part():
-    from animacy.rigging.skinning import _connected_parts, surface_projection
+def test_cluster_projection_is_barycentric_and_stays_in_the_part():
+    from animacy.rigging.skinning import _connected_parts, cluster_projection, decimate
 
-    sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
-    vertices = np.vstack([sphere.vertices, np.asarray(sphere.vertices) + [1.2, 0.0, 0.0]])
-    faces = np.vstack([sphere.faces, np.asarray(sphere.faces) + len(sphere.vertices)])
-    mesh = trimesh.Trimesh(vertices, faces)
-    _, part = _connected_parts(len(vertices), faces)
-    points, face_index = trimesh.sample.sample_surface(mesh, 200, seed=0)
-    normals = mesh.face_normals[face_index]
-    point_part = part[faces[face_index, 0]]
-    # a point between the spheres, facing and told it belongs to the far one; a point
-    # no ray of which reaches the surface
-    points = np.vstack([points, [0.55, 0.0, 0.0], [5.0, 5.0, 5.0]])
-    normals = np.vstack([normals, [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    point_part = np.append(point_part, [part[len(sphere.vertices)], part[0]])
-    fallback = np.full(len(points), 7)
-    matrix = surface_projection(points, normals, point_part, vertices, faces, part, fallback)
+    first = trimesh.creation.icosphere(subdivisions=4, radius=0.5)
+    second = trimesh.creation.icosphere(subdivisions=3, radius=0.2)
+    vertices = np.vstack([first.vertices, np.asarray(second.vertices) + [0.8, 0.0, 0.0], [[0.0, 2.0, 0.0]]])
+    faces = np.vstack([first.faces, np.asarray(second.faces) + len(first.vertices)])
+    coarse, coarse_faces, collapsed_into = decimate(vertices, faces, 400)
+    matrix = cluster_projection(vertices, coarse, coarse_faces, collapsed_into)
     np.testing.assert_allclose(np.asarray(matrix.sum(axis=1)).ravel(), 1.0)
-    assert matrix.min() >= 0
-    # points on the surface: the barycentric blend of their triangle (embree hits are
-    # float32), so a linear function of the position is reproduced
-    np.testing.assert_allclose(matrix[:-2] @ vertices, points[:-2], atol=1e-5)
-    assert set(matrix[-2].indices) <= set(np.flatnonzero(part == part[len(sphere.vertices)]))
-    np.testing.assert_allclose(matrix[-2] @ vertices, [[0.7, 0.0, 0.0]], atol=0.03)  # the far sphere's near side
-    np.testing.assert_array_equal(matrix[-1].toarray().ravel(), np.eye(len(vertices))[7])  # no hit: the fallback
+    assert matrix.min() >= 0 and np.diff(matrix.indptr).max() <= 3
+    # every weight comes from the vertex's own part
+    _, coarse_part = _connected_parts(len(coarse), coarse_faces)
+    rows = np.repeat(np.arange(len(vertices)), np.diff(matrix.indptr))
+    np.testing.assert_array_equal(coarse_part[matrix.indices], coarse_part[collapsed_into[rows]])
+    # the interpolated positions lie on the coarse surface, near the vertices themselves
+    assert np.linalg.norm(matrix @ coarse - vertices, axis=1).max() < 0.05
+    # the loose vertex is in no triangle: it keeps its own coarse vertex
+    np.testing.assert_array_equal(matrix[-1].toarray().ravel(), np.eye(len(coarse))[collapsed_into[-1]])
+    # points inside a coarse triangle, in the cluster of one of its corners: exactly that
+    # triangle's barycentric blend, so a linear function of the position is reproduced
+    rng = np.random.default_rng(0)
+    chosen = rng.choice(len(coarse_faces), 50, replace=False)
+    blend = rng.dirichlet([4.0, 4.0, 4.0], 50)
+    points = np.einsum("ij,ijk->ik", blend, coarse[coarse_faces[chosen]])
+    matrix = cluster_projection(points, coarse, coarse_faces, coarse_faces[chosen, 0])
+    np.testing.assert_allclose(matrix @ coarse, points, atol=1e-6)
+
+
+def test_each_part_is_its_own_occluder():
+    from animacy.rigging.skinning import BoneSegments, nearest_visible_bone
+
+    inner = trimesh.creation.icosphere(subdivisions=2, radius=0.2)
+    outer = trimesh.creation.icosphere(subdivisions=3, radius=0.5)
+    vertices = np.vstack([inner.vertices, outer.vertices])
+    faces = np.vstack([inner.faces, np.asarray(outer.faces) + len(inner.vertices)])
+    part = np.repeat([0, 1], [len(inner.vertices), len(outer.vertices)])
+    bone = BoneSegments(np.zeros((1, 3)), np.array([[0.0, 0.0, 0.1]]), np.array([0]))
+    # as one occluder, the inner sphere hides the bone from the outer one
+    seen, _ = nearest_visible_bone(vertices, faces, bone)
+    assert np.all(seen[part == 0] == 0) and np.all(seen[part == 1] == -1)
+    # as separate parts (laid apart in one ray scene), both see it
+    seen, distance = nearest_visible_bone(vertices, faces, bone, part=part)
+    np.testing.assert_array_equal(seen, 0)
+    assert distance[part == 1].min() > 0.39 and distance[part == 0].max() < 0.21
+
+
+def test_surface_laplacian_on_broken_geometry():
+    import igl
+
+    from animacy.rigging.skinning import surface_laplacian
+
+    # a clean mesh gets libigl's cotangent Laplacian
+    sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
+    vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    laplacian, _ = surface_laplacian(vertices, faces)
+    np.testing.assert_allclose(laplacian.toarray(), -igl.cotmatrix(vertices, faces).toarray(), atol=1e-9)
+    # a degenerate triangle and a fin on a non-manifold edge: finite, non-positive off
+    # the diagonal, rows summing to zero
+    corner = vertices[faces[0, 0]]
+    count = len(vertices)
+    vertices = np.vstack([vertices, corner + [0.05, 0.0, 0.0], corner + [0.1, 0.0, 0.0], corner + [0.0, 0.0, 0.3]])
+    broken = np.vstack([faces, [[faces[0, 0], count, count + 1]], [[faces[5, 0], faces[5, 1], count + 2]]])
+    laplacian, mass = surface_laplacian(vertices, broken)
+    dense = laplacian.toarray()
+    assert np.all(np.isfinite(dense)) and np.all(mass.diagonal() >= 0)
+    assert (dense - np.diag(np.diag(dense))).max() <= 1e-12
+    np.testing.assert_allclose(dense.sum(axis=1), 0.0, atol=1e-9 * np.abs(dense).max())
 
 
 def test_large_mesh_solved_on_a_decimated_copy_is_close_to_the_full_solve():

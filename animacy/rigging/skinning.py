@@ -14,8 +14,8 @@ has zero weight).
 
 Bone heat treats the mesh surface as a heat-conducting body. For every bone ``b`` it
 solves ``(−Δ + H) w_b = H p_b``: ``Δ`` is the cotangent Laplacian of the surface
-(intrinsic-Delaunay where the mesh is non-manifold or has slivers), ``H`` is diagonal
-with ``heat_scale / d²`` where ``d`` is the distance from a vertex to its nearest
+(after intrinsic edge flips where the mesh is non-manifold or has slivers), ``H`` is
+diagonal with ``heat_scale / d²`` where ``d`` is the distance from a vertex to its nearest
 *visible* bone (ray cast with embree: the ray from the bone to the vertex leaves no
 surface on the way), and ``p_b = 1`` where ``b`` is that bone. One sparse Cholesky
 factorisation (CHOLMOD; SuperLU without scikit-sparse) serves all bones. Robustness:
@@ -29,7 +29,7 @@ then leaves at most ``max_influences`` weights per vertex, renormalised.
 
 The heat is solved at a fixed resolution (``solve_vertices``): a large mesh is decimated
 (vertex clustering that never joins separate parts) and its vertices interpolate
-the coarse weights where their normal meets their own part of the coarse surface; a
+the coarse weights on the coarse triangles around the vertex their cluster became; a
 small mesh is refined by midpoint subdivision, which resolves the heat flow better.
 """
 from __future__ import annotations
@@ -178,6 +178,8 @@ def weld_vertices(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e
     Returns
     -------
     welded_vertices : (W, 3) float
+        The first vertex of every group, in the input's order (the input itself when
+        nothing merges).
     welded_faces : (T', 3) int
         Faces that did not collapse.
     index : (V,) int
@@ -185,18 +187,32 @@ def weld_vertices(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e
     """
     diagonal = float(np.linalg.norm(np.ptp(vertices, axis=0))) or 1.0
     keys = np.round(vertices / (diagonal * tolerance)).astype(np.int64)
-    # np.unique(keys, axis=0) by a stable lexicographic sort (several times faster): same
-    # order, and the first of equal vertices represents them
-    order = np.lexsort(keys.T[::-1])
-    keys = keys[order]
-    new = np.r_[True, np.any(keys[1:] != keys[:-1], axis=1)]
-    first = order[new]
+    keys -= keys.min(axis=0)
+    # one integer per vertex, sorted (several times faster than sorting the rows): the
+    # first of equal vertices represents them, and welded vertices keep the input's
+    # order. The packing may map different keys to one integer, so equal integers are
+    # checked, and a collision takes the row sort
+    packed = (keys[:, 0] << 42) ^ (keys[:, 1] << 21) ^ keys[:, 2]
+    order = np.argsort(packed)
+    packed = packed[order]
+    new = np.r_[True, packed[1:] != packed[:-1]]
+    if not new.all():
+        ordered = keys[order]
+        same = ~new[1:]
+        if np.any(ordered[1:][same] != ordered[:-1][same]):
+            order = np.lexsort(keys.T[::-1])
+            ordered = keys[order]
+            new = np.r_[True, np.any(ordered[1:] != ordered[:-1], axis=1)]
+    first = np.minimum.reduceat(order, np.flatnonzero(new))  # the lowest index of each group
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(len(first))
     index = np.empty(len(vertices), dtype=np.int64)
-    index[order] = np.cumsum(new) - 1
-    welded_faces = index[faces]
+    index[order] = rank[np.cumsum(new) - 1]
+    first = np.sort(first)
+    welded_faces = np.take(index, faces)  # (np.take: several times faster than indexing here)
     keep = ((welded_faces[:, 0] != welded_faces[:, 1]) & (welded_faces[:, 1] != welded_faces[:, 2])
             & (welded_faces[:, 0] != welded_faces[:, 2]))
-    return vertices[first], welded_faces[keep], index
+    return np.take(vertices, first, axis=0), np.compress(keep, welded_faces, axis=0), index
 
 
 def nearest_visible_bone(
@@ -205,6 +221,7 @@ def nearest_visible_bone(
     segments: BoneSegments,
     distances: tuple[np.ndarray, np.ndarray] | None = None,
     max_candidates: int | None = None,
+    part: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """For every vertex, the nearest bone it can see through the mesh, by ray casting.
 
@@ -226,6 +243,11 @@ def nearest_visible_bone(
         :func:`bone_distances` of ``vertices`` (with normals) when already computed.
     max_candidates : int, optional
         Most bones tried per vertex; all if None.
+    part : (V,) int, optional
+        Connected part of every vertex (labels ``0 … P−1``): a vertex is then hidden
+        only by its own part's triangles, each part being its own occluder. The parts
+        are moved apart, bones and all, farther than any ray reaches, so that one ray
+        scene serves them all. None: one part.
 
     Returns
     -------
@@ -244,24 +266,51 @@ def nearest_visible_bone(
     if distances is None:
         distances = bone_distances(vertices, segments, _vertex_normals(vertices, faces))
     euclidean, weighted = distances
-    # embree traces in float32: coordinates relative to the mesh keep their precision
-    low = vertices.min(axis=0)
-    scene = _ray_scene(vertices - low, faces)
+    if part is None:
+        part = np.zeros(count, dtype=np.int64)
+    parts = int(part.max()) + 1
+    # every part's own size sets its tolerances
+    order = np.argsort(part, kind="stable")
+    first = np.flatnonzero(np.r_[True, part[order][1:] != part[order][:-1]])
+    by_part = vertices[order]
+    size = np.ones(parts)
+    extent = np.maximum.reduceat(by_part, first) - np.minimum.reduceat(by_part, first)
+    size[part[order][first]] = np.linalg.norm(extent, axis=1)
+    size[size <= 0] = 1.0
+    scale = size[part]
+    # parts laid out on a grid of cells wider than the mesh and its bones, so that a
+    # ray (which runs between a bone and a vertex of the same part) never leaves its
+    # cell; the smallest parts take the cells nearest the origin, where embree's float32
+    # coordinates are finest
+    everything = np.vstack([vertices, segments.starts, segments.ends])
+    spacing = 1.5 * np.ptp(everything, axis=0) + 1e-3 * (float(np.linalg.norm(np.ptp(everything, axis=0))) or 1.0)
+    side = int(np.ceil(np.cbrt(parts)))
+    cell = np.empty((parts, 3), dtype=np.int64)
+    cell[np.argsort(size, kind="stable")] = np.stack(np.unravel_index(np.arange(parts), (side, side, side)), axis=1)
+    shift = (cell * spacing - everything.min(axis=0))[part]  # (V, 3)
+    scene = _ray_scene(vertices + shift, faces)
     face_normals = igl.per_face_normals(vertices, faces, np.zeros(3))
-    scale = float(np.linalg.norm(np.ptp(vertices, axis=0))) or 1.0
-    ranking = np.argsort(weighted, axis=1)
+    tried = len(segments) if max_candidates is None else min(max_candidates, len(segments))
+    # the ``tried`` nearest bones of every vertex, nearest first
+    if tried == len(segments):
+        ranking = np.argsort(weighted, axis=1)
+    else:
+        nearest = np.argpartition(weighted, tried - 1, axis=1)[:, :tried]
+        ranking = np.take_along_axis(nearest, np.argsort(np.take_along_axis(weighted, nearest, axis=1), axis=1), axis=1)
     pending = np.arange(count)
-    for rank in range(len(segments) if max_candidates is None else min(max_candidates, len(segments))):
+    for rank in range(tried):
         if len(pending) == 0:
             break
         candidate = ranking[pending, rank]
         origins = _closest_on_segments(vertices[pending], segments.starts[candidate], segments.ends[candidate])
         offsets = vertices[pending] - origins
         lengths = np.linalg.norm(offsets, axis=1)
-        seen = lengths <= 1e-9 * scale  # a vertex on its bone sees it
+        seen = lengths <= 1e-9 * scale[pending]  # a vertex on its bone sees it
         cast = np.flatnonzero(~seen)
         if len(cast):
-            seen[cast] = ~_exits_before(scene, face_normals, origins[cast] - low, offsets[cast], lengths[cast], scale)
+            ray = pending[cast]
+            seen[cast] = ~_exits_before(scene, face_normals, origins[cast] + shift[ray], offsets[cast],
+                                        lengths[cast], scale[ray])
         found = pending[seen]
         bone[found] = candidate[seen]
         distance[found] = euclidean[found, candidate[seen]]
@@ -297,12 +346,13 @@ def _ray_scene(vertices: np.ndarray, faces: np.ndarray):
 
 
 def _exits_before(scene, face_normals: np.ndarray, origins: np.ndarray, offsets: np.ndarray,
-                  lengths: np.ndarray, scale: float, max_entries: int = 8) -> np.ndarray:
+                  lengths: np.ndarray, scale: np.ndarray, max_entries: int = 8) -> np.ndarray:
     """Whether each ray ``origin → origin + offset`` leaves the surface before its end. ``(R,)`` bool.
 
     Casts first-hit rays in the embree ``scene`` (:func:`_ray_scene`), each cut off
     just before its end; a ray that first enters the surface (a bone outside the mesh)
-    is continued from just past that hit, up to ``max_entries`` times.
+    is continued from just past that hit, up to ``max_entries`` times. ``scale (R,)``
+    is the size of each ray's part, which sets its tolerances.
     """
     directions = offsets / lengths[:, None]
     # embree works in float32: a hit within this slack of the end is the end vertex itself
@@ -322,7 +372,7 @@ def _exits_before(scene, face_normals: np.ndarray, origins: np.ndarray, offsets:
         leaving = np.einsum("ij,ij->i", face_normals[triangle], directions[ray]) > 0
         blocked[ray[leaving]] = True
         entering = ray[~leaving]
-        start[entering] += hits["tfar"][hit][~leaving] + 1e-5 * scale
+        start[entering] += hits["tfar"][hit][~leaving] + 1e-5 * scale[entering]
         active = entering[start[entering] < reach[entering]]
     return blocked
 
@@ -411,8 +461,8 @@ def bone_heat_weights(
     solve_vertices : int or None, default 5000
         Resolution of the heat solve. A (welded) mesh with more vertices is decimated
         to about this many (:func:`decimate`), heat is solved on the coarse copy, and
-        every vertex takes the weights interpolated where its normal meets its own
-        part of the coarse surface (:func:`surface_projection`); the rays, distances
+        every vertex takes the weights interpolated on the coarse triangles around its
+        cluster's vertex (:func:`cluster_projection`); the rays, distances
         and factorisation then cost the same at any mesh size. A mesh with at most a
         quarter of this many is refined by midpoint subdivision until the next step
         would pass it, solved there, and keeps the weights of its own vertices: a coarse
@@ -454,9 +504,7 @@ def bone_heat_weights(
     if solve_vertices is not None and len(welded) > solve_vertices and len(welded_faces):
         normals = _vertex_normals(welded, welded_faces)
         coarse, coarse_faces, collapsed_into = decimate(welded, welded_faces, solve_vertices, normals)
-        _, part = _connected_parts(len(coarse), coarse_faces)
-        transfer = surface_projection(welded, normals, part[collapsed_into], coarse, coarse_faces, part, collapsed_into)
-        bone_weights = transfer @ _heat_per_part(coarse, coarse_faces, segments, segment_heat, max_candidates)
+        solve_weights = _heat_per_part(coarse, coarse_faces, segments, segment_heat, max_candidates)
     else:
         import trimesh
 
@@ -465,20 +513,26 @@ def bone_heat_weights(
         while solve_vertices is not None and 4 * len(fine) <= solve_vertices and len(fine_faces):
             # midpoint subdivision keeps the input vertices first
             fine, fine_faces = trimesh.remesh.subdivide(fine, fine_faces)
-        bone_weights = _heat_per_part(fine, fine_faces, segments, segment_heat, max_candidates)[:len(welded)]
-    joint_weights = segment_weights_to_joints(np.clip(bone_weights, 0.0, None), segments, skeleton.num_joints)
+        solve_weights = _heat_per_part(fine, fine_faces, segments, segment_heat, max_candidates)[:len(welded)]
+    joint_weights = segment_weights_to_joints(np.clip(solve_weights, 0.0, None), segments, skeleton.num_joints)
     joint_weights /= np.maximum(joint_weights.sum(axis=1, keepdims=True), 1e-300)
-    if solve_vertices is None or len(welded) <= solve_vertices:
-        # a decimated mesh's weights are already smooth over its (finer) edges: smoothing
-        # them changed L1 by only 0.02 / 0.005 at 10k / 41k vertices, and costs time there
-        joint_weights = smooth_over_edges(joint_weights, welded_faces, smooth_iterations, smooth_amount)
-    joint_weights = joint_weights[index]
-    # soft threshold: thins the blend zones without making any weight jump
-    largest = np.argmax(joint_weights, axis=1)
-    joint_weights = np.clip(joint_weights - shrink, 0.0, None)
-    flat = np.flatnonzero(joint_weights.max(axis=1) <= 0)  # weights spread too evenly to survive
-    joint_weights[flat, largest[flat]] = 1.0
-    return limit_influences(_largest_per_row(joint_weights, max_influences), max_influences, min_weight)
+    if len(joint_weights) < len(welded):
+        # interpolated to every input vertex once the columns are summed (fewer to carry);
+        # convex rows keep the sums at 1. A decimated mesh's weights are already smooth
+        # over the finer edges: smoothing them changed L1 by only 0.02 / 0.005 at 10k /
+        # 41k vertices, and costs time there
+        joint_weights = cluster_projection(vertices, coarse, coarse_faces, collapsed_into[index]) @ joint_weights
+    else:
+        joint_weights = smooth_over_edges(joint_weights, welded_faces, smooth_iterations, smooth_amount)[index]
+    # soft threshold: thins the blend zones without making any weight jump. Only the
+    # few weights above it are carried on, as sparse entries
+    rows, columns = np.nonzero(joint_weights > shrink)
+    values = joint_weights[rows, columns] - shrink
+    flat = np.flatnonzero(np.bincount(rows, minlength=len(joint_weights)) == 0)  # spread too evenly to survive
+    rows, columns = np.r_[rows, flat], np.r_[columns, np.argmax(joint_weights[flat], axis=1)]
+    values = np.r_[values, np.ones(len(flat))]
+    thinned = sp.csr_matrix((values, (rows, columns)), shape=joint_weights.shape)
+    return limit_influences(thinned, max_influences, min_weight)
 
 
 def smooth_over_edges(values: np.ndarray, faces: np.ndarray, iterations: int = 2, amount: float = 0.5) -> np.ndarray:
@@ -521,19 +575,6 @@ def segment_weights_to_joints(weights: np.ndarray, segments: BoneSegments, num_j
     return weights @ columns
 
 
-def _largest_per_row(weights: np.ndarray, count: int) -> sp.csr_matrix:
-    """The ``count`` largest positive entries of every row of dense ``weights`` ``(V, J)``, as CSR."""
-    count = min(count, weights.shape[1])
-    keep = weights > 0
-    # most rows have no more than ``count`` positive entries: only the others are partitioned
-    crowded = np.flatnonzero(np.count_nonzero(keep, axis=1) > count)
-    if len(crowded):
-        keep[crowded[:, None], np.argpartition(-weights[crowded], count - 1, axis=1)[:, count:]] = False
-    rows, columns = np.nonzero(keep)  # row by row, so the CSR arrays directly
-    indptr = np.r_[0, np.cumsum(np.bincount(rows, minlength=len(weights)))]
-    return sp.csr_matrix((weights[rows, columns], columns, indptr), shape=weights.shape)
-
-
 def surface_laplacian(vertices: np.ndarray, faces: np.ndarray, min_angle_deg: float = 1.0) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """Cotangent Laplacian and lumped mass matrix of a triangle mesh.
 
@@ -551,9 +592,11 @@ def surface_laplacian(vertices: np.ndarray, faces: np.ndarray, min_angle_deg: fl
     """
     import igl
 
-    if igl.is_edge_manifold(faces)[0]:  # (the angles are not needed otherwise)
-        angles = igl.internal_angles(vertices, faces)
-        if np.all(np.isfinite(angles)) and angles.min() > np.radians(min_angle_deg):
+    angles = igl.internal_angles(vertices, faces)
+    # the angles first: they cost less than half the manifold test, and a decimated mesh
+    # always has slivers
+    if np.all(np.isfinite(angles)) and angles.min() > np.radians(min_angle_deg):
+        if igl.is_edge_manifold(faces)[0]:
             laplacian = -igl.cotmatrix(vertices, faces)
             mass = igl.massmatrix(vertices, faces, igl.MASSMATRIX_TYPE_VORONOI)
             return sp.csr_matrix(laplacian), sp.csr_matrix(mass)
@@ -603,87 +646,99 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, max_vertices: int,
     for _ in range(8):
         grid = np.floor((vertices - low) / cell).astype(np.int64)
         key = np.ravel_multi_index((part, side, *grid.T), (part.max() + 1, 6, *(grid.max(axis=0) + 1)))
-        _, collapsed_into = np.unique(key, return_inverse=True)
-        count = int(collapsed_into.max()) + 1
+        cells = np.unique(key)  # (without the inverse: a faster sort)
+        count = len(cells)
         if count <= 1.2 * max_vertices:
             break
         cell *= np.sqrt(count / max_vertices)
+    collapsed_into = np.searchsorted(cells, key)
     coarse_vertices = np.stack([np.bincount(collapsed_into, vertices[:, k], count) for k in range(3)], axis=1)
     coarse_vertices /= np.bincount(collapsed_into, minlength=count)[:, None]
-    mapped = collapsed_into[faces]
+    mapped = np.take(collapsed_into, faces)
     mapped = mapped[(mapped[:, 0] != mapped[:, 1]) & (mapped[:, 1] != mapped[:, 2]) & (mapped[:, 0] != mapped[:, 2])]
     # a face is its sorted corners, one integer each
     corners = np.sort(mapped, axis=1)
-    _, first = np.unique((corners[:, 0] * count + corners[:, 1]) * count + corners[:, 2], return_index=True)
+    code = (corners[:, 0] * count + corners[:, 1]) * count + corners[:, 2]
+    order = np.argsort(code)
+    starts = np.flatnonzero(np.r_[True, code[order][1:] != code[order][:-1]])
+    first = np.minimum.reduceat(order, starts) if len(code) else order  # the first copy of every face
     return coarse_vertices, mapped[np.sort(first)], collapsed_into
 
 
-def surface_projection(points: np.ndarray, normals: np.ndarray, point_part: np.ndarray, vertices: np.ndarray,
-                       faces: np.ndarray, vertex_part: np.ndarray, fallback: np.ndarray) -> sp.csr_matrix:
-    """Barycentric interpolation from a mesh to points, by projection along the points'
-    normals, within each connected part.
+def cluster_projection(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                       cluster: np.ndarray) -> sp.csr_matrix:
+    """Barycentric interpolation from a decimated mesh to the points it was made from.
 
-    Every point casts two rays, along its normal and against it, each up to twice the
-    mesh's mean edge length, and takes the nearer hit on its own part's triangles; a
-    point with no hit (or whose part has no triangle) takes vertex ``fallback``. Embree
-    casts the rays: on the benchmark's 50k-face meshes (25k points, 11k triangles) this
-    took 31 ms against 48–54 ms for the closest point (``igl.point_mesh_squared_distance``),
-    1–2 % of points missed, and on the 12 RigNet characters subdivided past 25k faces
-    the weights scored the same (precision / recall / L1 0.836 / 0.809 / 0.500 both).
+    Every point is projected onto the planes of the coarse triangles around the vertex
+    its cluster became (the fan of ``cluster[i]``), and takes the barycentric
+    coordinates in the triangle where the projection lies deepest inside (its smallest
+    coordinate largest), clipped to the triangle and renormalised. The fan belongs to
+    the point's own connected part (:func:`decimate` never joins parts), so no weight
+    crosses between parts. On the benchmark's 50k-face meshes (25k points, 11k
+    triangles) this took 17 ms against 31 ms for casting rays along the normals (and
+    no ray scene), and on the 12 RigNet characters subdivided past 25k faces the
+    weights scored precision / recall / L1 0.8344 / 0.8045 / 0.5064 against 0.8351 /
+    0.8047 / 0.5060 with the rays.
 
     Parameters
     ----------
     points : (N, 3) float
-    normals : (N, 3) float
-        Unit normal of every point (zero: no ray, ``fallback``).
-    point_part : (N,) int
-        Part of every point, in the labels of ``vertex_part``.
     vertices : (C, 3) float
     faces : (T, 3) int
-    vertex_part : (C,) int
-        Connected part of every vertex.
-    fallback : (N,) int
-        Vertex for a point with no hit.
+    cluster : (N,) int
+        Coarse vertex of every point; a point whose vertex is in no non-degenerate
+        triangle takes that vertex's values.
 
     Returns
     -------
     (N, C) scipy.sparse.csr_matrix
-        Non-negative rows summing to 1 (at most three entries): ``matrix @ values``
+        Non-negative rows summing to 1 (three entries each): ``matrix @ values``
         interpolates per-vertex values to the points.
     """
     count = len(points)
-    columns = np.repeat(fallback, 3).reshape(-1, 3)
-    values = np.tile([1.0, 0.0, 0.0], (count, 1))
-    cast = np.flatnonzero(np.isin(point_part, vertex_part[faces[:, 0]]) & np.any(normals != 0, axis=1)) if len(faces) else []
-    if len(cast):
-        reach = 2.0 * float(np.linalg.norm(vertices[faces] - vertices[np.roll(faces, 1, axis=1)], axis=2).mean())
-        # parts are laid out apart on a grid, farther than a ray reaches, so that one scene
-        # holds them all and every ray can only hit its own part
-        everything = np.vstack([points, vertices])
-        low, spacing = everything.min(axis=0), np.ptp(everything, axis=0) + 4.0 * reach
-        side = int(np.ceil(np.cbrt(vertex_part.max() + 1)))
-        cell = np.stack(np.unravel_index(np.arange(vertex_part.max() + 1), (side, side, side)), axis=1)
-        shift = cell * spacing - low
-        scene = _ray_scene(vertices + shift[vertex_part], faces)
-        origins = (points[cast] + shift[point_part[cast]]).astype(np.float32)
-        nearest = np.full(len(cast), np.inf)
-        triangle = np.full(len(cast), -1)
-        barycentric = np.zeros((len(cast), 3))
-        for sign in (1.0, -1.0):
-            hits = scene.run(origins, (sign * normals[cast]).astype(np.float32),
-                             dists=np.full(len(cast), reach, np.float32), output=1)
-            nearer = (hits["primID"] >= 0) & (hits["tfar"] < nearest)
-            nearest[nearer] = hits["tfar"][nearer]
-            triangle[nearer] = hits["primID"][nearer]
-            # embree's hit point is (1 − u − v) a + u b + v c
-            u, v = hits["u"][nearer], hits["v"][nearer]
-            barycentric[nearer] = np.stack([1.0 - u - v, u, v], axis=1)
-        hit = triangle >= 0
-        barycentric = np.clip(barycentric[hit], 0.0, None)
-        columns[cast[hit]] = faces[triangle[hit]]
-        values[cast[hit]] = barycentric / np.maximum(barycentric.sum(axis=1, keepdims=True), 1e-300)
-    rows = np.repeat(np.arange(count), 3)
-    return sp.csr_matrix((values.ravel(), (rows, columns.ravel())), shape=(count, len(vertices)))
+    # every triangle's barycentric coordinates (v, w) of a point projected onto its
+    # plane are linear in the point's offset from any corner: rows [m_v, m_w]
+    corner = vertices[faces[:, 0]]
+    edge1, edge2 = vertices[faces[:, 1]] - corner, vertices[faces[:, 2]] - corner
+    d00, d01, d11 = (np.einsum("ij,ij->i", edge1, edge1), np.einsum("ij,ij->i", edge1, edge2),
+                     np.einsum("ij,ij->i", edge2, edge2))
+    determinant = d00 * d11 - d01 * d01
+    flat = ~(determinant > 1e-12 * d00 * d11)
+    determinant[flat] = np.nan  # degenerate triangles are never chosen (NaN coordinates)
+    gradients = np.hstack([d11[:, None] * edge1 - d01[:, None] * edge2,
+                           d00[:, None] * edge2 - d01[:, None] * edge1]) / determinant[:, None]
+    # every (point, triangle of its cluster vertex's fan) pair, grouped by point; the
+    # offset from the fan's centre (a corner of every fan triangle, whose own
+    # coordinates are 0 or 1) is small, so float32 carries it
+    fan = np.argsort(faces.ravel())
+    degree = np.bincount(faces.ravel(), minlength=len(vertices))
+    fan_start = np.cumsum(degree) - degree
+    pairs = degree[cluster]
+    pair_start = np.cumsum(pairs) - pairs
+    pair_fan = np.take(fan, np.repeat(fan_start[cluster] - pair_start, pairs) + np.arange(int(pairs.sum())))
+    pair_face, pair_corner = np.divmod(pair_fan, 3)
+    offsets = np.repeat((points - vertices[cluster]).astype(np.float32), pairs, axis=0)
+    coefficients = np.take(gradients.astype(np.float32), pair_face, axis=0)  # (take: faster row gathers)
+    bv = np.einsum("ij,ij->i", coefficients[:, :3], offsets) + (pair_corner == 1)
+    bw = np.einsum("ij,ij->i", coefficients[:, 3:], offsets) + (pair_corner == 2)
+    bu = 1.0 - bv - bw
+    depth = np.minimum(np.minimum(bu, bv), bw)
+    # the deepest pair of every point (the first where several tie; fmax skips NaN)
+    deepest = np.full(count, np.nan, np.float32)
+    has_fan = pairs > 0
+    deepest[has_fan] = np.fmax.reduceat(depth, pair_start[has_fan])
+    best = np.flatnonzero(depth == np.repeat(deepest, pairs))
+    point = np.searchsorted(pair_start, best, side="right") - 1
+    first = np.r_[True, point[1:] != point[:-1]] if len(best) else np.zeros(0, bool)
+    best, chosen = best[first], point[first]
+    columns = np.repeat(cluster[:, None], 3, axis=1)
+    values = np.zeros((count, 3))
+    values[:, 0] = 1.0
+    barycentric = np.clip(np.stack([bu[best], bv[best], bw[best]], axis=1), 0.0, None).astype(np.float64)
+    columns[chosen] = np.take(faces, pair_face[best], axis=0)
+    values[chosen] = barycentric / barycentric.sum(axis=1, keepdims=True)
+    return sp.csr_matrix((values.ravel(), columns.ravel(), np.arange(0, 3 * count + 1, 3)),
+                         shape=(count, len(vertices)))
 
 
 def _connected_parts(count: int, faces: np.ndarray) -> tuple[int, np.ndarray]:
@@ -710,24 +765,12 @@ def _heat_per_part(vertices: np.ndarray, faces: np.ndarray, segments: BoneSegmen
         has_face = np.bincount(faces.ravel(), minlength=count) > 0
     else:
         parts, label, has_face = count, np.arange(count), np.zeros(count, bool)
-    sources = np.full(count, -1, dtype=np.int64)
-    source_distance = np.full(count, np.inf)
-    face_part = label[faces[:, 0]] if len(faces) else np.zeros(0, np.int64)
     order = np.argsort(label, kind="stable")
     bounds = np.searchsorted(label[order], np.arange(parts + 1))
-    face_order = np.argsort(face_part, kind="stable")
-    face_bounds = np.searchsorted(face_part[face_order], np.arange(parts + 1))
-    local = np.empty(count, dtype=np.int64)  # index of each vertex within its part
-    local[order] = np.arange(count) - bounds[label[order]]
-    for part in range(parts):
-        members = order[bounds[part]:bounds[part + 1]]
-        if not has_face[members[0]]:
-            continue
-        part_faces = faces[face_order[face_bounds[part]:face_bounds[part + 1]]]
-        bone, dist = nearest_visible_bone(vertices[members], local[part_faces], segments,
-                                          (euclidean[members], weighted[members]), max_candidates)
-        sources[members] = bone
-        source_distance[members] = dist
+    # each part is its own occluder; vertices in no face get no heat source
+    sources, source_distance = nearest_visible_bone(vertices, faces, segments, (euclidean, weighted),
+                                                    max_candidates, part=label)
+    sources[~has_face] = -1
     heated = sources >= 0
     solvable = np.zeros(parts, bool)
     solvable[label[heated]] = True
@@ -740,12 +783,13 @@ def _heat_per_part(vertices: np.ndarray, faces: np.ndarray, segments: BoneSegmen
         scale = float(np.linalg.norm(np.ptp(vertices, axis=0))) or 1.0
         diag_heat[hot] = segment_heat[sources[idx][hot]] / np.maximum(source_distance[idx][hot], 1e-6 * scale) ** 2
         lumped = np.asarray(mass.diagonal())[idx]
-        system = laplacian[idx][:, idx] + sp.diags(lumped * diag_heat)
+        system = laplacian if len(idx) == count else laplacian[idx][:, idx]
         # a vanishing Tikhonov term keeps CHOLMOD safe on parts whose heat is all ~0
-        system = system + sp.diags(np.full(len(idx), 1e-12 * float(system.diagonal().mean())))
+        tikhonov = 1e-12 * float(system.diagonal().mean() + np.mean(lumped * diag_heat))
+        system = system + sp.diags(lumped * diag_heat + tikhonov)
         rhs = np.zeros((len(idx), len(segments)))
         rhs[np.flatnonzero(hot), sources[idx][hot]] = (lumped * diag_heat)[hot]
-        solve = _factorize(sp.csc_matrix(system))
+        solve = _factorize(system.T.tocsc())  # (symmetric: the transpose of CSR is CSC without a copy)
         weights[idx] = solve(rhs)
     # parts that see no bone and loose vertices: rigidly bound to the bone nearest the part
     for part in np.unique(label[~inside]):
