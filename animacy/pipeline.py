@@ -23,21 +23,24 @@ from animacy.rig import Rig
 
 @dataclass
 class StageLog:
-    """Wall-clock seconds and a one-line result per stage, in run order."""
+    """Wall-clock seconds and a one-line result per stage, in run order; ``cpu`` holds
+    each stage's CPU seconds (the process's, all threads)."""
 
     rows: list[tuple[str, float, str]] = field(default_factory=list)
+    cpu: dict[str, float] = field(default_factory=dict)
 
     @contextmanager
     def stage(self, name: str, console=None):
         """Time a stage; the body may set ``note[0]`` to a result line."""
         note = [""]
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         if console is not None:
             with console.status(f"[bold]{name}[/bold] …"):
                 yield note
         else:
             yield note
         self.rows.append((name, time.perf_counter() - start, note[0]))
+        self.cpu[name] = time.process_time() - cpu
 
     def table(self):
         from rich.table import Table
@@ -200,46 +203,64 @@ def follow_cameras(vertices_over_time: np.ndarray, width: int, height: int, forw
     return [Camera.look_at(c + view * distance, c, width, height, fov_y=fov) for c in centers]
 
 
+def input_panels(video_path, track=None, size: int = 480):
+    """The preview's left panels: each frame of the video ``video_path`` downscaled
+    (nearest pixel) to ``size`` rows, even width, with the tracked 2D skeleton of
+    ``track`` (a PoseTrack, optional) drawn over it. Yields ``(size, W, 3) uint8``."""
+    from animacy.io.video import read_frames
+
+    for f, (_, image) in enumerate(read_frames(video_path)):
+        scale = size / image.shape[0]
+        rows = (np.arange(size) / scale).astype(int).clip(0, image.shape[0] - 1)
+        cols = (np.arange(int(image.shape[1] * scale) // 2 * 2) / scale).astype(int).clip(0, image.shape[1] - 1)
+        if len(rows) != image.shape[0] or len(cols) != image.shape[1]:  # a copy only when resizing
+            image = image[rows][:, cols]
+        if track is not None and f < track.num_frames:
+            keypoints = track.keypoints2d[f].copy()
+            keypoints[:, :2] *= scale
+            image = draw_skeleton_2d(image, keypoints)
+        yield image
+
+
 def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, size: int = 480,
-                  forward=(0, 0, 1.0), progress=None, msaa: int = 0) -> int:
+                  forward=(0, 0, 1.0), progress=None, msaa: int = 0, depth: int = 4) -> int:
     """Preview video: the input video with the tracked 2D skeleton, beside the animated
     character rendered offscreen, frame for frame at the motion's rate.
 
     ``msaa`` is the renderer's multisample count: 0 by default, since on a software
     OpenGL driver resolving 4× multisampling costs several times the rendering itself.
 
+    Decoding with skeleton drawing (:func:`input_panels`), the character's vertex
+    normals and encoding run in threads beside the rendering (:mod:`animacy.background`),
+    at most ``depth`` frames ahead or behind, so they share the cores; x264 gets one
+    thread, as the loop already keeps the cores busy and its frame threads only add work.
+
     Returns the number of frames written.
     """
-    from animacy.io.video import VideoWriter, read_frames
-    from animacy.render import Renderer
+    from contextlib import nullcontext
+
+    from animacy.background import offload, prefetch
+    from animacy.io.video import VideoWriter
+    from animacy.render import Renderer, vertex_normals
     from animacy.rig import Skinner
 
     transforms = motion.world_transforms()
     posed = Skinner(rig)(transforms)
     cameras = follow_cameras(posed, size, size, forward)
-    frames = read_frames(video_path) if video_path is not None else None
+
+    def meshes():  # what the renderer would compute itself: float32 vertices and their normals
+        for vertices in posed:
+            vertices = vertices.astype(np.float32)
+            yield vertices, rig.faces, (0.75, 0.62, 0.45), vertex_normals(vertices, rig.faces)
+
+    panels = prefetch(input_panels(video_path, track, size), depth) if video_path is not None else nullcontext(None)
     written = 0
-    with Renderer(size, size, msaa=msaa) as renderer, VideoWriter(path, motion.fps) as out:
-        for f in range(motion.num_frames):
-            verts = posed[f]
-            right = renderer.render([(verts, rig.faces, (0.75, 0.62, 0.45))], cameras[f], background=(0.93, 0.95, 0.97))
-            panel = right
-            if frames is not None:
-                item = next(frames, None)
-                if item is not None:
-                    image = item[1]
-                    # Downscale (nearest pixel) to the panel height, then draw the skeleton.
-                    scale = size / image.shape[0]
-                    rows = (np.arange(size) / scale).astype(int).clip(0, image.shape[0] - 1)
-                    cols = (np.arange(int(image.shape[1] * scale) // 2 * 2) / scale).astype(int).clip(0, image.shape[1] - 1)
-                    if len(rows) != image.shape[0] or len(cols) != image.shape[1]:  # a copy only when resizing
-                        image = image[rows][:, cols]
-                    if track is not None and f < track.num_frames:
-                        keypoints = track.keypoints2d[f].copy()
-                        keypoints[:, :2] *= scale
-                        image = draw_skeleton_2d(image, keypoints)
-                    panel = np.concatenate([image, right], axis=1)
-            out.write(panel)
+    with Renderer(size, size, msaa=msaa) as renderer, VideoWriter(path, motion.fps, threads=1) as out, \
+            prefetch(meshes(), depth) as character, panels as left, offload(out.write, depth) as write:
+        for f, mesh in enumerate(character):
+            right = renderer.render([mesh], cameras[f], background=(0.93, 0.95, 0.97))
+            image = next(left, None) if left is not None else None
+            write(right if image is None else np.concatenate([image, right], axis=1))
             written += 1
             if progress is not None:
                 progress(f + 1, motion.num_frames)

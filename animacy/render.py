@@ -156,12 +156,18 @@ class Camera:
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals ``(N, 3)`` of a triangle mesh (``(N, 3)``, ``(T, 3)``)."""
     v = np.asarray(vertices, dtype=np.float64)
-    tri = v[faces]
-    face_n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    faces = np.asarray(faces)
+    p0 = v[faces[:, 0]]
+    e1, e2 = v[faces[:, 1]] - p0, v[faces[:, 2]] - p0
+    # np.cross's products and differences written out (the same numbers, bit for bit),
+    # without its temporaries: this runs once a frame in the preview.
+    face_n = np.empty_like(e1)
+    face_n[:, 0] = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+    face_n[:, 1] = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+    face_n[:, 2] = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     # One bincount per axis over all corners: the sums np.add.at gives, several times faster.
-    corners = np.asarray(faces).ravel()
-    per_corner = np.repeat(face_n, 3, axis=0)
-    normals = np.stack([np.bincount(corners, per_corner[:, k], minlength=len(v)) for k in range(3)], axis=1)
+    corners = faces.ravel()
+    normals = np.stack([np.bincount(corners, np.repeat(face_n[:, k], 3), minlength=len(v)) for k in range(3)], axis=1)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     return normals / np.where(length > 0, length, 1.0)
 
@@ -287,21 +293,24 @@ class Renderer:
                 raise InputError("mesh", "expected (vertices, faces, colors[, normals])")
             v = np.asarray(mesh[0], dtype=np.float32).reshape(-1, 3)
             f = np.asarray(mesh[1], dtype=np.int64).reshape(-1, 3)
-            c = np.broadcast_to(np.asarray(mesh[2], dtype=np.float32), v.shape)
-            n = vertex_normals(v, f) if len(mesh) == 3 else np.asarray(mesh[3], dtype=np.float32).reshape(-1, 3)
-            chunks.append(np.hstack([v, n, c]).astype(np.float32))
+            # Interleaved position, normal, colour: filled in place (no stacked float64 copy).
+            chunk = np.empty((len(v), 9), dtype=np.float32)
+            chunk[:, :3] = v
+            chunk[:, 3:6] = vertex_normals(v, f) if len(mesh) == 3 else np.asarray(mesh[3], dtype=np.float32).reshape(-1, 3)
+            chunk[:, 6:] = np.asarray(mesh[2], dtype=np.float32)
+            chunks.append(chunk)
             indices.append((f + base).astype(np.uint32))
             base += len(v)
         if not chunks:
             return 0
-        data = np.concatenate(chunks).tobytes()
-        index = np.concatenate(indices).tobytes()
-        if self._vbo is None or len(data) > self._vbo.size or len(index) > self._ibo.size:
+        data = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
+        index = indices[0] if len(indices) == 1 else np.concatenate(indices)
+        if self._vbo is None or data.nbytes > self._vbo.size or index.nbytes > self._ibo.size:
             for obj in (self._vao, self._vbo, self._ibo):
                 if obj is not None:
                     obj.release()
-            self._vbo = self.ctx.buffer(reserve=max(len(data), 1 << 16) * 2, dynamic=True)
-            self._ibo = self.ctx.buffer(reserve=max(len(index), 1 << 16) * 2, dynamic=True)
+            self._vbo = self.ctx.buffer(reserve=max(data.nbytes, 1 << 16) * 2, dynamic=True)
+            self._ibo = self.ctx.buffer(reserve=max(index.nbytes, 1 << 16) * 2, dynamic=True)
             self._vao = self.ctx.vertex_array(
                 self._program, [(self._vbo, "3f 3f 3f", "in_position", "in_normal", "in_color")],
                 index_buffer=self._ibo, index_element_size=4)

@@ -7,8 +7,8 @@ Makes a SECONDS (default 10) 640×480 synthetic performer clip (the demo's
 (:func:`animacy.retarget.creature.make_creature` at RESOLUTION, default 104: about 20k
 triangles), both cached in ``bench/out/animate_speed/``, then runs
 :func:`animacy.pipeline.animate` with glTF, BVH and preview outputs. Prints the pipeline's
-stage table (wall seconds), the total wall and CPU seconds of the process (all threads;
-the number that matters on a shared machine), and the load average.
+stage table (wall and CPU seconds; CPU counts all of the process's threads, the number
+that matters on a shared machine), the totals, and the load average.
 """
 from __future__ import annotations
 
@@ -43,10 +43,10 @@ def main() -> None:
     log, _ = animate(video, mesh, OUT / "creature.glb", bvh=OUT / "creature.bvh", preview=OUT / "preview.mp4",
                      mesh_arrays=(vertices, faces))
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    print(f"{'stage':<10} {'wall s':>7}  result")
+    print(f"{'stage':<10} {'wall s':>7} {'CPU s':>6}  result")
     for name, sec, note in log.rows:
-        print(f"{name:<10} {sec:7.2f}  {note}")
-    print(f"{'total':<10} {wall:7.2f}  wall; CPU {cpu:.2f} s ({cpu / wall:.2f} cores); target 15 s")
+        print(f"{name:<10} {sec:7.2f} {log.cpu[name]:6.2f}  {note}")
+    print(f"{'total':<10} {wall:7.2f} {cpu:6.2f}  wall; CPU {cpu:.2f} s ({cpu / wall:.2f} cores); target 15 s")
     print("load average: " + " ".join(f"{x:.2f}" for x in os.getloadavg()) + f" on {os.cpu_count()} cores")
 
 

@@ -64,3 +64,27 @@ def test_demo_preview_has_one_frame_per_video_frame(demo_run):
     preview = probe(folder / "preview.mp4")
     assert preview.frames == results["motion"].num_frames
     assert preview.width > probe(folder / "performer.mp4").width  # video and character side by side
+
+
+def test_demo_preview_frames_show_their_own_video_frame(demo_run):
+    # Decoding, rendering and encoding overlap in threads: each preview frame must still
+    # hold its own input frame (with the skeleton) on the left, in order.
+    from animacy.io.video import read_frames
+    from animacy.pipeline import input_panels
+
+    folder, _, results = demo_run
+    panels = list(input_panels(folder / "performer.mp4", results["track"]))
+    preview = [rgb for _, rgb in read_frames(folder / "preview.mp4")]
+    assert len(preview) == len(panels) == results["motion"].num_frames
+    width = panels[0].shape[1]
+
+    def error(f, g):  # mean absolute difference of preview f's left part and panel g
+        return np.abs(preview[f][:, :width].astype(float) - panels[g]).mean()
+
+    own = np.array([error(f, f) for f in range(len(panels))])
+    shifted = np.array([error(f, f - 3) for f in range(3, len(panels))])
+    assert own.max() < 3.0  # H.264 at crf 23 only
+    assert np.all(own[3:] < shifted)  # not a neighbouring frame
+    # The character panel changes from frame to frame (the animation plays).
+    right = np.array([rgb[:, width:].astype(float) for rgb in preview[::10]])
+    assert np.all(np.abs(np.diff(right, axis=0)).mean(axis=(1, 2, 3)) > 1.0)

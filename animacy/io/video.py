@@ -148,12 +148,17 @@ class VideoWriter:
 
         with VideoWriter("out.mp4", fps=30) as out:
             out.write(rgb)
+
+    ``crf`` is x264's constant rate factor (preset veryfast); ``threads`` its worker
+    thread count (None: x264's own choice; 1 when the caller already keeps the cores busy,
+    which also costs less CPU time in all).
     """
 
-    def __init__(self, path: str | os.PathLike, fps: float, crf: int = 23):
+    def __init__(self, path: str | os.PathLike, fps: float, crf: int = 23, threads: int | None = None):
         self.path = Path(path)
         self.fps = fps
         self.crf = crf
+        self.threads = threads  # x264's worker threads; None: its own choice (about 1.5 per core)
         self._atomic = None
         self._container = None
         self._stream = None
@@ -177,6 +182,8 @@ class VideoWriter:
             self._stream.width, self._stream.height = w - w % 2, h - h % 2
             self._stream.pix_fmt = "yuv420p"
             self._stream.options = {"crf": str(self.crf), "preset": "veryfast"}
+            if self.threads is not None:
+                self._stream.codec_context.thread_count = int(self.threads)
         h, w = self._stream.height, self._stream.width
         frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb[:h, :w]), format="rgb24")
         for packet in self._stream.encode(frame):
