@@ -35,12 +35,11 @@ def main() -> int:
             seconds = runner.seconds[case]
             try:
                 rel.assert_outcome(case, runner.make(case.kind), runner.out_dir(case), result)
-                observed = "PASS" if not case.xfail else "XPASS"
+                observed = "PASS"
             except AssertionError as err:
-                observed = "XFAIL" if case.xfail else "FAIL"
-                if not case.xfail:
-                    failures += 1
-                    print(f"FAIL {case.id}: {str(err).splitlines()[0]}", file=sys.stderr)
+                observed = "FAIL"
+                failures += 1
+                print(f"FAIL {case.id}: {str(err).splitlines()[0]}", file=sys.stderr)
             said = [line for line in result.stderr.splitlines() if line.startswith(("error:", "warning:"))]
             line = re.sub(re.escape(folder) + r"/\S*/", "", said[0] if said else "")[:110]
             command = " ".join(a.split("/")[-1] if "{" in a else a for a in case.argv)
