@@ -248,13 +248,19 @@ def main() -> int:
                        video_kind="variable frame rate", failing=("character",))
         before_flood = proc.memory_info().rss
         flooder = Client(port)
-        flood_codes = {}
+        flood_codes, flooded = {}, []
         for _ in range(args.flood):
-            code = flooder.json("POST", "/api/jobs")[0]
+            code, body = flooder.json("POST", "/api/jobs")
             flood_codes[code] = flood_codes.get(code, 0) + 1
+            if code == 200:
+                flooded.append(body["id"])
         flood_rss = proc.memory_info().rss - before_flood
         flood_folders = len(list(jobs_root.rglob("job-*")))
-        alive = server.poll() is None and Client(port).json("POST", "/api/jobs")[0] == 200
+        # still serving after the burst: a job made in it answers, and a new one is made or
+        # refused with 503 (the cap on live jobs), nothing else
+        after = Client(port)
+        alive = (server.poll() is None and bool(flooded) and after.json("GET", f"/api/jobs/{flooded[0]}")[0] == 200
+                 and after.json("POST", "/api/jobs")[0] in (200, 503))
     finally:
         stop.set()
         server.terminate()
