@@ -243,13 +243,18 @@ def test_skeleton_outside_the_mesh_is_an_input_error(data_dir, tmp_path):
     assert not (tmp_path / "out.txt").exists()
 
 
+def two_spheres_and_a_loose_vertex(gap: float):
+    """A sphere of radius 0.5, one of 0.2 centred ``gap`` along x, and a vertex at (0, 2, 0)."""
+    first = trimesh.creation.icosphere(subdivisions=4, radius=0.5)
+    second = trimesh.creation.icosphere(subdivisions=3, radius=0.2)
+    vertices = np.vstack([first.vertices, np.asarray(second.vertices) + [gap, 0.0, 0.0], [[0.0, 2.0, 0.0]]])
+    return vertices, np.vstack([first.faces, np.asarray(second.faces) + len(first.vertices)])
+
+
 def test_decimate_maps_every_vertex_into_its_own_part():
     from animacy.rigging.skinning import _connected_parts, decimate
 
-    first = trimesh.creation.icosphere(subdivisions=4, radius=0.5)
-    second = trimesh.creation.icosphere(subdivisions=3, radius=0.2)
-    vertices = np.vstack([first.vertices, np.asarray(second.vertices) + [1.0, 0.0, 0.0], [[0.0, 2.0, 0.0]]])
-    faces = np.vstack([first.faces, np.asarray(second.faces) + len(first.vertices)])
+    vertices, faces = two_spheres_and_a_loose_vertex(1.0)
     coarse, coarse_faces, collapsed_into = decimate(vertices, faces, 400)
     assert len(coarse) <= 1.2 * 400 and len(collapsed_into) == len(vertices)
     _, fine_part = _connected_parts(len(vertices), faces)
@@ -265,10 +270,7 @@ def test_decimate_maps_every_vertex_into_its_own_part():
 def test_cluster_projection_is_barycentric_and_stays_in_the_part():
     from animacy.rigging.skinning import _connected_parts, cluster_projection, decimate
 
-    first = trimesh.creation.icosphere(subdivisions=4, radius=0.5)
-    second = trimesh.creation.icosphere(subdivisions=3, radius=0.2)
-    vertices = np.vstack([first.vertices, np.asarray(second.vertices) + [0.8, 0.0, 0.0], [[0.0, 2.0, 0.0]]])
-    faces = np.vstack([first.faces, np.asarray(second.faces) + len(first.vertices)])
+    vertices, faces = two_spheres_and_a_loose_vertex(0.8)
     coarse, coarse_faces, collapsed_into = decimate(vertices, faces, 400)
     matrix = cluster_projection(vertices, coarse, coarse_faces, collapsed_into)
     np.testing.assert_allclose(np.asarray(matrix.sum(axis=1)).ravel(), 1.0)
