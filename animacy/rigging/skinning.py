@@ -14,8 +14,8 @@ has zero weight).
 
 Bone heat treats the mesh surface as a heat-conducting body. For every bone ``b`` it
 solves ``(−Δ + H) w_b = H p_b``: ``Δ`` is the cotangent Laplacian of the surface
-(after intrinsic edge flips where the mesh is non-manifold or has slivers), ``H`` is
-diagonal with ``heat_scale / d²`` where ``d`` is the distance from a vertex to its nearest
+(intrinsic-Delaunay where the mesh is non-manifold or has slivers), ``H`` is diagonal
+with ``heat_scale / d²`` where ``d`` is the distance from a vertex to its nearest
 *visible* bone (ray cast with embree: the ray from the bone to the vertex leaves no
 surface on the way), and ``p_b = 1`` where ``b`` is that bone. One sparse Cholesky
 factorisation (CHOLMOD; SuperLU without scikit-sparse) serves all bones. Robustness:
