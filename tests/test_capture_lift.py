@@ -6,7 +6,7 @@ import pytest
 
 from animacy import human, rotations
 from animacy.capture import ground
-from animacy.capture.lift import lift_track
+from animacy.capture.lift import _torso_facing_feet, _torso_untwisted, lift_track, torso_twist
 from animacy.capture.rotations_from_joints import (
     bone_lengths_from_positions, human_skeleton, motion_from_positions, stature_of,
 )
@@ -214,6 +214,83 @@ def test_toes_point_ahead_of_the_ankles_despite_a_flipped_prior():
     assert toes_ahead(prior).mean() < 0.3  # the prior has them behind in most frames
     out, _ = lift_track(track, height=stature_of(bone_lengths_from_positions(cam)))
     assert toes_ahead(out.joints3d).all()
+
+
+def mirror_depths(joints: np.ndarray, frames: slice, pairs) -> np.ndarray:
+    """A copy of ``joints (F, 19, 3)`` with each (left, right) pair's depth offsets mirrored
+    about the pair's midpoint in ``frames`` (the 2D projection barely changes)."""
+    out = joints.copy()
+    for a, b in pairs:
+        middle = 0.5 * (joints[frames, J[a], 2] + joints[frames, J[b], 2])
+        for name in (a, b):
+            out[frames, J[name], 2] = 2.0 * middle - joints[frames, J[name], 2]
+    return out
+
+
+def facing_sign(joints: np.ndarray) -> np.ndarray:
+    """Sign ``(F,)`` of the camera-x component of the torso's forward direction (which way
+    a person seen from the side faces in the image)."""
+    across = (joints[:, J["left_hip"]] - joints[:, J["right_hip"]]
+              + joints[:, J["left_shoulder"]] - joints[:, J["right_shoulder"]])
+    return np.sign(np.cross(across, [0.0, -1.0, 0.0])[:, 0])
+
+
+HIPS = [("left_hip", "right_hip")]
+TORSO = [("left_hip", "right_hip"), ("left_shoulder", "right_shoulder")]
+
+
+def test_torso_twist_measures_shoulders_against_hips():
+    world = walk_positions(1.0)
+    assert np.abs(torso_twist(world)).max() < 20.0  # the procedural walk counter-rotates a little
+    from scipy.spatial.transform import Rotation
+
+    spine = world[:, J["neck"]] - world[:, J["pelvis"]]
+    turn = Rotation.from_rotvec(np.radians(50.0) * spine / np.linalg.norm(spine, axis=-1, keepdims=True))
+    turned = world.copy()
+    for name in ("left_shoulder", "right_shoulder"):  # turn the shoulders 50° about the spine
+        turned[:, J[name]] = world[:, J["neck"]] + turn.apply(world[:, J[name]] - world[:, J["neck"]])
+    assert np.allclose(torso_twist(turned) - torso_twist(world), 50.0, atol=1e-6)
+
+
+def test_a_hip_line_with_the_wrong_depth_order_is_mirrored_back():
+    """Seen from the side, MediaPipe sometimes swaps the hips' depth order for a few frames:
+    the torso twisted by well over 90°. The prior's hips are mirrored back in depth, so
+    the lifted torso is not twisted and the pose is recovered."""
+    world = walk_positions(1.0)
+    cam = camera_view(world, yaw_deg=90.0)  # side view: the hip line runs along the viewing ray
+    track = projected_track(cam, focal=600.0, fps=30.0)
+    bad = slice(10, 17)
+    track.detector3d = mirror_depths(track.detector3d, bad, HIPS)
+    assert (np.abs(torso_twist(track.detector3d[bad])) > 90.0).all()
+    repaired = _torso_untwisted(track.detector3d)
+    assert np.allclose(repaired, ray_frame(cam), atol=1e-9)  # the mirror is exact; the other frames untouched
+    out, _ = lift_track(track, height=stature_of(bone_lengths_from_positions(cam)))
+    # (with the twisted prior kept, the solver gets half-way back: twist up to 28°, 18 mm)
+    assert np.abs(torso_twist(out.joints3d)).max() < 15.0
+    assert mpjpe(out.joints3d, cam) < 0.012
+
+
+def test_a_torso_turned_round_from_the_side_is_mirrored_back_but_wrong_feet_leave_it():
+    """Seen from the side, a torso whose hip and shoulder lines both have the wrong depth
+    order faces the wrong way in the image while the feet point the right way: its depth
+    is mirrored back. Feet pointing the wrong way under a torso that agrees with the frames
+    around leave the torso alone."""
+    world = walk_positions(1.0)
+    cam = camera_view(world, yaw_deg=90.0)
+    prior = ray_frame(cam)
+    assert (facing_sign(prior) == facing_sign(prior)[0]).all()
+    turned = mirror_depths(prior, slice(10, 15), TORSO)
+    assert (facing_sign(turned[10:15]) != facing_sign(prior[10:15])).all()
+    assert np.allclose(_torso_facing_feet(turned), prior, atol=1e-9)
+    backwards = prior.copy()  # feet pointing backwards in frames 20-24, torso right
+    for side in ("left", "right"):
+        foot = prior[20:25, J[f"{side}_foot"]] - prior[20:25, J[f"{side}_ankle"]]
+        backwards[20:25, J[f"{side}_foot"]] = prior[20:25, J[f"{side}_ankle"]] - foot
+    assert np.array_equal(_torso_facing_feet(backwards), backwards)
+    track = projected_track(cam, focal=600.0, fps=30.0)
+    track.detector3d = turned
+    out, _ = lift_track(track, height=stature_of(bone_lengths_from_positions(cam)))
+    assert (facing_sign(out.joints3d) == facing_sign(cam)).all()
 
 
 def test_lifting_without_detector3d_still_gives_a_rigid_motion():

@@ -27,7 +27,11 @@ lengths). Residuals, each divided by its standard deviation (the ``sigma_*`` fie
 * MediaPipe's world landmarks (``track.detector3d``) as the initialisation (rescaled to
   the person's height) and a weak prior: each bone along MediaPipe's direction for it.
   MediaPipe predicts them in a crop centred on the person, so they are first turned
-  from the frame of the viewing ray through the pelvis to the camera's axes.
+  from the frame of the viewing ray through the pelvis to the camera's axes, and three
+  depth-order errors a local solver cannot leave are repaired by mirroring depths
+  (2D kept): toes behind the shin, a hip or shoulder line twisted against the other
+  by more than 60°, a torso seen from the side turned round against its feet and the
+  frames around.
 
 It runs in two passes: a *calibration* pass over up to ``calibration_frames`` frames
 spread over the clip (focal length, bone lengths and those frames' poses, no smoothness)
@@ -53,6 +57,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.ndimage import median_filter
 
 from animacy import human, rotations
 from animacy.capture import ground
@@ -640,6 +645,103 @@ def _toes_forward(shape: np.ndarray) -> np.ndarray:
     return out
 
 
+def torso_twist(shape: np.ndarray) -> np.ndarray:
+    """Twist angle (degrees) ``(F,)`` of the shoulder line against the hip line, about the
+    spine, of schema joints ``(F, 19, 3)``: both lines projected onto the plane
+    perpendicular to pelvis → neck, signed by the spine."""
+    spine = shape[:, _J["neck"]] - shape[:, _J["pelvis"]]
+    spine = spine / np.maximum(np.linalg.norm(spine, axis=-1, keepdims=True), 1e-12)
+
+    def across(a: str, b: str) -> np.ndarray:
+        line = shape[:, _J[a]] - shape[:, _J[b]]
+        return line - np.sum(line * spine, -1, keepdims=True) * spine
+
+    hips, shoulders = across("left_hip", "right_hip"), across("left_shoulder", "right_shoulder")
+    return np.degrees(np.arctan2(np.sum(np.cross(hips, shoulders) * spine, -1), np.sum(hips * shoulders, -1)))
+
+
+def _mirror_line_depths(shape: np.ndarray, frames: np.ndarray, pairs: list[tuple[str, str]]) -> np.ndarray:
+    """A copy of ``shape (F, 19, 3)`` where, in ``frames (F,) bool``, each (left, right)
+    joint pair's depth offsets are mirrored about the pair's midpoint (2D kept)."""
+    out = shape.copy()
+    for a, b in pairs:
+        ia, ib = _J[a], _J[b]
+        middle = 0.5 * (shape[frames, ia, 2] + shape[frames, ib, 2])
+        out[frames, ia, 2] = 2.0 * middle - shape[frames, ia, 2]
+        out[frames, ib, 2] = 2.0 * middle - shape[frames, ib, 2]
+    return out
+
+
+def _torso_untwisted(shape: np.ndarray, max_twist: float = 60.0) -> np.ndarray:
+    """Shapes ``(F, 19, 3)`` (camera axes) with the depth of the hip or the shoulder line
+    mirrored where the two lines are twisted against each other by more than
+    ``max_twist`` degrees about the spine.
+
+    Seen from the side, a hip or shoulder line points almost along the viewing ray and
+    MediaPipe's world landmarks sometimes give it the wrong depth order (left and right
+    swapped in depth, their image offsets right): a torso twisted by 100–180°, where the
+    bench's mocap twists by at most 32° (60° is about twice that; 45° and 90° were
+    tried: 10.64° against 10.56° mean whole-pipeline error on ``bench/transfer.py``'s
+    12 clips). Mirroring that line's depth offsets about its midpoint keeps the 2D
+    projection and undoes the twist. Which line is mirrored is decided by time: the one
+    whose mirrored direction is nearer that line's direction interpolated from the
+    untwisted frames around. Frames where that mirror does not bring the twist under
+    ``max_twist`` are left as they are.
+    """
+    twisted = np.abs(torso_twist(shape)) > max_twist
+    if not twisted.any():
+        return shape
+    lines = {"hips": ("left_hip", "right_hip"), "shoulders": ("left_shoulder", "right_shoulder")}
+    gain = {}
+    for name, (a, b) in lines.items():
+        unit = shape[:, _J[a]] - shape[:, _J[b]]
+        unit = unit / np.maximum(np.linalg.norm(unit, axis=-1, keepdims=True), 1e-12)
+        reference = _fill_gaps(np.where(twisted[:, None], np.nan, unit)) if (~twisted).any() else unit
+        # cosine to the reference after the depth mirror minus before it
+        gain[name] = np.sum(unit * [1.0, 1.0, -1.0] * reference, -1) - np.sum(unit * reference, -1)
+    hips_first = gain["hips"] >= gain["shoulders"]
+    out = shape
+    for name, chosen in (("hips", hips_first), ("shoulders", ~hips_first)):
+        frames = twisted & chosen
+        frames &= np.abs(torso_twist(_mirror_line_depths(shape, frames, [lines[name]]))) <= max_twist
+        out = _mirror_line_depths(out, frames, [lines[name]])
+    return out
+
+
+def _torso_facing_feet(shape: np.ndarray, window: int = 31) -> np.ndarray:
+    """Shapes ``(F, 19, 3)`` (camera axes) with the depth of both the hip and the shoulder
+    line mirrored where the torso faces away from where the feet point and the view is
+    from the side.
+
+    Seen from the side, the hip and shoulder lines run along the viewing ray, so their
+    depth order — which way the torso faces, left or right in the image — is what
+    monocular depth gets wrong; MediaPipe's world landmarks occasionally turn the whole
+    torso round for a few frames. The feet then point across the image, which the 2D
+    keypoints show directly. Where the torso's forward direction (hip and shoulder lines
+    × up) and the feet's mean direction (ankle → toe tip) are more than 90° apart in the
+    ground plane, the torso's lines point more along the depth axis than across it, the
+    feet more across than along it, and the mirror brings the torso's direction nearer its
+    median direction over the ``window`` frames around (default 31, 1 s at 30 fps), both
+    lines' depths are mirrored. The last test is needed: in the frames of
+    ``bench/pose3d.py``'s clips that pass the first two, the feet are wrong, not the torso.
+    """
+    across = (shape[:, _J["left_hip"]] - shape[:, _J["right_hip"]]
+              + shape[:, _J["left_shoulder"]] - shape[:, _J["right_shoulder"]])
+    forward = np.cross(across, [0.0, -1.0, 0.0])  # camera y points down
+    feet = (shape[:, _J["left_foot"]] - shape[:, _J["left_ankle"]]
+            + shape[:, _J["right_foot"]] - shape[:, _J["right_ankle"]])
+    side_view = (np.abs(across[:, 2]) > np.abs(across[:, 0])) & (np.abs(feet[:, 0]) > np.abs(feet[:, 2]))
+    suspect = side_view & ((forward[:, 0] * feet[:, 0] + forward[:, 2] * feet[:, 2]) < 0)
+    if not suspect.any() or suspect.all():
+        return shape
+    # a torso turned round for a few frames is, mirrored (forward's x flips), nearer its
+    # median direction over the frames around; one that only disagrees with wrong feet is not
+    ground = forward[:, [0, 2]] / np.maximum(np.linalg.norm(forward[:, [0, 2]], axis=-1, keepdims=True), 1e-12)
+    reference = median_filter(ground, size=(window, 1), mode="nearest")
+    turned = suspect & (ground[:, 0] * reference[:, 0] < 0)
+    return _mirror_line_depths(shape, turned, [("left_hip", "right_hip"), ("left_shoulder", "right_shoulder")])
+
+
 def _person_height_px(kp: np.ndarray) -> float:
     span = np.nanmax(kp[..., 1], axis=1) - np.nanmin(kp[..., 1], axis=1)
     span = span[np.isfinite(span)]
@@ -710,7 +812,7 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     camera = _Camera(focal, cx, cy)
     detector_shape = shape
     if has_prior:
-        shape = _toes_forward(_ray_aligned(detector_shape, obs, camera))
+        shape = _torso_untwisted(_toes_forward(_torso_facing_feet(_ray_aligned(detector_shape, obs, camera))))
     trans = _fill_gaps(_translations(shape, obs, conf, camera))
     init = shape + trans[:, None]
     prob = _Problem(obs[calib], conf[calib], shape[calib] if has_prior else None, camera, lengths, sigma_px,
@@ -724,7 +826,7 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     focal, lengths = float(np.exp(z[0])), z[1:1 + len(BONE_NAMES)].copy()
     camera = _Camera(focal, cx, cy)
     if has_prior:  # rescale the prior to the estimated bones, turn it with the estimated focal length
-        shape = _toes_forward(_ray_aligned(detector_shape, obs, camera))
+        shape = _torso_untwisted(_toes_forward(_torso_facing_feet(_ray_aligned(detector_shape, obs, camera))))
         shape = shape * (stature_of(lengths) / stature_of(bone_lengths_from_positions(shape[good])))
 
     # ---- tracking pass: overlapping windows, focal and bones fixed
