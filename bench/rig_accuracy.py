@@ -7,7 +7,10 @@ RigNet set (distances in units of 1e-2 of the mesh bounding box's longest side),
 draws ``bench/out/skeletons.png``: each mesh in grey with the predicted skeletons beside
 the ground truth.
 
-    .venv/bin/python bench/rig_accuracy.py [--methods default,paper]
+    .venv/bin/python bench/rig_accuracy.py [--methods default,paper] [--param voxels=90000 ...]
+
+``--param NAME=VALUE`` (repeatable) passes a number to the default method's
+``extract_skeleton`` call, to see how far the figures move off the tuned defaults.
 """
 from __future__ import annotations
 
@@ -78,8 +81,13 @@ def contact_sheet(entries: list[tuple[str, np.ndarray, dict]], methods: list[str
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--methods", default="default,paper")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="a numeric parameter of the default method (repeatable)")
     args = parser.parse_args()
     methods = args.methods.split(",")
+    # "90000" is an int (voxel budgets, iteration counts), "0.1" a float.
+    params = {name: int(value) if value.lstrip("-").isdigit() else float(value)
+              for name, value in (p.split("=", 1) for p in args.param)}
     results: dict[str, list[tuple[str, str, dict]]] = {m: [] for m in methods}
     sheet = []
     for name, group, mesh_path, gt_path in models():
@@ -88,7 +96,7 @@ def main() -> None:
         skeletons = {"ground truth": drop_duplicate_joints(gt)}
         for method in methods:
             start = time.perf_counter()
-            predicted = extract_skeleton(vertices, faces, method=method)
+            predicted = extract_skeleton(vertices, faces, method=method, **(params if method == "default" else {}))
             seconds = time.perf_counter() - start
             row = evaluate_skeleton(predicted, gt, vertices, faces)
             row["seconds"] = seconds
