@@ -3,11 +3,12 @@
 Two RigNet characters with their ground-truth skeletons, remeshed to about 5k, 50k and
 500k triangles (midpoint subdivision, then quadric decimation to the target), so the
 skeleton stays the same while the mesh grows. Ours is timed in this process (arrays in,
-sparse weights out), Blender's ``parent_set(type='ARMATURE_AUTO')`` inside one headless
-Blender subprocess (start-up, mesh building and reading the vertex groups back
-excluded); both keep the best of ``--repeat`` runs (one run at 500k), which damps the
-noise of a shared machine. Wall and CPU time (all threads) are both printed, with the
-load average: under load the CPU-time ratio is the steadier of the two.
+sparse weights out), Blender's ``parent_set(type='ARMATURE_AUTO')`` in a headless
+Blender subprocess started right after ours for the same case, so that both run under
+the same load (start-up, mesh building and reading the vertex groups back excluded);
+both keep the best of ``--repeat`` runs (one run at 500k), which damps the noise of a
+shared machine. Wall and CPU time (all threads) are both printed, with the load
+average: under load the CPU-time ratio is the steadier of the two.
 
     .venv/bin/python bench/skin_speed.py [--sizes 5000 50000 500000] [--no-blender]
 """
@@ -60,6 +61,7 @@ def main() -> None:
 
     load_before = os.getloadavg()[0]
     cases = []
+    blender_total = 0.0
     for name in CHARACTERS:
         vertices, faces = load_mesh(DATA / f"{name}_ori.obj")
         skeleton, _ = read_rig_txt(DATA / f"{name}_ori_rig.txt", num_vertices=len(vertices))
@@ -71,6 +73,13 @@ def main() -> None:
                 weights = bone_heat_weights(v, f, skeleton)
                 best = min(best, time.perf_counter() - start)
                 best_cpu = min(best_cpu, time.process_time() - cpu_start)
+            case = {"name": name, "size": size, "vertices": v, "faces": f, "skeleton": skeleton,
+                    "ours": best, "ours_cpu": best_cpu, "empty": int(np.sum(np.diff(weights.indptr) == 0))}
+            if use_blender:
+                _, seconds, total, cpu_seconds = blender_auto_weights(
+                    [(v, f, bone_segments(skeleton), skeleton.num_joints)], repeats=[repeats(args.repeat, size)])
+                case["blender"], case["blender_cpu"] = seconds[0], cpu_seconds[0]
+                blender_total += total
             # the whole binding step of `animacy rig`: extracted skeleton, then its weights
             start = time.perf_counter()
             extracted = extract_skeleton(v, f)
@@ -78,16 +87,9 @@ def main() -> None:
             start = time.perf_counter()
             bone_heat_weights(v, f, extracted)
             rig_weights_seconds = time.perf_counter() - start
-            cases.append({"name": name, "size": size, "vertices": v, "faces": f, "skeleton": skeleton,
-                          "ours": best, "ours_cpu": best_cpu, "empty": int(np.sum(np.diff(weights.indptr) == 0)),
-                          "extract": skeleton_seconds, "rig_weights": rig_weights_seconds,
-                          "rig_joints": extracted.num_joints})
-    if use_blender:
-        _, seconds, total, cpu_seconds = blender_auto_weights(
-            [(c["vertices"], c["faces"], bone_segments(c["skeleton"]), c["skeleton"].num_joints) for c in cases],
-            repeats=[repeats(args.repeat, c["size"]) for c in cases])
-        for c, s, cpu in zip(cases, seconds, cpu_seconds):
-            c["blender"], c["blender_cpu"] = s, cpu
+            case.update({"extract": skeleton_seconds, "rig_weights": rig_weights_seconds,
+                         "rig_joints": extracted.num_joints})
+            cases.append(case)
 
     header = (f"{'model':>6} {'faces':>7} {'verts':>7} {'bones':>5} {'ours s':>7} {'blender s':>9} {'speed-up':>8}"
               f" {'ours cpu':>8} {'bl. cpu':>7} {'cpu x':>6} | {'extract s':>9} {'joints':>6} {'weights s':>9} {'rig total':>9}")
@@ -105,7 +107,7 @@ def main() -> None:
     print("left: weights for the ground-truth skeleton, ours vs Blender; right: `animacy rig`'s binding"
           " step, skeleton extraction then weights for the extracted skeleton")
     if use_blender:
-        print(f"(Blender subprocess wall time, start-up and mesh building included: {total:.1f} s)")
+        print(f"(Blender subprocesses' wall time, start-up and mesh building included: {blender_total:.1f} s)")
     print(f"1-minute load average on {os.cpu_count()} cores: {load_before:.1f} at the start, {os.getloadavg()[0]:.1f} at the end")
 
 

@@ -153,6 +153,11 @@ def test_uv_seams_are_welded():
     soup_faces = np.arange(len(soup_vertices)).reshape(-1, 3)
     welded, welded_faces, index = weld_vertices(soup_vertices, soup_faces)
     assert len(welded) == len(vertices)
+    # a mesh with nothing to weld comes back as it is, less faces with a repeated corner
+    again, again_faces, again_index = weld_vertices(welded, np.vstack([welded_faces, [[0, 0, 1]]]))
+    np.testing.assert_array_equal(again, welded)
+    np.testing.assert_array_equal(again_faces, welded_faces)
+    np.testing.assert_array_equal(again_index, np.arange(len(welded)))
     skeleton = chain([-0.45, 0.0, 0.45])
     soup = bone_heat_weights(soup_vertices, soup_faces, skeleton).toarray()
     joined = bone_heat_weights(vertices, faces, skeleton).toarray()
@@ -321,8 +326,8 @@ def test_surface_laplacian_on_broken_geometry():
     vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
     laplacian, _ = surface_laplacian(vertices, faces)
     np.testing.assert_allclose(laplacian.toarray(), -igl.cotmatrix(vertices, faces).toarray(), atol=1e-9)
-    # a degenerate triangle and a fin on a non-manifold edge: finite, non-positive off
-    # the diagonal, rows summing to zero
+    # a degenerate triangle and a fin on a non-manifold edge: finite, symmetric, positive
+    # semi-definite, rows summing to zero, the sphere's area kept
     corner = vertices[faces[0, 0]]
     count = len(vertices)
     vertices = np.vstack([vertices, corner + [0.05, 0.0, 0.0], corner + [0.1, 0.0, 0.0], corner + [0.0, 0.0, 0.3]])
@@ -330,8 +335,51 @@ def test_surface_laplacian_on_broken_geometry():
     laplacian, mass = surface_laplacian(vertices, broken)
     dense = laplacian.toarray()
     assert np.all(np.isfinite(dense)) and np.all(mass.diagonal() >= 0)
-    assert (dense - np.diag(np.diag(dense))).max() <= 1e-12
+    np.testing.assert_allclose(dense, dense.T, atol=1e-12)
+    assert np.linalg.eigvalsh(dense).min() > -1e-9 * np.abs(dense).max()
     np.testing.assert_allclose(dense.sum(axis=1), 0.0, atol=1e-9 * np.abs(dense).max())
+    fin_area = 0.5 * igl.doublearea(vertices, broken[-1:])[0]
+    np.testing.assert_allclose(mass.diagonal().sum(), sphere.area + fin_area, rtol=1e-4)  # (mollified: 3e-6)
+
+
+def test_flippable_faces_leave_out_folds():
+    from animacy.rigging.skinning import flippable_faces
+
+    faces = np.array([
+        [0, 1, 2], [1, 3, 2],  # oppositely oriented across edge 1-2: flippable
+        [0, 1, 4],  # runs 0 → 1 like face 0 ...
+        [5, 1, 0],  # ... and this one 1 → 0: edge 0-1 is non-manifold, libigl leaves it
+        [2, 3, 6], [2, 3, 7],  # with face 1, edge 2-3 has three faces: kept
+        [8, 9, 10], [8, 9, 11],  # a fold over edge 8-9
+        [12, 12, 13],  # a repeated corner
+    ])
+    np.testing.assert_array_equal(flippable_faces(faces), [True] * 6 + [False] * 3)
+    # without face 3, edge 0-1 is a fold of faces 0 and 2; then edge 1-2 has face 1 only
+    np.testing.assert_array_equal(flippable_faces(np.delete(faces, 3, axis=0)),
+                                  [False, True, False, True, True, False, False, False])
+    # edge 0-1 has three faces, but face 2 folds with face 3 over edge 0-4; once they are
+    # out, faces 0 and 1 fold over edge 0-1 (a second round)
+    chained = np.array([[0, 1, 2], [0, 1, 3], [1, 0, 4], [0, 4, 5]])
+    np.testing.assert_array_equal(flippable_faces(chained), [False] * 4)
+
+
+def test_intrinsic_delaunay_laplacian_matches_robust_laplacian_where_both_apply():
+    import robust_laplacian
+
+    from animacy.rigging.skinning import intrinsic_delaunay_laplacian
+
+    # a closed manifold mesh with slivers: libigl alone does it, as robust_laplacian does
+    sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
+    vertices = np.asarray(sphere.vertices) * (1 + 0.3 * np.random.default_rng(0).random((len(sphere.vertices), 1)))
+    faces = np.asarray(sphere.faces)
+    vertices[faces[0, 0]] = 0.5 * (vertices[faces[0, 1]] + vertices[faces[0, 2]]) + 1e-4  # nearly flat
+    laplacian, mass = intrinsic_delaunay_laplacian(vertices, faces)
+    expected_laplacian, expected_mass = robust_laplacian.mesh_laplacian(vertices, faces)
+    np.testing.assert_allclose(laplacian.toarray(), expected_laplacian.toarray(), atol=1e-6)
+    np.testing.assert_allclose(mass.diagonal(), expected_mass.diagonal(), rtol=1e-6)
+    # intrinsic Delaunay: no negative cotangent weight on a closed manifold
+    off_diagonal = sp.triu(laplacian, 1).toarray()
+    assert off_diagonal.max() <= 1e-12
 
 
 def test_large_mesh_solved_on_a_decimated_copy_is_close_to_the_full_solve():

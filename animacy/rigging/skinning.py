@@ -147,17 +147,32 @@ def bone_distances(points: np.ndarray, segments: BoneSegments,
     axis = segments.ends - segments.starts
     length2 = np.einsum("ij,ij->i", axis, axis)
     # everything through (N, B) products: |p − s − t a|² = |p − s|² − 2 t (p − s)·a + t² |a|²
-    along = points @ axis.T - np.einsum("ij,ij->i", segments.starts, axis)  # (p − s)·a
-    t = np.clip(along / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
-    from_start2 = (np.einsum("ij,ij->i", points, points)[:, None] - 2.0 * points @ segments.starts.T
-                   + np.einsum("ij,ij->i", segments.starts, segments.starts))
-    euclidean = np.sqrt(np.clip(from_start2 - 2.0 * t * along + t * t * length2, 0.0, None))
+    # (in place where the (N, B) arrays allow: a fifth faster. The (N, 3) × (3, B)
+    # products go through einsum, not BLAS: OpenBLAS would run them on a second thread
+    # that then spins for about 0.1 s, as long as the whole rest of a 50k-face binding,
+    # doubling its CPU time and, on a busy machine, slowing it)
+    along = np.einsum("ij,kj->ik", points, axis) - np.einsum("ij,ij->i", segments.starts, axis)  # (p − s)·a
+    t = along / np.where(length2 > 0, length2, 1.0)
+    np.clip(t, 0.0, 1.0, out=t)
+    square = np.einsum("ij,ij->i", points, points)[:, None] - 2.0 * np.einsum("ij,kj->ik", points, segments.starts)
+    square += np.einsum("ij,ij->i", segments.starts, segments.starts)
+    term = 2.0 * t
+    term *= along
+    square -= term
+    np.multiply(t, t, out=term)
+    term *= length2
+    square += term
+    euclidean = np.sqrt(np.clip(square, 0.0, None, out=square), out=square)
     if normals is None:
         return euclidean, euclidean
-    # (p − s − t a)·n
-    facing = (np.einsum("ij,ij->i", points, normals)[:, None] - normals @ segments.starts.T - t * (normals @ axis.T))
-    cosine = facing / np.where(euclidean > 0, euclidean, 1.0)
-    return euclidean, euclidean / (0.5 * (cosine + 1.001))
+    # (p − s − t a)·n, then the cosine's 0.5 (cos θ + 1.001)
+    facing = np.einsum("ij,ij->i", points, normals)[:, None] - np.einsum("ij,kj->ik", normals, segments.starts)
+    np.multiply(t, np.einsum("ij,kj->ik", normals, axis), out=term)
+    facing -= term
+    facing /= np.where(euclidean > 0, euclidean, 1.0)
+    facing += 1.001
+    facing *= 0.5
+    return euclidean, np.divide(euclidean, facing, out=facing)
 
 
 def _closest_on_segments(points: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -196,13 +211,15 @@ def weld_vertices(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e
     order = np.argsort(packed)
     packed = packed[order]
     new = np.r_[True, packed[1:] != packed[:-1]]
-    if not new.all():
+    if new.all():  # nothing merges: only faces with a repeated corner go
+        keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+        return vertices, np.compress(keep, faces, axis=0), np.arange(len(vertices))
+    ordered = keys[order]
+    same = ~new[1:]
+    if np.any(ordered[1:][same] != ordered[:-1][same]):
+        order = np.lexsort(keys.T[::-1])
         ordered = keys[order]
-        same = ~new[1:]
-        if np.any(ordered[1:][same] != ordered[:-1][same]):
-            order = np.lexsort(keys.T[::-1])
-            ordered = keys[order]
-            new = np.r_[True, np.any(ordered[1:] != ordered[:-1], axis=1)]
+        new = np.r_[True, np.any(ordered[1:] != ordered[:-1], axis=1)]
     first = np.minimum.reduceat(order, np.flatnonzero(new))  # the lowest index of each group
     rank = np.empty(len(first), dtype=np.int64)
     rank[np.argsort(first)] = np.arange(len(first))
@@ -570,18 +587,24 @@ def smooth_over_edges(values: np.ndarray, faces: np.ndarray, iterations: int = 2
 
 def segment_weights_to_joints(weights: np.ndarray, segments: BoneSegments, num_joints: int) -> np.ndarray:
     """Sum per-segment weights ``(V, B)`` into their joints' columns, ``(V, J)`` dense."""
-    columns = np.zeros((len(segments), num_joints))
-    columns[np.arange(len(segments)), segments.columns] = 1.0
-    return weights @ columns
+    # segments grouped by joint and summed group by group (no BLAS product, see
+    # :func:`bone_distances`)
+    order = np.argsort(segments.columns, kind="stable")
+    grouped = segments.columns[order]
+    starts = np.flatnonzero(np.r_[True, grouped[1:] != grouped[:-1]])
+    joint_weights = np.zeros((len(weights), num_joints))
+    if len(order):
+        joint_weights[:, grouped[starts]] = np.add.reduceat(weights[:, order], starts, axis=1)
+    return joint_weights
 
 
 def surface_laplacian(vertices: np.ndarray, faces: np.ndarray, min_angle_deg: float = 1.0) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """Cotangent Laplacian and lumped mass matrix of a triangle mesh.
 
     libigl's plain cotangent Laplacian (fast) where the mesh is edge-manifold with no
-    triangle angle below ``min_angle_deg``; otherwise the intrinsic-Delaunay Laplacian
-    of ``robust_laplacian`` (Sharp & Crane 2020), which stays well-behaved on
-    non-manifold edges, slivers and degenerate triangles where cotangents blow up.
+    triangle angle below ``min_angle_deg``; otherwise an intrinsic-Delaunay Laplacian
+    (:func:`intrinsic_delaunay_laplacian`), which stays well-behaved on slivers,
+    non-manifold edges and degenerate triangles where cotangents blow up.
 
     Returns
     -------
@@ -600,10 +623,128 @@ def surface_laplacian(vertices: np.ndarray, faces: np.ndarray, min_angle_deg: fl
             laplacian = -igl.cotmatrix(vertices, faces)
             mass = igl.massmatrix(vertices, faces, igl.MASSMATRIX_TYPE_VORONOI)
             return sp.csr_matrix(laplacian), sp.csr_matrix(mass)
+    return intrinsic_delaunay_laplacian(vertices, faces)
+
+
+def flippable_faces(faces: np.ndarray) -> np.ndarray:
+    """The faces on which libigl's intrinsic Delaunay edge flips are well-defined, ``(T,)`` bool.
+
+    libigl (``igl.intrinsic_delaunay_triangulation``) flips only edges that exactly two
+    faces share, and assumes those two run along the edge in opposite directions; two
+    faces that share an edge in the same direction (a fold, as vertex clustering leaves
+    some: 189 of 16873 edges on a decimated benchmark mesh) make it compute a wrong
+    flipped length, from which its flips may never end (``std::bad_alloc``). A face is
+    kept when its three corners differ and no edge of it is shared, in the same
+    direction, with exactly one other kept face. Dropping a face can leave such a pair
+    on an edge that had three faces, so the test repeats until nothing changes (8
+    rounds at most, then no face is kept). Edges with more than two faces stay: libigl
+    leaves them unflipped.
+
+    Parameters
+    ----------
+    faces : (T, 3) int
+
+    Returns
+    -------
+    (T,) bool
+    """
+    keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    if len(faces) == 0:
+        return keep
+    # half-edge k of face t runs faces[t, k] → faces[t, (k + 1) % 3]; equal undirected
+    # keys are grouped by one sort
+    tail, head = faces.ravel(), np.roll(faces, -1, axis=1).ravel()
+    undirected = np.minimum(tail, head) * (int(faces.max()) + 1) + np.maximum(tail, head)
+    order = np.argsort(undirected)
+    group = np.empty(len(order), dtype=np.int64)
+    group[order] = np.cumsum(np.r_[True, undirected[order][1:] != undirected[order][:-1]]) - 1
+    groups = int(group.max()) + 1
+    forward = tail < head
+    for _ in range(8):
+        kept = np.repeat(keep, 3)
+        size = np.bincount(group[kept], minlength=groups)
+        forwards = np.bincount(group[kept & forward], minlength=groups)
+        folded = (size == 2) & (forwards != 1)
+        drop = keep & folded[group].reshape(-1, 3).any(axis=1)
+        if not drop.any():
+            return keep
+        keep &= ~drop
+    return np.zeros(len(faces), bool)
+
+
+def intrinsic_delaunay_laplacian(vertices: np.ndarray, faces: np.ndarray,
+                                 mollify_factor: float = 1e-5) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """Cotangent Laplacian and lumped mass matrix on an intrinsic Delaunay triangulation.
+
+    The edge lengths are mollified as ``robust_laplacian`` does (Sharp & Crane 2020):
+    every edge is lengthened by the smallest amount that makes every triangle
+    inequality hold by ``mollify_factor`` × the mean edge length, so degenerate and
+    needle triangles get finite cotangents. libigl's intrinsic Delaunay edge flips
+    (Fisher et al. 2007) then run on the faces where they are well-defined
+    (:func:`flippable_faces`), and ``robust_laplacian`` (which also covers folds, by its
+    tufted cover) does the few others; both are sums of per-triangle energies, so their
+    sum is the Laplacian of the whole surface, with the edges between the two sets left
+    unflipped. libigl does not flip non-manifold edges either, and a boundary edge with
+    an obtuse opposite angle keeps its negative cotangent weight: unlike
+    ``robust_laplacian``'s, this Laplacian may have a few positive off-diagonal entries
+    there, but it stays positive semi-definite with rows summing to 0. The mass is the
+    barycentric vertex area of each intrinsic triangulation, as ``robust_laplacian``
+    lumps it. Should libigl's result not be finite, ``robust_laplacian`` does the whole
+    mesh. On the decimated 50k-face benchmark meshes (about 5.4k vertices and 11.5k
+    faces, 98 % flippable) this took 15–19 ms of CPU time against 28–31 ms for
+    ``robust_laplacian`` on the whole mesh, with the same skin weights (precision /
+    recall / L1 within 0.001 on the 12 RigNet characters, as they are and subdivided).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (T, 3) int
+    mollify_factor : float, default 1e-5
+        ``robust_laplacian``'s default.
+
+    Returns
+    -------
+    laplacian : (V, V) csr_matrix
+        Positive semi-definite (the negative of libigl's convention), rows summing to 0.
+    mass : (V, V) csr_matrix, diagonal
+        Vertex areas.
+    """
+    import igl
     import robust_laplacian
 
-    laplacian, mass = robust_laplacian.mesh_laplacian(vertices, faces)
-    return sp.csr_matrix(laplacian), sp.csr_matrix(mass)
+    count = len(vertices)
+    flippable = flippable_faces(faces)
+    # (rows, columns, values) of both Laplacians, converted to CSR once
+    pieces = [(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))]
+    area = np.zeros(count)
+    if flippable.any():
+        lengths = igl.edge_lengths(vertices, faces[flippable])
+        slack = float((lengths.sum(axis=1, keepdims=True) - 2.0 * lengths).min())  # min of l_i + l_j − l_k
+        lengths += max(0.0, mollify_factor * float(lengths.mean()) - slack)
+        try:
+            lengths, intrinsic_faces = igl.intrinsic_delaunay_triangulation(lengths, faces[flippable])[:2]
+            cotangent = igl.cotmatrix_intrinsic(lengths, intrinsic_faces).tocoo()
+            finite = bool(np.all(np.isfinite(cotangent.data)) and np.all(np.isfinite(lengths)))
+        except (MemoryError, RuntimeError):  # libigl's flips ran away after all
+            finite = False
+        if not finite:
+            laplacian, mass = robust_laplacian.mesh_laplacian(vertices, faces, mollify_factor)
+            return sp.csr_matrix(laplacian), sp.csr_matrix(mass)
+        pieces.append((cotangent.row, cotangent.col, -cotangent.data))
+        # (libigl sizes its matrices by the largest vertex index used)
+        lumped = igl.massmatrix_intrinsic(lengths, intrinsic_faces, igl.MASSMATRIX_TYPE_BARYCENTRIC).diagonal()
+        area[:len(lumped)] = lumped
+    if not flippable.all():
+        rest = faces[~flippable]
+        used = np.unique(rest)
+        rest_laplacian, rest_mass = robust_laplacian.mesh_laplacian(vertices[used], np.searchsorted(used, rest),
+                                                                    mollify_factor)
+        rest_laplacian = rest_laplacian.tocoo()
+        pieces.append((used[rest_laplacian.row], used[rest_laplacian.col], rest_laplacian.data))
+        area[used] += rest_mass.diagonal()
+    rows, columns, values = (np.concatenate(entries) for entries in zip(*pieces))
+    laplacian = sp.csr_matrix((values, (rows, columns)), shape=(count, count))
+    return laplacian, sp.csr_matrix((area, np.arange(count), np.arange(count + 1)), shape=(count, count))
 
 
 def decimate(vertices: np.ndarray, faces: np.ndarray, max_vertices: int,
@@ -676,7 +817,7 @@ def cluster_projection(points: np.ndarray, vertices: np.ndarray, faces: np.ndarr
     the point's own connected part (:func:`decimate` never joins parts), so no weight
     crosses between parts. On the benchmark's 50k-face meshes (25k points, 11k
     triangles) this took 17 ms against 31 ms for casting rays along the normals (and
-    no ray scene), and on the 12 RigNet characters subdivided past 25k faces the
+    no ray scene; 11 ms since the per-pair products run on 1-D gathers), and on the 12 RigNet characters subdivided past 25k faces the
     weights scored precision / recall / L1 0.8344 / 0.8045 / 0.5064 against 0.8351 /
     0.8047 / 0.5060 with the rays.
 
@@ -705,24 +846,42 @@ def cluster_projection(points: np.ndarray, vertices: np.ndarray, faces: np.ndarr
     determinant = d00 * d11 - d01 * d01
     flat = ~(determinant > 1e-12 * d00 * d11)
     determinant[flat] = np.nan  # degenerate triangles are never chosen (NaN coordinates)
-    gradients = np.hstack([d11[:, None] * edge1 - d01[:, None] * edge2,
-                           d00[:, None] * edge2 - d01[:, None] * edge1]) / determinant[:, None]
+    # (6, T): m_v then m_w, one coordinate a row (the per-pair products below run on
+    # 1-D gathers, faster than on rows)
+    gradients = np.vstack([(d11[:, None] * edge1 - d01[:, None] * edge2).T,
+                           (d00[:, None] * edge2 - d01[:, None] * edge1).T]) / determinant
     # every (point, triangle of its cluster vertex's fan) pair, grouped by point; the
     # offset from the fan's centre (a corner of every fan triangle, whose own
     # coordinates are 0 or 1) is small, so float32 carries it
-    fan = np.argsort(faces.ravel())
+    fan_face, fan_corner = np.divmod(np.argsort(faces.ravel()), 3)
     degree = np.bincount(faces.ravel(), minlength=len(vertices))
     fan_start = np.cumsum(degree) - degree
     pairs = degree[cluster]
     pair_start = np.cumsum(pairs) - pairs
-    pair_fan = np.take(fan, np.repeat(fan_start[cluster] - pair_start, pairs) + np.arange(int(pairs.sum())))
-    pair_face, pair_corner = np.divmod(pair_fan, 3)
-    offsets = np.repeat((points - vertices[cluster]).astype(np.float32), pairs, axis=0)
-    coefficients = np.take(gradients.astype(np.float32), pair_face, axis=0)  # (take: faster row gathers)
-    bv = np.einsum("ij,ij->i", coefficients[:, :3], offsets) + (pair_corner == 1)
-    bw = np.einsum("ij,ij->i", coefficients[:, 3:], offsets) + (pair_corner == 2)
-    bu = 1.0 - bv - bw
-    depth = np.minimum(np.minimum(bu, bv), bw)
+    pair_fan = np.repeat(fan_start[cluster] - pair_start, pairs) + np.arange(int(pairs.sum()))
+    # per fan slot (a face seen from one of its corners): the gradients, and the
+    # coordinates (v, w) of that corner itself
+    slot = np.vstack([np.take(gradients.astype(np.float32), fan_face, axis=1),
+                      fan_corner == 1, fan_corner == 2]).astype(np.float32)
+    offsets = [np.repeat(axis, pairs) for axis in (points - vertices[cluster]).astype(np.float32).T]
+    # bv = m_v · offset + v(corner), bw likewise, gathered term by term into one
+    # reused buffer: fresh (page-faulted) memory costs as much as the arithmetic here
+    term = np.empty(len(pair_fan), np.float32)
+    coordinates = []
+    for first in (0, 3):
+        total = np.take(slot[first], pair_fan)
+        total *= offsets[0]
+        for k in (1, 2):
+            np.take(slot[first + k], pair_fan, out=term)
+            term *= offsets[k]
+            total += term
+        total += np.take(slot[6 + first // 3], pair_fan, out=term)
+        coordinates.append(total)
+    bv, bw = coordinates
+    bu = np.subtract(1.0, bv, out=term)
+    bu -= bw
+    depth = np.minimum(bu, bv)
+    np.minimum(depth, bw, out=depth)
     # the deepest pair of every point (the first where several tie; fmax skips NaN)
     deepest = np.full(count, np.nan, np.float32)
     has_fan = pairs > 0
@@ -735,7 +894,7 @@ def cluster_projection(points: np.ndarray, vertices: np.ndarray, faces: np.ndarr
     values = np.zeros((count, 3))
     values[:, 0] = 1.0
     barycentric = np.clip(np.stack([bu[best], bv[best], bw[best]], axis=1), 0.0, None).astype(np.float64)
-    columns[chosen] = np.take(faces, pair_face[best], axis=0)
+    columns[chosen] = np.take(faces, fan_face[pair_fan[best]], axis=0)
     values[chosen] = barycentric / barycentric.sum(axis=1, keepdims=True)
     return sp.csr_matrix((values.ravel(), columns.ravel(), np.arange(0, 3 * count + 1, 3)),
                          shape=(count, len(vertices)))
