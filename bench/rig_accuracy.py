@@ -8,9 +8,14 @@ draws ``bench/out/skeletons.png``: each mesh in grey with the predicted skeleton
 the ground truth.
 
     .venv/bin/python bench/rig_accuracy.py [--methods default,paper] [--param voxels=90000 ...]
+                                           [--budgets 90000 95000 100000 105000 110000]
 
 ``--param NAME=VALUE`` (repeatable) passes a number to the default method's
 ``extract_skeleton`` call, to see how far the figures move off the tuned defaults.
+``--budgets`` then also runs the default method on the 12 RigNet characters at each voxel
+budget and prints each budget's means and their average: a single budget's figures
+scatter by about ±0.07 IoU per model (where the grid happens to fall decides whether a
+thin branch survives), so the average is the steadier measure of the method.
 """
 from __future__ import annotations
 
@@ -83,6 +88,8 @@ def main() -> None:
     parser.add_argument("--methods", default="default,paper")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="a numeric parameter of the default method (repeatable)")
+    parser.add_argument("--budgets", type=int, nargs="*", default=[], metavar="VOXELS",
+                        help="voxel budgets for the default method's sensitivity table")
     args = parser.parse_args()
     methods = args.methods.split(",")
     # "90000" is an int (voxel budgets, iteration counts), "0.1" a float.
@@ -118,6 +125,24 @@ def main() -> None:
         print("-" * len(header))
     contact_sheet(sheet, methods, OUT / "skeletons.png")
     print(f"contact sheet: {OUT / 'skeletons.png'}")
+    if args.budgets:
+        budget_sensitivity(args.budgets, params)
+
+
+def budget_sensitivity(budgets: list[int], params: dict) -> None:
+    """Print the default method's mean IoU / CD-J2J / max CD-J2J on the 12 RigNet
+    characters at each voxel budget, and their average over the budgets."""
+    rignet = [(mesh_path, gt_path) for _name, group, mesh_path, gt_path in models() if group == "rignet"]
+    inputs = [(load_mesh(mesh_path), ground_truth(gt_path)) for mesh_path, gt_path in rignet]
+    print(f"\n{'voxels':>9}{'iou':>8}{'cd_j2j':>8}{'max':>8}")
+    table = []
+    for budget in budgets:
+        rows = [evaluate_skeleton(extract_skeleton(v, f, **{**params, "voxels": budget}), gt, v, f)
+                for (v, f), gt in inputs]
+        table.append((np.mean([r["iou"] for r in rows]), np.mean([r["cd_j2j"] for r in rows]),
+                      max(r["cd_j2j"] for r in rows)))
+        print(f"{budget:>9}" + "".join(f"{x:>8.3f}" for x in table[-1]))
+    print(f"{'average':>9}" + "".join(f"{x:>8.3f}" for x in np.mean(table, axis=0)))
 
 
 if __name__ == "__main__":

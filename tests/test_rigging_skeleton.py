@@ -304,7 +304,7 @@ def test_trunk_chains_get_denser_joints_than_limbs():
         on_leg = (joints[:, 1] == 0) & (joints[:, 2] == 0) & (joints[:, 0] > 0) & (joints[:, 0] < 10)
         return int(on_spine.sum()), int(on_leg.sum())
 
-    # Trunk: round(0.3 / 0.06) − 1 = 4 interior joints; leg: round(0.15 / 0.09) − 1 = 1.
+    # Trunk: round(0.3 / 0.06) − 1 = 4 interior joints; leg: round(0.15 / 0.08) − 1 = 1.
     assert interior_joints() == (4, 1)
     # With the limbs' bone length the spine gets round(0.3 / 0.09) − 1 = 2.
     assert interior_joints(trunk_bone_length=0.09) == (2, 1)
@@ -358,6 +358,23 @@ def test_prune_spurs_drops_thin_leaf_branches():
     assert prune_spurs(positions, edges, radius).all()
     keep = prune_spurs(positions, edges, radius, min_radius_fraction=0.24)
     assert keep[:21].all() and not keep[21:].any()
+
+
+def test_prune_spurs_measures_a_branch_to_the_surface():
+    from animacy.rigging.skeleton_extraction import prune_spurs
+
+    # A body chain along x (radius 8) with an 8-node leg along y from its middle: the
+    # cut-off is 1.5 × 8 = 12. A stubby leg whose tip still has radius 5 reaches
+    # 8 + 5 = 13 voxels from the junction and stays; a spur tapering to radius 1
+    # (8 + 1 = 9) goes. Bare chain length (8) would have pruned both.
+    body = np.stack([np.arange(-20.0, 21.0), np.zeros(41), np.zeros(41)], axis=1)
+    leg = np.stack([np.zeros(8), np.arange(1.0, 9.0), np.zeros(8)], axis=1)
+    positions = np.concatenate([body, leg])
+    edges = np.array([(k, k + 1) for k in range(40)] + [(20, 41)] + [(k, k + 1) for k in range(41, 48)])
+    for tip_radius, kept in ((5.0, True), (1.0, False)):
+        radius = np.r_[np.full(41, 8.0), np.linspace(6.0, tip_radius, 8)]
+        keep = prune_spurs(positions, edges, radius)
+        assert keep[:41].all() and keep[41:].all() == kept and keep[41:].any() == kept
 
 
 def test_pull_inside_moves_only_outside_points():

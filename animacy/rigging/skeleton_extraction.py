@@ -11,8 +11,9 @@ Two methods share the mesh clean-up, the paper's node-merging cost and the final
     2. the grid is thinned to a one-voxel curve skeleton (Lee's 3-D thinning,
        :func:`skimage.morphology.skeletonize`); voxels become graph nodes, 26-neighbours
        edges; short cycles are cut by a minimum spanning tree, spurs shorter than the
-       local thickness are pruned, and so are leaf branches much thinner than the body
-       (antlers, tails, robe strands: appendages animators leave unrigged); chains are
+       local thickness (measured out to the surface: chain plus tip radius) are
+       pruned, and so are leaf branches much thinner than the body (antlers, tails,
+       robe strands: appendages animators leave unrigged); chains are
        smoothed; on a mirror-symmetric skeleton, unpaired leaf branches that end on the
        mirror plane (tails, trunks, crests) are cut where they turn thin beyond
        ``midline_length`` from the body (:func:`truncate_midline_branches`): artists
@@ -410,6 +411,12 @@ def prune_spurs(
     the largest radius of the forest (antlers, antennae, tails, strands of robes and
     hair: thin appendages that animators do not rig), repeating until none is left.
 
+    A branch's length is measured to where its tip's inscribed ball meets the surface
+    (chain length + tip radius): thinning stops a tip anywhere from zero to a few voxels
+    short of the surface, depending on how the grid falls, so the bare chain length
+    flips short legs between kept and pruned when the voxel budget moves by a few
+    per cent.
+
     Parameters
     ----------
     positions : (N, 3) float
@@ -448,7 +455,7 @@ def prune_spurs(
     while True:
         tips = [k for k in range(n) if keep[k] and len(neighbours[k]) == 1]
         branches = [b for b in map(branch, tips) if len(neighbours[b[2]]) >= 3]
-        doomed = [b for b in branches if b[1] < max(factor * radius[b[2]], min_length)
+        doomed = [b for b in branches if b[1] + radius[b[0][0]] < max(factor * radius[b[2]], min_length)
                   or radius[b[0]].mean() < min_radius_fraction * thickest]
         if not doomed:
             return keep
@@ -680,7 +687,7 @@ def curve_skeleton_graph(
     smoothing: int = 8,
     min_part_fraction: float = 0.01,
     thin_branch: float = 0.24,
-    midline_length: float = 0.2,
+    midline_length: float = 0.25,
     midline_thin: float = 0.4,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """The pruned, smoothed curve skeleton of the volume (steps 1–2 of the default
@@ -736,7 +743,7 @@ def simplify_curve_skeleton(
     edges: np.ndarray,
     radius: np.ndarray,
     pitch: float,
-    bone_length: float = 0.09,
+    bone_length: float = 0.08,
     max_interior: int = 3,
     trunk_bone_length: float = 0.06,
     trunk_max_interior: int = 4,
@@ -1006,14 +1013,16 @@ def extract_skeleton(
         ``spur_factor`` (1.5 × local radius), ``min_branch_length`` (0.12),
         ``thin_branch`` (0.24: leaf branches thinner on average than this fraction of
         the thickest part's radius are pruned; 0 turns it off), ``smoothing``
-        (8 iterations), ``midline_length`` (0.2; 0 keeps unpaired branches whole),
-        ``midline_thin`` (0.4 of the thickest radius), ``bone_length`` (0.09),
+        (8 iterations), ``midline_length`` (0.25; 0 keeps unpaired branches whole),
+        ``midline_thin`` (0.4 of the thickest radius), ``bone_length`` (0.08),
         ``max_interior`` (3 joints a chain), ``trunk_bone_length`` (0.06) and
         ``trunk_max_interior`` (4) for chains between two junctions, ``spacing_weight`` (3),
         ``min_bone_length`` (0.04), ``tip_retraction`` (1.0 × limb radius),
         ``min_part_fraction`` (0.01 of the largest part's voxels).
         Paper: ``n_regions`` (40), ``contact_distance`` (0.01). The defaults were tuned
-        on the 12 RigNet test characters of ``bench/rig_accuracy.py``.
+        on the 12 RigNet test characters of ``bench/rig_accuracy.py``; ``bone_length``
+        and ``midline_length`` on the mean over voxel budgets 90000–110000, as single
+        budgets scatter by ±0.07 IoU per model.
 
     Returns
     -------
