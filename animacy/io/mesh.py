@@ -73,6 +73,12 @@ def load_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     return vertices, faces
 
 
+def distinct_corners(faces: np.ndarray) -> np.ndarray:
+    """``(T,)`` bool: True where the three corner indices of ``faces (T, 3)`` differ (False
+    for faces that welding or clustering collapsed to an edge or a point)."""
+    return (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+
+
 def check_mesh(vertices: np.ndarray, faces: np.ndarray, source: str = "mesh") -> None:
     """Raise InputError unless ``vertices (V, 3)`` are finite and ``faces (T, 3)`` (T >= 1) index them."""
     if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) == 0:

@@ -66,6 +66,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, dijk
 from scipy.spatial import cKDTree
 
 from animacy.errors import InputError
+from animacy.io.mesh import distinct_corners
 from animacy.skeleton import Skeleton
 
 #: 26-neighbourhood offsets with positive lexicographic order (each voxel pair once).
@@ -111,8 +112,7 @@ def cluster_vertices(vertices: np.ndarray, faces: np.ndarray, cell: float) -> tu
     cluster = cluster.ravel()
     merged = np.stack([np.bincount(cluster, weights=vertices[:, d]) for d in range(3)], axis=1) / counts[:, None]
     new_faces = cluster[faces]
-    keep = (new_faces[:, 0] != new_faces[:, 1]) & (new_faces[:, 1] != new_faces[:, 2]) & (new_faces[:, 0] != new_faces[:, 2])
-    return merged, new_faces[keep]
+    return merged, new_faces[distinct_corners(new_faces)]
 
 
 def simplify_mesh(vertices: np.ndarray, faces: np.ndarray, max_faces: int) -> tuple[np.ndarray, np.ndarray]:

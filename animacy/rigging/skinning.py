@@ -43,6 +43,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from animacy.errors import InputError
+from animacy.io.mesh import distinct_corners
 from animacy.rig import limit_influences
 from animacy.skeleton import Skeleton
 
@@ -212,8 +213,7 @@ def weld_vertices(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e
     packed = packed[order]
     new = np.r_[True, packed[1:] != packed[:-1]]
     if new.all():  # nothing merges: only faces with a repeated corner go
-        keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-        return vertices, np.compress(keep, faces, axis=0), np.arange(len(vertices))
+        return vertices, np.compress(distinct_corners(faces), faces, axis=0), np.arange(len(vertices))
     ordered = keys[order]
     same = ~new[1:]
     if np.any(ordered[1:][same] != ordered[:-1][same]):
@@ -227,9 +227,7 @@ def weld_vertices(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e
     index[order] = rank[np.cumsum(new) - 1]
     first = np.sort(first)
     welded_faces = np.take(index, faces)  # (np.take: several times faster than indexing here)
-    keep = ((welded_faces[:, 0] != welded_faces[:, 1]) & (welded_faces[:, 1] != welded_faces[:, 2])
-            & (welded_faces[:, 0] != welded_faces[:, 2]))
-    return np.take(vertices, first, axis=0), np.compress(keep, welded_faces, axis=0), index
+    return np.take(vertices, first, axis=0), np.compress(distinct_corners(welded_faces), welded_faces, axis=0), index
 
 
 def nearest_visible_bone(
@@ -648,7 +646,7 @@ def flippable_faces(faces: np.ndarray) -> np.ndarray:
     -------
     (T,) bool
     """
-    keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    keep = distinct_corners(faces)
     if len(faces) == 0:
         return keep
     # half-edge k of face t runs faces[t, k] → faces[t, (k + 1) % 3]; equal undirected
@@ -796,7 +794,7 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, max_vertices: int,
     coarse_vertices = np.stack([np.bincount(collapsed_into, vertices[:, k], count) for k in range(3)], axis=1)
     coarse_vertices /= np.bincount(collapsed_into, minlength=count)[:, None]
     mapped = np.take(collapsed_into, faces)
-    mapped = mapped[(mapped[:, 0] != mapped[:, 1]) & (mapped[:, 1] != mapped[:, 2]) & (mapped[:, 0] != mapped[:, 2])]
+    mapped = mapped[distinct_corners(mapped)]
     # a face is its sorted corners, one integer each
     corners = np.sort(mapped, axis=1)
     code = (corners[:, 0] * count + corners[:, 1]) * count + corners[:, 2]
