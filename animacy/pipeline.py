@@ -240,8 +240,9 @@ def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, s
     from contextlib import nullcontext
 
     from animacy.background import offload, prefetch
+    from animacy.io.mesh import vertex_normals
     from animacy.io.video import VideoWriter
-    from animacy.render import Renderer, vertex_normals
+    from animacy.render import Renderer
     from animacy.rig import Skinner
 
     transforms = motion.world_transforms()

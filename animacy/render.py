@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from animacy.errors import InputError
+from animacy.io.mesh import vertex_normals
 
 #: A renderable mesh: ``(vertices (N, 3), faces (T, 3), colors (N, 3) or (3,))``, colours
 #: in [0, 1]; optionally a fourth item ``normals (N, 3)`` (else smooth normals are computed).
@@ -151,25 +152,6 @@ class Camera:
                 "near": self.near, "far": self.far,
                 "convention": "p_cam = R p_world + t; camera x right, y down, z forward; "
                               "pixel origin at the image's top-left corner"}
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals ``(N, 3)`` of a triangle mesh (``(N, 3)``, ``(T, 3)``)."""
-    v = np.asarray(vertices, dtype=np.float64)
-    faces = np.asarray(faces)
-    p0 = v[faces[:, 0]]
-    e1, e2 = v[faces[:, 1]] - p0, v[faces[:, 2]] - p0
-    # np.cross's products and differences written out (the same numbers, bit for bit),
-    # without its temporaries: this runs once a frame in the preview.
-    face_n = np.empty_like(e1)
-    face_n[:, 0] = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
-    face_n[:, 1] = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
-    face_n[:, 2] = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    # One bincount per axis over all corners: the sums np.add.at gives, several times faster.
-    corners = faces.ravel()
-    normals = np.stack([np.bincount(corners, np.repeat(face_n[:, k], 3), minlength=len(v)) for k in range(3)], axis=1)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return normals / np.where(length > 0, length, 1.0)
 
 
 _VERTEX = """

@@ -760,7 +760,7 @@ class _BinaryChunk:
 
 
 def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals ``(V, 3)``; +Z for vertices on no (or degenerate) face."""
+    """Angle-weighted unit vertex normals ``(V, 3)`` (trimesh's); +Z for vertices on no (or degenerate) face."""
     import trimesh
 
     normals = np.zeros_like(vertices)

@@ -73,6 +73,18 @@ def load_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     return vertices, faces
 
 
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals ``(V, 3)`` float64 of ``vertices (V, 3)`` and
+    ``faces (T, 3)`` (libigl); zero for vertices in no face or only in degenerate ones."""
+    import igl
+
+    vertices = np.asarray(vertices, dtype=np.float64)
+    if len(faces) == 0:
+        return np.zeros_like(vertices)
+    normals = igl.per_vertex_normals(vertices, np.asarray(faces, dtype=np.int64), igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_AREA)
+    return np.nan_to_num(normals)
+
+
 def distinct_corners(faces: np.ndarray) -> np.ndarray:
     """``(T,)`` bool: True where the three corner indices of ``faces (T, 3)`` differ (False
     for faces that welding or clustering collapsed to an edge or a point)."""

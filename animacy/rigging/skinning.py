@@ -43,7 +43,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from animacy.errors import InputError
-from animacy.io.mesh import distinct_corners
+from animacy.io.mesh import distinct_corners, vertex_normals
 from animacy.rig import limit_influences
 from animacy.skeleton import Skeleton
 
@@ -279,7 +279,7 @@ def nearest_visible_bone(
     if count == 0 or len(segments) == 0:
         return bone, distance
     if distances is None:
-        distances = bone_distances(vertices, segments, _vertex_normals(vertices, faces))
+        distances = bone_distances(vertices, segments, vertex_normals(vertices, faces))
     euclidean, weighted = distances
     if part is None:
         part = np.zeros(count, dtype=np.int64)
@@ -331,14 +331,6 @@ def nearest_visible_bone(
         distance[found] = euclidean[found, candidate[seen]]
         pending = pending[~seen]
     return bone, distance
-
-
-def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals ``(V, 3)``; zero for vertices in no face."""
-    import igl
-
-    normals = igl.per_vertex_normals(vertices, faces, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_AREA)
-    return np.nan_to_num(normals)
 
 
 @functools.lru_cache(maxsize=1)
@@ -517,7 +509,7 @@ def bone_heat_weights(
     is_leaf = np.array([not skeleton.children(int(column)) for column in segments.columns], bool)
     segment_heat = heat_scale * np.where(is_leaf, leaf_heat, 1.0)
     if solve_vertices is not None and len(welded) > solve_vertices and len(welded_faces):
-        normals = _vertex_normals(welded, welded_faces)
+        normals = vertex_normals(welded, welded_faces)
         coarse, coarse_faces, collapsed_into = decimate(welded, welded_faces, solve_vertices, normals)
         solve_weights = _heat_per_part(coarse, coarse_faces, segments, segment_heat, max_candidates)
     else:
@@ -777,7 +769,7 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, max_vertices: int,
 
     _, part = _connected_parts(len(vertices), faces)
     if normals is None:
-        normals = _vertex_normals(vertices, faces)
+        normals = vertex_normals(vertices, faces)
     axis = np.argmax(np.abs(normals), axis=1)
     side = 2 * axis + (normals[np.arange(len(normals)), axis] > 0)
     low = vertices.min(axis=0)
@@ -913,7 +905,7 @@ def _heat_per_part(vertices: np.ndarray, faces: np.ndarray, segments: BoneSegmen
     """Bone heat weights of every vertex for every segment, ``(V, B)`` dense;
     ``segment_heat`` ``(B,)`` is ``c`` in ``H = c / d²`` where each segment is the source."""
     count = len(vertices)
-    euclidean, weighted = bone_distances(vertices, segments, _vertex_normals(vertices, faces) if len(faces) else None)
+    euclidean, weighted = bone_distances(vertices, segments, vertex_normals(vertices, faces) if len(faces) else None)
     nearest = np.argmin(euclidean, axis=1)
     weights = np.zeros((count, len(segments)))
     if len(faces):
