@@ -296,3 +296,15 @@ def test_random_motions_round_trip(tmp_path_factory, seed, joints, frames, order
     assert sorted(n for n in names if not (n.endswith("_end") and n[:-4] in skel.names)) == sorted(skel.names)
     keep = [names.index(n) for n in skel.names]
     np.testing.assert_allclose(again.world_positions()[:, keep], motion.world_positions(), atol=1e-7)
+
+
+def test_a_root_that_never_moves_keeps_its_position_channels(tmp_path):
+    skeleton = Skeleton(names=["hips", "spine"], parents=[-1, 0], rest_positions=np.array([[0.0, 0, 0], [0, 1, 0]]))
+    rotations = np.tile([0.0, 0, 0, 1], (3, 2, 1))
+    motion = Motion(skeleton, rotations, np.zeros((3, 3)), 30.0)
+    for writer in (lambda p: write_bvh(motion, p), lambda p: write_bvh_sections([motion], p)):
+        path = tmp_path / "still.bvh"
+        writer(path)
+        assert "CHANNELS 6 Xposition Yposition Zposition" in path.read_text().split("JOINT")[0]
+        again = read_bvh(path)  # (with the leaf's zero-length end site, "spine_end", after the two joints)
+        np.testing.assert_allclose(again.world_positions()[:, :2], motion.world_positions(), atol=1e-12)

@@ -423,7 +423,6 @@ def write_bvh_sections(
     if first is None:
         raise ValueError("write_bvh_sections needs at least one section")
     translated = np.zeros(first.skeleton.num_joints, dtype=bool)
-    translated[first.skeleton.root] = True
     _write_sections(first.skeleton, itertools.chain([first], stream), path, rotation_order, precision, translated)
 
 
@@ -441,7 +440,9 @@ def _translations(motion: Motion) -> np.ndarray:
 def _write_sections(skeleton: Skeleton, sections: Iterable[Motion], path: str | os.PathLike,
                     rotation_order: str | Mapping[str, str], precision: int, translated: np.ndarray) -> None:
     """Write the BVH of ``sections`` (Motions of ``skeleton``) with position channels on
-    the joints where ``translated (J,)`` is True."""
+    the root and on the joints where ``translated (J,)`` is True."""
+    translated = translated.copy()
+    translated[skeleton.root] = True  # (a root that stays at the origin keeps its channels)
     bad = [n for n in skeleton.names if not n.strip() or n != n.strip() or any(c in n for c in "{}\n\r")]
     if bad:
         raise InputError(os.fspath(path), f"BVH cannot hold the joint name {bad[0]!r} (empty, padded, or with braces/newlines)")
