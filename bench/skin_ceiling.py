@@ -45,6 +45,7 @@ refinement take about 20 minutes on two shared cores.
 from __future__ import annotations
 
 import argparse
+import inspect
 import itertools
 import sys
 import time
@@ -63,8 +64,10 @@ from animacy.rigging.skinning import bone_heat_weights, smooth_over_edges, weld_
 
 DATA = HERE.parent.parent / "shared" / "data" / "rignet"
 
-DEFAULT = {"heat_scale": 2.0, "leaf_heat": 0.5, "joint_offset": 0.1, "leaf_extent": 0.5,
-           "smooth_iterations": 2, "shrink": 0.1, "min_weight": 0.1, "max_influences": 4}
+#: the shipped defaults of the searched parameters, read off ``bone_heat_weights`` itself
+DEFAULT = {key: inspect.signature(bone_heat_weights).parameters[key].default
+           for key in ("heat_scale", "leaf_heat", "joint_offset", "leaf_extent", "smooth_iterations", "shrink",
+                       "min_weight", "max_influences")}
 GRID = {
     "heat_scale": [0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0],
     "leaf_heat": [0.25, 0.5, 1.0],
