@@ -806,10 +806,10 @@ def cluster_projection(points: np.ndarray, vertices: np.ndarray, faces: np.ndarr
     coordinate largest), clipped to the triangle and renormalised. The fan belongs to
     the point's own connected part (:func:`decimate` never joins parts), so no weight
     crosses between parts. On the benchmark's 50k-face meshes (25k points, 11k
-    triangles) this took 17 ms against 31 ms for casting rays along the normals (and
-    no ray scene; 11 ms since the per-pair products run on 1-D gathers), and on the 12 RigNet characters subdivided past 25k faces the
-    weights scored precision / recall / L1 0.8344 / 0.8045 / 0.5064 against 0.8351 /
-    0.8047 / 0.5060 with the rays.
+    triangles) this takes 11 ms (the per-pair products run on 1-D gathers) against
+    31 ms for casting rays along the normals, with no ray scene to build; on the 12
+    RigNet characters subdivided past 25k faces the weights scored precision / recall /
+    L1 0.8344 / 0.8045 / 0.5064 against 0.8351 / 0.8047 / 0.5060 with the rays.
 
     Parameters
     ----------
