@@ -742,6 +742,14 @@ def _torso_facing_feet(shape: np.ndarray, window: int = 31) -> np.ndarray:
     return _mirror_line_depths(shape, turned, [("left_hip", "right_hip"), ("left_shoulder", "right_shoulder")])
 
 
+def _detector_prior(shape: np.ndarray, obs: np.ndarray, camera: _Camera) -> np.ndarray:
+    """MediaPipe's shapes ``(F, 19, 3)`` as the solver's prior: turned to the camera's axes
+    (:func:`_ray_aligned`), then the depth-order errors a local solver cannot leave
+    mirrored back — a torso turned round against its feet, toes behind the shin, a hip
+    or shoulder line twisted against the other."""
+    return _torso_untwisted(_toes_forward(_torso_facing_feet(_ray_aligned(shape, obs, camera))))
+
+
 def _person_height_px(kp: np.ndarray) -> float:
     span = np.nanmax(kp[..., 1], axis=1) - np.nanmin(kp[..., 1], axis=1)
     span = span[np.isfinite(span)]
@@ -812,7 +820,7 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     camera = _Camera(focal, cx, cy)
     detector_shape = shape
     if has_prior:
-        shape = _torso_untwisted(_toes_forward(_torso_facing_feet(_ray_aligned(detector_shape, obs, camera))))
+        shape = _detector_prior(detector_shape, obs, camera)
     trans = _fill_gaps(_translations(shape, obs, conf, camera))
     init = shape + trans[:, None]
     prob = _Problem(obs[calib], conf[calib], shape[calib] if has_prior else None, camera, lengths, sigma_px,
@@ -826,7 +834,7 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     focal, lengths = float(np.exp(z[0])), z[1:1 + len(BONE_NAMES)].copy()
     camera = _Camera(focal, cx, cy)
     if has_prior:  # rescale the prior to the estimated bones, turn it with the estimated focal length
-        shape = _torso_untwisted(_toes_forward(_torso_facing_feet(_ray_aligned(detector_shape, obs, camera))))
+        shape = _detector_prior(detector_shape, obs, camera)
         shape = shape * (stature_of(lengths) / stature_of(bone_lengths_from_positions(shape[good])))
 
     # ---- tracking pass: overlapping windows, focal and bones fixed
