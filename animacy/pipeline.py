@@ -368,6 +368,87 @@ def record_camera(index: int, path, seconds: float = 10.0, fps: float = 30.0, co
     return Path(path)
 
 
+def capture_stage(log: StageLog, console, video, height: float = 1.70):
+    """The "track" and "lift" stages of ``animate``: the performer's 2D track of the video
+    ``video`` (a rich progress bar on ``console``), then lifted to 3D for a performer
+    ``height`` metres tall. Returns ``(track, human)``: the PoseTrack with its lifting
+    extras and the human Motion. A video without a person is an InputError naming it."""
+    from animacy.capture.lift import lift_track
+    from animacy.capture.tracking import track_video
+
+    bar, callback = _progress(console, "track 2D")
+    with log.stage("track", None) as note:
+        if console is not None:
+            with bar:
+                track = track_video(video, progress=callback)
+        else:
+            track = track_video(video)
+        note[0] = f"{int(track.detected.sum())}/{track.num_frames} frames with a person"
+    if not track.detected.any():
+        raise InputError(video, "no person was found in the video")
+    with log.stage("lift", console) as note:
+        track, human = lift_track(track, height)
+        note[0] = f"{human.num_frames} frames, 3D"
+    return track, human
+
+
+def rig_stage(log: StageLog, console, vertices: np.ndarray, faces: np.ndarray, mesh=None) -> Rig:
+    """The "skeleton" and "skin" stages of ``animate``: a skeleton extracted from the mesh
+    ``vertices (V, 3)``, ``faces (F, 3)`` and its bone-heat skin weights. ``mesh`` is the
+    mesh's file, named in a mesh error (None for a mesh made in memory)."""
+    from animacy.rigging.skeleton_extraction import extract_skeleton
+    from animacy.rigging.skinning import bone_heat_weights
+
+    with log.stage("skeleton", console) as note:
+        try:
+            skeleton = extract_skeleton(vertices, faces)
+        except InputError as err:
+            if err.source != "mesh" or mesh is None:
+                raise
+            raise InputError(mesh, err.problem) from None  # name the user's file
+        note[0] = f"{skeleton.num_joints} joints"
+    with log.stage("skin", console) as note:
+        weights = bone_heat_weights(vertices, faces, skeleton)
+        rig = Rig(vertices, faces, skeleton, weights)
+        note[0] = f"{rig.num_vertices} vertices, ≤4 influences"
+    return rig
+
+
+def transfer_stage(log: StageLog, console, track, human: Motion, rig: Rig, pairs, key: int, chains) -> Motion:
+    """The "transfer" stage of ``animate``: the human motion on the character, feet
+    planted where the track's foot contacts say so; the note gives the planted-foot skate."""
+    from animacy.retarget.transfer import retarget
+
+    with log.stage("transfer", console) as note:
+        contacts = track.meta.get("foot_contacts")
+        contacts = None if contacts is None else np.asarray(contacts, bool)
+        motion = retarget(human, None, rig.skeleton, pairs, key, chains, foot_contacts=contacts)
+        feet, columns = mapped_feet(pairs, rig.skeleton)
+        note[0] = f"{motion.num_frames} frames at {motion.fps:g} fps"
+        if feet and contacts is not None:
+            skate = foot_skate(motion, feet, contacts[:, columns])
+            note[0] += f", planted-foot skate {skate / np.ptp(rig.skeleton.rest_positions[:, 1]):.3f} heights/s"
+    return motion
+
+
+def output_stage(log: StageLog, console, rig: Rig, motion: Motion, output, bvh=None, preview=None, video=None,
+                 track=None, forward=(0, 0, 1.0)) -> None:
+    """The "write" and (with a ``preview`` path) "preview" stages of ``animate``: the
+    glTF (and BVH), and the side-by-side preview video of ``video`` with ``track``."""
+    with log.stage("write", console) as note:
+        write_outputs(rig, motion, output, bvh)
+        note[0] = ", ".join(str(p) for p in (output, bvh) if p is not None)
+    if preview is not None:
+        bar, callback = _progress(console, "preview")
+        with log.stage("preview", None) as note:
+            if console is not None:
+                with bar:
+                    n = write_preview(preview, rig, motion, video, track, forward=forward, progress=callback)
+            else:
+                n = write_preview(preview, rig, motion, video, track, forward=forward)
+            note[0] = f"{preview} ({n} frames)"
+
+
 def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe: int | None = None,
             write_map_path=None, height: float = 1.70, console=None, mesh_arrays=None) -> tuple[StageLog, dict]:
     """``animacy animate``: video + unrigged mesh → animated glTF (and BVH, preview).
@@ -391,13 +472,13 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     Returns
     -------
     (StageLog, dict) : timings, and the intermediate results (track, motion, rig, ...).
-    """
-    from animacy.retarget.transfer import retarget, typical_keyframe
 
-    from animacy.capture.lift import lift_track
-    from animacy.capture.tracking import track_video
-    from animacy.rigging.skeleton_extraction import extract_skeleton
-    from animacy.rigging.skinning import bone_heat_weights
+    The stages are :func:`capture_stage`, :func:`rig_stage`, :func:`map_stage`,
+    :func:`transfer_stage` and :func:`output_stage`, which ``animacy batch``
+    (:mod:`animacy.batch`) runs apart so that a clip or a character is processed once.
+    """
+    from animacy.retarget.transfer import typical_keyframe
+
     log = StageLog()
     results: dict = {}
     if mesh_arrays is None:
@@ -406,54 +487,12 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         vertices, faces = load_mesh(mesh)
     else:
         vertices, faces = mesh_arrays
-    bar, callback = _progress(console, "track 2D")
-    with log.stage("track", None) as note:
-        if console is not None:
-            with bar:
-                track = track_video(video, progress=callback)
-        else:
-            track = track_video(video)
-        note[0] = f"{int(track.detected.sum())}/{track.num_frames} frames with a person"
-    if not track.detected.any():
-        raise InputError(video, "no person was found in the video")
-    with log.stage("lift", console) as note:
-        track, human = lift_track(track, height)
-        note[0] = f"{human.num_frames} frames, 3D"
-    with log.stage("skeleton", console) as note:
-        try:
-            skeleton = extract_skeleton(vertices, faces)
-        except InputError as err:
-            if err.source != "mesh" or mesh_arrays is not None:
-                raise
-            raise InputError(mesh, err.problem) from None  # name the user's file
-        note[0] = f"{skeleton.num_joints} joints"
-    with log.stage("skin", console) as note:
-        weights = bone_heat_weights(vertices, faces, skeleton)
-        rig = Rig(vertices, faces, skeleton, weights)
-        note[0] = f"{rig.num_vertices} vertices, ≤4 influences"
+    track, human = capture_stage(log, console, video, height)
+    rig = rig_stage(log, console, vertices, faces, mesh if mesh_arrays is None else None)
     pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path,
                                    typical_keyframe(human.world_positions()))
-    with log.stage("transfer", console) as note:
-        contacts = track.meta.get("foot_contacts")
-        contacts = None if contacts is None else np.asarray(contacts, bool)
-        motion = retarget(human, None, rig.skeleton, pairs, key, chains, foot_contacts=contacts)
-        feet, columns = mapped_feet(pairs, rig.skeleton)
-        note[0] = f"{motion.num_frames} frames at {motion.fps:g} fps"
-        if feet and contacts is not None:
-            skate = foot_skate(motion, feet, contacts[:, columns])
-            note[0] += f", planted-foot skate {skate / np.ptp(rig.skeleton.rest_positions[:, 1]):.3f} heights/s"
-    with log.stage("write", console) as note:
-        write_outputs(rig, motion, output, bvh)
-        note[0] = ", ".join(str(p) for p in (output, bvh) if p is not None)
-    if preview is not None:
-        bar, callback = _progress(console, "preview")
-        with log.stage("preview", None) as note:
-            if console is not None:
-                with bar:
-                    n = write_preview(preview, rig, motion, video, track, forward=chains.forward, progress=callback)
-            else:
-                n = write_preview(preview, rig, motion, video, track, forward=chains.forward)
-            note[0] = f"{preview} ({n} frames)"
+    motion = transfer_stage(log, console, track, human, rig, pairs, key, chains)
+    output_stage(log, console, rig, motion, output, bvh, preview, video, track, chains.forward)
     results.update(track=track, human=human, rig=rig, pairs=pairs, chains=chains, motion=motion, keyframe=key)
     return log, results
 
