@@ -110,10 +110,11 @@ def _malformed_is_input_error(read):
     """Report structural nonsense that JSON allows anywhere (``"buffers": null``, a string
     where a number belongs, bad base64) as one InputError naming the file."""
     @functools.wraps(read)
-    def checked(path, *args, **kwargs):
+    def checked(source, *args, **kwargs):
         try:
-            return read(path, *args, **kwargs)
+            return read(source, *args, **kwargs)
         except (TypeError, ValueError, AttributeError, KeyError, IndexError, OverflowError) as err:
+            path = source.path if isinstance(source, GltfFile) else source
             raise InputError(path, f"is malformed glTF ({type(err).__name__}: {err})") from None
     return checked
 
@@ -231,7 +232,7 @@ def read_accessor(doc: GltfFile, index: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- node tree
-def _node_parents(doc: GltfFile) -> np.ndarray:
+def node_parents(doc: GltfFile) -> np.ndarray:
     nodes = doc.gltf.nodes
     parents = np.full(len(nodes), -1, dtype=np.int64)
     for i, node in enumerate(nodes):
@@ -242,7 +243,7 @@ def _node_parents(doc: GltfFile) -> np.ndarray:
     return parents
 
 
-def _parents_first(parents: np.ndarray) -> np.ndarray:
+def parents_first(parents: np.ndarray) -> np.ndarray:
     """Node indices ordered so that every parent comes before its children."""
     children: list[list[int]] = [[] for _ in parents]
     for j, p in enumerate(parents):
@@ -254,7 +255,7 @@ def _parents_first(parents: np.ndarray) -> np.ndarray:
     return np.asarray(order, dtype=np.int64)
 
 
-def _scene_nodes(doc: GltfFile, parents: np.ndarray) -> np.ndarray:
+def scene_nodes(doc: GltfFile, parents: np.ndarray) -> np.ndarray:
     """Boolean mask of the nodes in the file's default scene (all nodes if it has none)."""
     gltf = doc.gltf
     if not gltf.scenes:
@@ -262,7 +263,7 @@ def _scene_nodes(doc: GltfFile, parents: np.ndarray) -> np.ndarray:
     scene = gltf.scenes[gltf.scene or 0]
     inside = np.zeros(len(parents), dtype=bool)
     inside[list(scene.nodes or [])] = True
-    for j in _parents_first(parents):
+    for j in parents_first(parents):
         if parents[j] >= 0 and inside[parents[j]]:
             inside[j] = True
     return inside
@@ -279,28 +280,28 @@ def trs_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarra
     return m
 
 
-def _default_trs(node: pygltflib.Node) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def default_trs(node: pygltflib.Node) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     t = np.array(node.translation if node.translation is not None else [0.0, 0.0, 0.0], float)
     r = np.array(node.rotation if node.rotation is not None else [0.0, 0.0, 0.0, 1.0], float)
     s = np.array(node.scale if node.scale is not None else [1.0, 1.0, 1.0], float)
     return t, rotations.normalize(r), s
 
 
-def _rest_local_matrices(doc: GltfFile) -> np.ndarray:
+def rest_local_matrices(doc: GltfFile) -> np.ndarray:
     """``(N, 4, 4)`` local matrix of every node in the file's default pose."""
     out = np.empty((len(doc.gltf.nodes), 4, 4))
     for i, node in enumerate(doc.gltf.nodes):
         if node.matrix is not None:
             out[i] = np.asarray(node.matrix, float).reshape(4, 4).T  # glTF is column-major
         else:
-            out[i] = trs_matrices(*_default_trs(node))
+            out[i] = trs_matrices(*default_trs(node))
     return out
 
 
 def world_matrices(local: np.ndarray, parents: np.ndarray) -> np.ndarray:
     """World matrices ``(..., N, 4, 4)`` from node local matrices ``(..., N, 4, 4)``."""
     world = np.array(local, dtype=np.float64)
-    for j in _parents_first(parents):
+    for j in parents_first(parents):
         if parents[j] >= 0:
             world[..., j, :, :] = world[..., parents[j], :, :] @ local[..., j, :, :]
     return world
@@ -402,7 +403,7 @@ def animated_local_matrices(doc: GltfFile, animation_index: int, times: np.ndarr
         if len(values) != expected:
             raise InputError(doc.path, f"animation {animation_index}: a sampler has {len(values)} outputs for {len(key_times)} keys")
         slot = ("translation", "rotation", "scale").index(target.path)
-        current = trs.setdefault(target.node, [np.broadcast_to(a, (len(times), len(a))) for a in _default_trs(node)])
+        current = trs.setdefault(target.node, [np.broadcast_to(a, (len(times), len(a))) for a in default_trs(node)])
         current[slot] = sample_channel(key_times, values, interpolation, times, target.path == "rotation")
     local = np.repeat(rest_local[None], len(times), axis=0)
     for node_index, (t, r, s) in trs.items():
@@ -417,7 +418,7 @@ def _clip_key_times(doc: GltfFile, animation_index: int) -> list[np.ndarray]:
 
 
 # --------------------------------------------------------------------------- meshes
-def _primitive_triangles(doc: GltfFile, primitive: pygltflib.Primitive, vertex_count: int) -> np.ndarray | None:
+def primitive_triangles(doc: GltfFile, primitive: pygltflib.Primitive, vertex_count: int) -> np.ndarray | None:
     """``(T, 3)`` triangles of a primitive (strips and fans converted); None for points/lines."""
     mode = _TRIANGLES if primitive.mode is None else primitive.mode
     if mode not in (_TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN):
@@ -477,7 +478,7 @@ def _mesh_parts(doc: GltfFile, mesh_index: int, to_bind: np.ndarray, skin_joints
         positions = read_accessor(doc, primitive.attributes.POSITION)
         if positions.shape[1] != 3:
             raise InputError(doc.path, f"mesh {mesh_index} primitive {p}: POSITION is not VEC3")
-        faces = _primitive_triangles(doc, primitive, len(positions))
+        faces = primitive_triangles(doc, primitive, len(positions))
         if faces is None:
             warn(f"mesh {mesh.name or mesh_index} primitive {p} is made of points or lines; skipped")
             continue
@@ -503,7 +504,7 @@ def _inverse_bind_matrices(doc: GltfFile, skin: pygltflib.Skin) -> np.ndarray:
     return flat.reshape(-1, 4, 4).transpose(0, 2, 1)
 
 
-def _polar_rotations(m: np.ndarray) -> tuple[np.ndarray, float]:
+def polar_rotations(m: np.ndarray) -> tuple[np.ndarray, float]:
     """Closest rotations to ``m (..., 3, 3)`` and how far ``m`` is from being one: the
     largest deviation of a singular value from 1 (2 where ``m`` mirrors)."""
     u, s, vt = np.linalg.svd(m)
@@ -563,20 +564,53 @@ def read_gltf(path: str | os.PathLike, fps: float | None = None) -> tuple[Rig, d
         Dropped skins, ignored morph targets, unrepresentable joint scale, vertices
         without weights. See the module docstring for the conventions.
     """
-    path = Path(path)
-    doc = load_gltf_file(path)
+    scene = skinned_scene(load_gltf_file(path), fps)
+    return scene.rig, scene.clips
+
+
+@dataclass
+class SkinnedScene:
+    """A glTF file's skins read as one rig (:func:`skinned_scene`), and where its joints are.
+
+    Parameters
+    ----------
+    rig : Rig
+        Bind-pose mesh, skeleton and weights, as :func:`read_gltf` returns them.
+    clips : dict of str to Motion
+        The file's animations on ``rig.skeleton``.
+    joint_nodes : (J,) int
+        Node index of each joint of ``rig.skeleton``.
+    bind_world : (J, 4, 4) float
+        World matrix of each joint node in the bind pose, ``C · IBM_j⁻¹`` (module docstring).
+    mesh_to_rest : dict of int to (4, 4) float
+        ``C`` of each skin read (skin index → the matrix placing its meshes' POSITION in
+        the rest pose); skins dropped for a disagreeing bind pose are absent.
+    """
+
+    rig: Rig
+    clips: dict[str, Motion]
+    joint_nodes: np.ndarray
+    bind_world: np.ndarray
+    mesh_to_rest: dict[int, np.ndarray]
+
+
+@_malformed_is_input_error
+def skinned_scene(doc: GltfFile, fps: float | None = None) -> SkinnedScene:
+    """The skins of a parsed glTF file as one rig, its clips and its joint nodes
+    (the work of :func:`read_gltf`, which see for ``fps``, errors and warnings)."""
+    path = doc.path
     gltf = doc.gltf
 
     def warn(message: str) -> None:
-        warnings.warn(f"{path.name}: {message}", GltfImportWarning, stacklevel=3)
+        warnings.warn(f"{path.name}: {message}", GltfImportWarning, stacklevel=4)
 
     if not gltf.skins:
         raise InputError(path, "has no skin (not a rigged model)")
     if not gltf.nodes:
         raise InputError(path, "has no nodes")
-    parents = _node_parents(doc)
-    in_scene = _scene_nodes(doc, parents)
-    rest_local = _rest_local_matrices(doc)
+    parents = node_parents(doc)
+    in_scene = scene_nodes(doc, parents)
+    rest_local = rest_local_matrices(doc)
     rest_world = world_matrices(rest_local, parents)
 
     skinned = [(i, n.skin) for i, n in enumerate(gltf.nodes) if in_scene[i] and n.mesh is not None and n.skin is not None]
@@ -712,7 +746,7 @@ def read_gltf(path: str | os.PathLike, fps: float | None = None) -> tuple[Rig, d
         if moved & ignored_rigid:
             warn(f"animation {clip_name} moves mesh nodes below joints; only joint motion is read")
         world = world_matrices(local, parents)[:, joint_nodes]
-        rot, scale_error = _polar_rotations(world[..., :3, :3] @ inv_bind_rot)
+        rot, scale_error = polar_rotations(world[..., :3, :3] @ inv_bind_rot)
         if scale_error > SCALE_TOLERANCE:
             warn(f"animation {clip_name} scales or mirrors joints (up to {scale_error:.3g} from the bind pose); only their rotation is kept")
         world_q = rotations.normalize(rotations.from_matrix(rot))
@@ -727,29 +761,36 @@ def read_gltf(path: str | os.PathLike, fps: float | None = None) -> tuple[Rig, d
         motions[clip_name] = Motion(
             skeleton, rotations.normalize(local_q), positions[:, skeleton.root], clip_fps, frame_offsets if stretched else None
         )
-    return rig, motions
+    return SkinnedScene(rig, motions, np.asarray(joint_nodes, dtype=np.int64), bind_stack, skin_to_bind)
 
 
 # =========================================================================== writing
-class _BinaryChunk:
-    """Accumulates arrays into one GLB buffer with its buffer views and accessors."""
+class BinaryChunk:
+    """Accumulates arrays into one GLB buffer (buffer 0) with its buffer views and
+    accessors; ``data``, ``views`` and ``accessors`` may start with a document's own,
+    which new ones are appended to."""
 
-    def __init__(self) -> None:
-        self.data = bytearray()
-        self.views: list[pygltflib.BufferView] = []
-        self.accessors: list[pygltflib.Accessor] = []
+    def __init__(self, data: bytes = b"", views: list | None = None, accessors: list | None = None) -> None:
+        self.data = bytearray(data)
+        self.views: list[pygltflib.BufferView] = [] if views is None else views
+        self.accessors: list[pygltflib.Accessor] = [] if accessors is None else accessors
+
+    def add_bytes(self, raw: bytes, target: int | None = None) -> int:
+        """Append ``raw`` as a buffer view (4-byte aligned); return the view index."""
+        while len(self.data) % 4:
+            self.data.append(0)
+        self.views.append(pygltflib.BufferView(buffer=0, byteOffset=len(self.data), byteLength=len(raw), target=target))
+        self.data += raw
+        return len(self.views) - 1
 
     def add(self, array: np.ndarray, type_: str, component: int, target: int | None = None,
             with_bounds: bool = False, normalized: bool = False) -> int:
         """Append ``array`` ``(count, width)`` (already of the component's dtype); return the accessor index."""
         array = np.ascontiguousarray(array, dtype=_COMPONENT_DTYPES[component])
-        while len(self.data) % 4:
-            self.data.append(0)
-        self.views.append(pygltflib.BufferView(buffer=0, byteOffset=len(self.data), byteLength=array.nbytes, target=target))
-        self.data += array.tobytes()
+        view = self.add_bytes(array.tobytes(), target)
         flat = array.reshape(len(array), -1)
         accessor = pygltflib.Accessor(
-            bufferView=len(self.views) - 1, componentType=component, count=len(array), type=type_,
+            bufferView=view, componentType=component, count=len(array), type=type_,
             normalized=True if normalized else None,
         )
         if with_bounds:
@@ -789,7 +830,25 @@ def _skin_sets(weights: sp.csr_matrix, sets: int) -> tuple[np.ndarray, np.ndarra
     return joints, values
 
 
-def _continuous(q: np.ndarray) -> np.ndarray:
+def skin_attributes(chunk: BinaryChunk, weights: sp.csr_matrix, max_influences: int, joint_count: int) -> dict[str, int]:
+    """JOINTS_n/WEIGHTS_n accessors (``n`` from 0, as many sets as the weights need)
+    for the vertices of ``weights`` ``(V, J)`` after keeping each vertex's
+    ``max_influences`` largest weights (renormalised); returns ``{attribute: accessor}``."""
+    weights = limit_influences(weights, max_influences)
+    per_vertex = int(np.diff(weights.indptr).max()) if weights.nnz else 1
+    joints, values = _skin_sets(weights, max(1, -(-per_vertex // 4)))
+    values = values.astype(np.float32)
+    # float32 rounding: put the residual on the largest weight so each row sums to 1 in float32
+    values[:, 0] += (1.0 - values.astype(np.float64).sum(axis=1)).astype(np.float32)
+    joint_component = 5121 if joint_count <= 256 else 5123
+    attributes = {}
+    for s in range(joints.shape[1] // 4):
+        attributes[f"JOINTS_{s}"] = chunk.add(joints[:, 4 * s: 4 * s + 4], "VEC4", joint_component, _ARRAY_BUFFER)
+        attributes[f"WEIGHTS_{s}"] = chunk.add(values[:, 4 * s: 4 * s + 4], "VEC4", 5126, _ARRAY_BUFFER)
+    return attributes
+
+
+def continuous_quaternions(q: np.ndarray) -> np.ndarray:
     """Flip quaternion signs ``(F, J, 4)`` so consecutive keys are on the same hemisphere
     (LINEAR then interpolates the short way in every player)."""
     q = np.array(q, dtype=np.float64)
@@ -799,7 +858,37 @@ def _continuous(q: np.ndarray) -> np.ndarray:
     return q
 
 
-def _check_motion(name: str, motion: Motion, skeleton: Skeleton) -> None:
+def keyed_animation(chunk: BinaryChunk, name: str, times: np.ndarray, channels: list[tuple[int, str, np.ndarray]]) -> pygltflib.Animation:
+    """A LINEAR glTF animation keyed at ``times`` ``(F,)``: one channel per
+    ``(node, "rotation" | "translation" | "scale", values (F, 4 or 3))``."""
+    key_times = chunk.add(np.asarray(times).reshape(-1, 1), "SCALAR", 5126, with_bounds=True)
+    samplers, targets = [], []
+    for node, path_, values in channels:
+        kind = "VEC4" if path_ == "rotation" else "VEC3"
+        samplers.append(pygltflib.AnimationSampler(input=key_times, output=chunk.add(values, kind, 5126), interpolation="LINEAR"))
+        targets.append(pygltflib.AnimationChannel(sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node, path=path_)))
+    return pygltflib.Animation(name=name, samplers=samplers, channels=targets)
+
+
+def skeleton_animation(chunk: BinaryChunk, name: str, motion: Motion, joint_nodes: list[int], rest_offsets: np.ndarray) -> pygltflib.Animation:
+    """One clip on joint nodes laid out as :func:`write_glb` writes them (rest offsets as
+    translations, world-aligned rest frames): a rotation channel per joint, a translation
+    channel for the root, and translation channels for the other joints when the motion
+    stretches bones or its rest offsets differ from ``rest_offsets`` ``(J, 3)``.
+    ``joint_nodes[j]`` is the node of joint ``j``."""
+    skeleton = motion.skeleton
+    quats = continuous_quaternions(rotations.normalize(motion.rotations))
+    channels = [(joint_nodes[j], "rotation", quats[:, j]) for j in range(skeleton.num_joints)]
+    channels.append((joint_nodes[skeleton.root], "translation", motion.root_positions))
+    frame_offsets = motion.offsets
+    if frame_offsets is None and not np.allclose(skeleton.offsets(), rest_offsets, rtol=0, atol=1e-9):
+        frame_offsets = np.broadcast_to(skeleton.offsets(), (motion.num_frames, skeleton.num_joints, 3))
+    if frame_offsets is not None:
+        channels += [(joint_nodes[j], "translation", frame_offsets[:, j]) for j in range(skeleton.num_joints) if j != skeleton.root]
+    return keyed_animation(chunk, name, motion.times, channels)
+
+
+def check_motion(name: str, motion: Motion, skeleton: Skeleton) -> None:
     if motion.skeleton.names != skeleton.names or not np.array_equal(motion.skeleton.parents, skeleton.parents):
         raise InputError(f"animation {name!r}", "its skeleton's joints differ from the rig's (names and parents must match)")
 
@@ -841,18 +930,11 @@ def write_glb(
         raise InputError("max_influences", f"must be at least 1, got {max_influences}")
     skeleton = rig.skeleton
     for clip_name, motion in animations.items():
-        _check_motion(clip_name, motion, skeleton)
+        check_motion(clip_name, motion, skeleton)
     joint_count = skeleton.num_joints
-    chunk = _BinaryChunk()
+    chunk = BinaryChunk()
 
     # -- mesh
-    weights = limit_influences(rig.weights, max_influences)
-    per_vertex = int(np.diff(weights.indptr).max()) if weights.nnz else 1
-    joints, values = _skin_sets(weights, max(1, -(-per_vertex // 4)))
-    values = values.astype(np.float32)
-    # float32 rounding: put the residual on the largest weight so each row sums to 1 in float32
-    values[:, 0] += (1.0 - values.astype(np.float64).sum(axis=1)).astype(np.float32)
-    joint_component = 5121 if joint_count <= 256 else 5123
     attributes = pygltflib.Attributes(
         POSITION=chunk.add(rig.vertices, "VEC3", 5126, _ARRAY_BUFFER, with_bounds=True),
         NORMAL=chunk.add(_vertex_normals(rig.vertices, rig.faces), "VEC3", 5126, _ARRAY_BUFFER),
@@ -862,9 +944,8 @@ def write_glb(
         if colors.shape not in ((rig.num_vertices, 3), (rig.num_vertices, 4)) or not np.all((colors >= 0) & (colors <= 1)):
             raise InputError("vertex_colors", f"expected ({rig.num_vertices}, 3 or 4) values in [0, 1], got shape {colors.shape}")
         attributes.COLOR_0 = chunk.add(colors, f"VEC{colors.shape[1]}", 5126, _ARRAY_BUFFER)
-    for s in range(joints.shape[1] // 4):
-        setattr(attributes, f"JOINTS_{s}", chunk.add(joints[:, 4 * s: 4 * s + 4], "VEC4", joint_component, _ARRAY_BUFFER))
-        setattr(attributes, f"WEIGHTS_{s}", chunk.add(values[:, 4 * s: 4 * s + 4], "VEC4", 5126, _ARRAY_BUFFER))
+    for attribute, accessor in skin_attributes(chunk, rig.weights, max_influences, joint_count).items():
+        setattr(attributes, attribute, accessor)
     index_component = 5123 if rig.num_vertices < 65535 else 5125
     primitive = pygltflib.Primitive(attributes=attributes, material=0)
     if len(rig.faces):
@@ -882,27 +963,8 @@ def write_glb(
     nodes.append(pygltflib.Node(name=name, mesh=0, skin=0))
 
     # -- animations
-    gltf_animations = []
-    for clip_name, motion in animations.items():
-        times = chunk.add(motion.times.reshape(-1, 1), "SCALAR", 5126, with_bounds=True)
-        samplers, channels = [], []
-
-        def channel(node: int, path_: str, output: int) -> None:
-            samplers.append(pygltflib.AnimationSampler(input=times, output=output, interpolation="LINEAR"))
-            channels.append(pygltflib.AnimationChannel(sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node, path=path_)))
-
-        quats = _continuous(rotations.normalize(motion.rotations))
-        for j in range(joint_count):
-            channel(j, "rotation", chunk.add(quats[:, j], "VEC4", 5126))
-        channel(skeleton.root, "translation", chunk.add(motion.root_positions, "VEC3", 5126))
-        frame_offsets = motion.offsets
-        if frame_offsets is None and not np.allclose(motion.skeleton.offsets(), offsets, rtol=0, atol=1e-9):
-            frame_offsets = np.broadcast_to(motion.skeleton.offsets(), (motion.num_frames, joint_count, 3))
-        if frame_offsets is not None:
-            for j in range(joint_count):
-                if j != skeleton.root:
-                    channel(j, "translation", chunk.add(frame_offsets[:, j], "VEC3", 5126))
-        gltf_animations.append(pygltflib.Animation(name=clip_name, samplers=samplers, channels=channels))
+    joint_nodes = list(range(joint_count))
+    gltf_animations = [skeleton_animation(chunk, clip_name, motion, joint_nodes, offsets) for clip_name, motion in animations.items()]
 
     gltf = pygltflib.GLTF2(
         asset=pygltflib.Asset(generator="animacy", version="2.0"),
