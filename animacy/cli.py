@@ -40,8 +40,13 @@ def _version(value: bool) -> None:
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
     debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors."),
+    progress_lines: bool = typer.Option(False, "--progress-lines", help="Print 'stage: NAME' and 'progress: DONE/TOTAL WHAT' lines instead of live progress displays (for programs that run animacy)."),
 ) -> None:
     _state["debug"] = debug
+    if progress_lines:
+        from animacy import pipeline
+
+        pipeline.PROGRESS_LINES = True
 
 
 def not_yet(command: str) -> None:
@@ -236,6 +241,25 @@ def serve(
                         cors_origins=tuple(cors or ()))
     console.print(f"animacy web app on http://{host}:{port}/", highlight=False)
     uvicorn.run(create_app(settings), host=host, port=port, log_level="warning", ws_max_size=16 * 1024 * 1024)
+
+
+@app.command("blender-addon")
+def blender_addon(
+    output: Path = typer.Option(Path("animacy_blender.zip"), "-o", "--output", help="Output .zip."),
+) -> None:
+    """Write the Blender add-on (3.4 and 4.x) as a zip: Edit → Preferences → Add-ons → Install."""
+    import zipfile
+    from importlib import resources
+
+    from animacy.blender_addon import ADDON_NAME
+    from animacy.io.atomic import atomic_output
+
+    sources = sorted(f for f in resources.files("animacy.blender_addon").iterdir() if f.name.endswith(".py"))
+    with atomic_output(output) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as archive:
+        for source in sources:
+            archive.writestr(f"{ADDON_NAME}/{source.name}", source.read_bytes())
+    console.print(f"wrote {output}: Blender add-on {ADDON_NAME} ({len(sources)} files); it runs "
+                  f"the animacy command (set its path in the add-on's preferences)", highlight=False, soft_wrap=True)
 
 
 def _terminate(signum: int, _frame) -> None:

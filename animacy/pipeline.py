@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +19,11 @@ import numpy as np
 from animacy.errors import InputError
 from animacy.motion import Motion
 from animacy.rig import Rig
+
+#: Set by ``animacy --progress-lines``: stages and progress bars print plain lines on the
+#: console, ``stage: NAME`` and ``progress: DONE/TOTAL DESCRIPTION``, instead of rich's live
+#: displays, for a program that runs animacy and shows its own progress (the Blender add-on).
+PROGRESS_LINES = False
 
 
 @dataclass
@@ -34,11 +39,14 @@ class StageLog:
         """Time a stage; the body may set ``note[0]`` to a result line."""
         note = [""]
         start, cpu = time.perf_counter(), time.process_time()
-        if console is not None:
+        if console is None:
+            yield note
+        elif PROGRESS_LINES:
+            console.print(f"stage: {name}", markup=False, highlight=False, soft_wrap=True)
+            yield note
+        else:
             with console.status(f"[bold]{name}[/bold] …"):
                 yield note
-        else:
-            yield note
         self.rows.append((name, time.perf_counter() - start, note[0]))
         self.cpu[name] = time.process_time() - cpu
 
@@ -56,8 +64,20 @@ class StageLog:
 
 
 def _progress(console, description: str):
-    """A rich progress bar and a ``callback(done, total)`` that advances it."""
+    """A rich progress bar and a ``callback(done, total)`` that advances it (with
+    :data:`PROGRESS_LINES`, no bar and a callback that prints a line per percent)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    if PROGRESS_LINES:
+        shown = [-1]
+
+        def print_line(done: int, total: int) -> None:
+            percent = 100 * done // total if total else -1
+            if percent != shown[0]:
+                shown[0] = percent
+                console.print(f"progress: {done}/{total} {description}", markup=False, highlight=False, soft_wrap=True)
+
+        return nullcontext(), print_line
 
     bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                    console=console, transient=True)

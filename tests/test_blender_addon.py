@@ -1,0 +1,106 @@
+"""The Blender add-on (issue 21): ``animacy blender-addon`` writes a zip that Blender 3.4
+installs and enables, and its operator animates a mesh in headless Blender.
+
+The Blender run (:file:`blender_addon_scene.py`) installs the zip, runs ``animacy.animate``
+on a RigNet mesh and the shared 3.3 s clip through the installed ``animacy`` command, then
+``animacy.import_result`` with that result onto a second, unrigged copy and onto the now
+rigged first mesh (the baking route). Without Blender these tests fail; they do not skip.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from animacy.blender_addon.job import STAGE_SHARES, RunProgress
+from animacy.eval.blender import BlenderUnavailable, run_blender_script
+from animacy.io.video import probe
+
+SCRIPT = Path(__file__).with_name("blender_addon_scene.py")
+ANIMACY = Path(sys.executable).with_name("animacy")
+VIDEO = "video/mmhuman3d_single_person_demo.mp4"
+MESH = "rignet/8184_ori.obj"
+
+
+def write_addon(folder: Path) -> Path:
+    """``animacy blender-addon -o folder/animacy_blender.zip``; the zip's path."""
+    path = folder / "animacy_blender.zip"
+    done = subprocess.run([str(ANIMACY), "blender-addon", "-o", str(path)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return path
+
+
+def run_addon(data_dir: Path, tmp_path: Path, monkeypatch) -> dict:
+    """The Blender scene report of :file:`blender_addon_scene.py` (module docstring)."""
+    addon = write_addon(tmp_path)
+    # The add-on installs into Blender's user scripts folder and writes results to the
+    # temporary folder: both inside tmp_path, not the user's.
+    monkeypatch.setenv("BLENDER_USER_SCRIPTS", str(tmp_path / "blender_scripts"))
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    try:
+        return run_blender_script(SCRIPT, addon, ANIMACY, data_dir / VIDEO, data_dir / MESH, timeout=300)
+    except BlenderUnavailable as err:
+        pytest.fail(str(err))
+
+
+def test_addon_zip_holds_the_package(tmp_path):
+    with zipfile.ZipFile(write_addon(tmp_path)) as archive:
+        names = set(archive.namelist())
+        init = archive.read("animacy_blender/__init__.py").decode()
+    assert {"animacy_blender/__init__.py", "animacy_blender/job.py", "animacy_blender/scene.py",
+            "animacy_blender/ui.py"} <= names
+    assert '"blender": (3, 4, 0)' in init
+
+
+def test_progress_follows_the_stage_and_progress_lines():
+    progress = RunProgress()
+    total = sum(STAGE_SHARES.values())
+    assert progress.fraction == 0.0
+    progress.feed("progress: 20/40 track 2D\n")
+    assert progress.stage == "track" and progress.fraction == pytest.approx(0.5 * STAGE_SHARES["track"] / total)
+    progress.feed("character: biped, facing [0, 0, 1]")  # other output is kept, not parsed
+    progress.feed("stage: lift")
+    assert progress.done_stages == ["track"] and progress.fraction == pytest.approx(STAGE_SHARES["track"] / total)
+    progress.feed("error: clip.mp4: no person was found in the video")
+    assert progress.error == "error: clip.mp4: no person was found in the video"
+    assert list(progress.tail)[-1] == progress.error
+
+
+@pytest.mark.blender
+def test_operator_animates_a_mesh_and_imports_results(data_dir, tmp_path, monkeypatch):
+    report = run_addon(data_dir, tmp_path, monkeypatch)
+    video = probe(data_dir / VIDEO)
+    assert report["outcome"] == report["imported"] == report["baked"] == ["FINISHED"]
+
+    # animate: the mesh (its data, its material) is skinned to a new armature
+    rest, animated = report["rest"]["first"], report["after_animate"]["first"]
+    assert animated["materials"] == rest["materials"] == ["first skin"]
+    assert (animated["vertices"], animated["polygons"]) == (rest["vertices"], rest["polygons"])
+    bones = report["armatures"][animated["armature"]]
+    assert bones >= 5 and animated["vertex_groups"] == bones
+    assert animated["weighted_vertices"] == animated["vertices"]
+    assert animated["modifiers"] == [["ARMATURE", "animacy"]] and animated["parent"] == animated["armature"]
+    assert report["after_animate"]["second"] == report["rest"]["second"]  # only the selected object
+    # one action, a key per video frame, at the video's rate (the scene started at 24 fps)
+    assert report["after_animate"]["actions"] == {"first animacy": [0.0, video.frames - 1.0]}
+    assert report["after_animate"]["fps"] == pytest.approx(video.fps)
+    assert report["after_animate"]["frame_range"] == [0, video.frames - 1]
+
+    # import onto the unrigged copy, and onto the rigged mesh (baked onto its armature)
+    assert report["second"]["armature"] != animated["armature"]
+    assert report["second"]["weighted_vertices"] == report["second"]["vertices"]
+    assert report["first"]["armature"] == animated["armature"] and report["rig_action"] == "first animacy.001"
+    assert report["materials"] == ["first skin", "second skin"]  # the result's own material is not kept
+    assert sorted(report["armatures"]) == ["first animacy rig", "second animacy rig"]
+    assert report["objects"] == ["first", "first animacy rig", "second", "second animacy rig"]
+    assert all(span == [0.0, video.frames - 1.0] for span in report["actions"].values())
+
+    # the baked motion deforms the first mesh exactly as the imported one deforms the second
+    posed, other, unposed = (np.array(report[key]) for key in ("posed_first", "posed_second", "unposed_first"))
+    size = np.ptp(unposed, axis=0).max()
+    assert np.abs(posed - other).max() < 1e-4 * size
+    assert np.abs(posed - unposed).max() > 0.05 * size  # and it does move the character
