@@ -153,26 +153,29 @@ def synth(
 @app.command()
 def retarget(
     motion: Path = typer.Argument(..., help="Human motion: .bvh or tracking .json."),
-    character: Path = typer.Argument(..., help="Rigged .glb, or a mesh with --rig."),
-    output: Path = typer.Option(..., "-o", "--output", help="Output .glb."),
+    character: Path = typer.Argument(..., help="Character (.glb .gltf .vrm, .fbx, .obj ...; rigged or not), or a mesh with --rig."),
+    output: Path = typer.Option(..., "-o", "--output", help="Output .glb (the character with the clip added) or .fbx."),
     rig_file: Optional[Path] = typer.Option(None, "--rig", help="RigNet rig .txt for a plain mesh."),
     map_file: Optional[Path] = typer.Option(None, "--map", help="MAP.json correspondences (proposed if omitted)."),
     write_map_file: Optional[Path] = typer.Option(None, "--write-map", help="Write the map used to this file."),
     keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else 0 for .bvh, the most typical pose for .json)."),
     bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
+    rerig: bool = typer.Option(False, "--rerig", help="Extract a new skeleton even if the character has a skin."),
+    replace_animations: bool = typer.Option(False, "--replace-animations", help="Drop the character's own clips from the output."),
 ) -> None:
-    """Transfer a human motion to a rigged character."""
+    """Transfer a human motion to a character (its own skin kept; rigged first when it has none)."""
     from animacy.pipeline import retarget_file
 
-    log = retarget_file(motion, character, output, rig_file, map_file, write_map_file, keyframe, bvh, console=console)
+    log = retarget_file(motion, character, output, rig_file, map_file, write_map_file, keyframe, bvh, console=console,
+                        rerig=rerig, replace_animations=replace_animations)
     console.print(log.table())
 
 
 @app.command()
 def animate(
     video: Optional[Path] = typer.Argument(None, help="Video of a person (or use --camera)."),
-    mesh: Optional[Path] = typer.Argument(None, help="Unrigged character mesh."),
-    output: Path = typer.Option(..., "-o", "--output", help="Output .glb."),
+    mesh: Optional[Path] = typer.Argument(None, help="Character: .glb .gltf .vrm, .fbx, .obj ... (its own skin is kept)."),
+    output: Path = typer.Option(..., "-o", "--output", help="Output .glb (the character with the clip added) or .fbx."),
     map_file: Optional[Path] = typer.Option(None, "--map", help="MAP.json correspondences (proposed if omitted)."),
     write_map_file: Optional[Path] = typer.Option(None, "--write-map", help="Write the map used to this file."),
     bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
@@ -181,6 +184,8 @@ def animate(
     camera: Optional[int] = typer.Option(None, "--camera", help="Record from webcam N instead of a video file."),
     seconds: float = typer.Option(10.0, "--seconds", help="Recording length with --camera."),
     height: float = typer.Option(1.70, "--height", help="Performer height in metres."),
+    rerig: bool = typer.Option(False, "--rerig", help="Extract a new skeleton even if the character has a skin."),
+    replace_animations: bool = typer.Option(False, "--replace-animations", help="Drop the character's own clips from the output."),
 ) -> None:
     """Video + mesh → animated character, end to end."""
     from animacy.errors import InputError
@@ -196,7 +201,8 @@ def animate(
         video = record_camera(camera, output.with_name(output.stem + "_camera.mp4"), seconds, console=console)
     if video is None:
         raise InputError("video", "give a video file (or --camera N)")
-    log, _ = run_animate(video, mesh, output, map_file, bvh, preview, keyframe, write_map_file, height, console=console)
+    log, _ = run_animate(video, mesh, output, map_file, bvh, preview, keyframe, write_map_file, height, console=console,
+                         rerig=rerig, replace_animations=replace_animations)
     console.print(log.table())
 
 

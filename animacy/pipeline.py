@@ -91,14 +91,15 @@ def _progress(console, description: str):
 
 # --------------------------------------------------------------------------- inputs
 def load_character(path: str | os.PathLike, rig_path: str | os.PathLike | None = None) -> Rig:
-    """A rigged character: a skinned ``.glb``/``.gltf``, or a mesh plus a RigNet rig file."""
+    """A rigged character: the skin of a character file (:func:`animacy.io.asset_gltf.read_asset`),
+    or a mesh plus a RigNet rig file."""
     path = Path(path)
     if rig_path is None:
-        if path.suffix.lower() not in (".glb", ".gltf"):
-            raise InputError(path, "is not a rigged .glb/.gltf; give its rig with --rig RIG.txt")
-        from animacy.io.gltf import read_gltf
+        from animacy.io.asset_gltf import read_asset
 
-        rig, _ = read_gltf(path)
+        rig = read_asset(path).rig
+        if rig is None:
+            raise InputError(path, "has no skin (not a rigged model); give its rig with --rig RIG.txt")
         return rig
     from animacy.io.mesh import load_mesh
     from animacy.io.rignet import read_rig_txt
@@ -312,10 +313,24 @@ def mapped_feet(pairs, skeleton) -> tuple[list[int], list[int]]:
     return feet, columns
 
 
-def write_outputs(rig: Rig, motion: Motion, output, bvh=None) -> None:
-    from animacy.io.gltf import write_glb
+def write_outputs(rig: Rig, motion: Motion, output, bvh=None, asset=None, replace_animations: bool = False) -> None:
+    """The animated character as ``output`` (``.glb``, or ``.fbx`` through Blender) and,
+    with ``bvh``, the motion as BVH. With the :class:`~animacy.asset.CharacterAsset`
+    ``asset`` the GLB is the user's file with the skin and the clip added
+    (:func:`~animacy.io.asset_gltf.write_asset_glb`, ``replace_animations`` dropping the
+    file's own clips); without, the rig alone (:func:`~animacy.io.gltf.write_glb`)."""
+    if Path(output).suffix.lower() == ".fbx":
+        from animacy.io.fbx import write_fbx
 
-    write_glb(output, rig, {"animate": motion})
+        write_fbx(output, rig, {"animate": motion})
+    elif asset is not None:
+        from animacy.io.asset_gltf import write_asset_glb
+
+        write_asset_glb(output, asset, rig, {"animate": motion}, replace_animations)
+    else:
+        from animacy.io.gltf import write_glb
+
+        write_glb(output, rig, {"animate": motion})
     if bvh is not None:
         from animacy.io.bvh import write_bvh
 
@@ -343,19 +358,31 @@ def map_stage(log: StageLog, console, rig: Rig, num_frames: int, map_path=None, 
 
 
 def retarget_file(motion_path, character_path, output, rig_path=None, map_path=None, write_map_path=None,
-                  keyframe: int | None = None, bvh=None, console=None) -> StageLog:
-    """``animacy retarget``: a motion file onto a rigged character, written as glTF.
+                  keyframe: int | None = None, bvh=None, console=None, rerig: bool = False,
+                  replace_animations: bool = False) -> StageLog:
+    """``animacy retarget``: a motion file onto a character, written as glTF.
 
-    Without a key frame from ``keyframe`` or the map file, a lifted motion (tracking
-    ``.json``) is keyed on its most typical pose (:func:`~animacy.retarget.transfer.typical_keyframe`),
-    a mocap ``.bvh`` on frame 0."""
+    The character keeps its own skin unless ``rerig`` (or it has none): then a skeleton
+    is extracted and skinned (:func:`rig_stage`). A mesh with ``rig_path`` (a RigNet rig)
+    is written as the rig alone. Without a key frame from ``keyframe`` or the map file, a
+    lifted motion (tracking ``.json``) is keyed on its most typical pose
+    (:func:`~animacy.retarget.transfer.typical_keyframe`), a mocap ``.bvh`` on frame 0."""
     from animacy.retarget.transfer import retarget, typical_keyframe
 
     log = StageLog()
+    asset = None
     with log.stage("load", console) as note:
-        rig = load_character(character_path, rig_path)
+        if rig_path is None:
+            from animacy.io.asset_gltf import read_asset
+
+            asset = read_asset(character_path)
+            rig = None if rerig else asset.rig
+        else:
+            rig = load_character(character_path, rig_path)
         human = load_human_motion(motion_path)
-        note[0] = f"{rig.num_vertices} vertices, {rig.skeleton.num_joints} joints; {human.num_frames} frames at {human.fps:g} fps"
+        note[0] = f"{len(asset.vertices) if rig is None else rig.num_vertices} vertices; {human.num_frames} frames at {human.fps:g} fps"
+    if rig is None:
+        rig = rig_stage(log, console, asset.vertices, asset.faces, character_path)
     # Lifted motion (a tracking .json) defaults to its most typical pose; mocap to frame 0.
     default_key = typical_keyframe(human.world_positions()) if Path(motion_path).suffix.lower() == ".json" else 0
     pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, default_key)
@@ -363,7 +390,7 @@ def retarget_file(motion_path, character_path, output, rig_path=None, map_path=N
         motion = retarget(human, None, rig.skeleton, pairs, key, chains)
         note[0] = f"{motion.num_frames} frames"
     with log.stage("write", console) as note:
-        write_outputs(rig, motion, output, bvh)
+        write_outputs(rig, motion, output, bvh, asset, replace_animations)
         note[0] = str(output)
     return log
 
@@ -452,11 +479,12 @@ def transfer_stage(log: StageLog, console, track, human: Motion, rig: Rig, pairs
 
 
 def output_stage(log: StageLog, console, rig: Rig, motion: Motion, output, bvh=None, preview=None, video=None,
-                 track=None, forward=(0, 0, 1.0)) -> None:
+                 track=None, forward=(0, 0, 1.0), asset=None, replace_animations: bool = False) -> None:
     """The "write" and (with a ``preview`` path) "preview" stages of ``animate``: the
-    glTF (and BVH), and the side-by-side preview video of ``video`` with ``track``."""
+    glTF (and BVH; the user's character ``asset`` with the clip added, see
+    :func:`write_outputs`), and the side-by-side preview video of ``video`` with ``track``."""
     with log.stage("write", console) as note:
-        write_outputs(rig, motion, output, bvh)
+        write_outputs(rig, motion, output, bvh, asset, replace_animations)
         note[0] = ", ".join(str(p) for p in (output, bvh) if p is not None)
     if preview is not None:
         bar, callback = _progress(console, "preview")
@@ -470,8 +498,9 @@ def output_stage(log: StageLog, console, rig: Rig, motion: Motion, output, bvh=N
 
 
 def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe: int | None = None,
-            write_map_path=None, height: float = 1.70, console=None, mesh_arrays=None) -> tuple[StageLog, dict]:
-    """``animacy animate``: video + unrigged mesh → animated glTF (and BVH, preview).
+            write_map_path=None, height: float = 1.70, console=None, mesh_arrays=None, rerig: bool = False,
+            replace_animations: bool = False) -> tuple[StageLog, dict]:
+    """``animacy animate``: video + character → animated glTF (and BVH, preview).
 
     Parameters
     ----------
@@ -488,6 +517,11 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         Performer height in metres (lifting).
     mesh_arrays : (vertices, faces), optional
         The mesh already in memory (the demo).
+    rerig : bool, default False
+        Extract a new skeleton even when the character file has a skin (which it keeps
+        otherwise, skeleton and weights).
+    replace_animations : bool, default False
+        Drop the clips the character file had (the new clip is added beside them otherwise).
 
     Returns
     -------
@@ -501,19 +535,24 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
 
     log = StageLog()
     results: dict = {}
+    asset = None
     if mesh_arrays is None:
-        from animacy.io.mesh import load_mesh
+        from animacy.io.asset_gltf import read_asset
 
-        vertices, faces = load_mesh(mesh)
+        asset = read_asset(mesh)
+        vertices, faces = asset.vertices, asset.faces
     else:
         vertices, faces = mesh_arrays
     track, human = capture_stage(log, console, video, height)
-    rig = rig_stage(log, console, vertices, faces, mesh if mesh_arrays is None else None)
+    if asset is not None and asset.rig is not None and not rerig:
+        rig = asset.rig  # the character's own skeleton and weights
+    else:
+        rig = rig_stage(log, console, vertices, faces, mesh if mesh_arrays is None else None)
     pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path,
                                    typical_keyframe(human.world_positions()))
     motion = transfer_stage(log, console, track, human, rig, pairs, key, chains)
-    output_stage(log, console, rig, motion, output, bvh, preview, video, track, chains.forward)
-    results.update(track=track, human=human, rig=rig, pairs=pairs, chains=chains, motion=motion, keyframe=key)
+    output_stage(log, console, rig, motion, output, bvh, preview, video, track, chains.forward, asset, replace_animations)
+    results.update(track=track, human=human, rig=rig, pairs=pairs, chains=chains, motion=motion, keyframe=key, asset=asset)
     return log, results
 
 
