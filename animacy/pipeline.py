@@ -221,7 +221,10 @@ def follow_cameras(vertices_over_time: np.ndarray, width: int, height: int, forw
     view /= np.linalg.norm(view)
     fov = 40.0
     distance = radius / np.sin(np.radians(fov / 2)) * 1.1
-    return [Camera.look_at(c + view * distance, c, width, height, fov_y=fov) for c in centers]
+    # Clipping planes in the character's units (centimetre characters stand hundreds of
+    # units away); the smoothed centre may lag the character by a few radii.
+    near, far = distance / 100.0, distance + 20.0 * radius
+    return [Camera.look_at(c + view * distance, c, width, height, fov_y=fov, near=near, far=far) for c in centers]
 
 
 def input_panels(video_path, track=None, size: int = 480):

@@ -3,7 +3,9 @@
 ============================================  =========================================
 from                                          to
 ============================================  =========================================
-mesh: obj ply stl off glb gltf                mesh: obj ply stl off glb
+character: glb gltf vrm fbx obj ply stl off   glb: the whole character (materials,
+                                              textures, skin, clips; :mod:`animacy.io.asset_gltf`)
+mesh: obj ply stl off glb gltf                mesh: obj ply stl off
 skeleton: RigNet txt, tgf, json, bvh (rest)   skeleton: RigNet txt, tgf, json
 RigNet txt with skin weights, plus ``mesh``   skinned glb (through :mod:`animacy.io.gltf`)
 bvh                                           bvh (each joint keeps its Euler order)
@@ -17,6 +19,9 @@ from pathlib import Path
 from animacy.errors import InputError
 from animacy.io import mesh as mesh_io
 from animacy.io import skeleton_files
+
+#: Character files ``convert`` writes whole to ``.glb``.
+CHARACTER_SUFFIXES = (".glb", ".gltf", ".vrm", ".fbx", ".obj", ".ply", ".stl", ".off")
 
 
 def convert_file(source: str | os.PathLike, target: str | os.PathLike, mesh: str | os.PathLike | None = None) -> list[str]:
@@ -35,6 +40,8 @@ def convert_file(source: str | os.PathLike, target: str | os.PathLike, mesh: str
         Lines describing what was written (and anything dropped on the way).
     """
     src, dst = Path(source).suffix.lower(), Path(target).suffix.lower()
+    if src in CHARACTER_SUFFIXES and dst == ".glb" and mesh is None:
+        return _character_to_glb(source, target)
     if src in mesh_io.READ_SUFFIXES and dst in mesh_io.WRITE_SUFFIXES and mesh is None:
         vertices, faces = mesh_io.load_mesh(source)
         mesh_io.save_mesh(target, vertices, faces)
@@ -64,6 +71,16 @@ def convert_file(source: str | os.PathLike, target: str | os.PathLike, mesh: str
         f"{' '.join(skeleton_files.READ_SUFFIXES)} -> {' '.join(skeleton_files.WRITE_SUFFIXES)}; "
         "a RigNet .txt with --mesh -> .glb; .bvh -> .bvh",
     )
+
+
+def _character_to_glb(source: str | os.PathLike, target: str | os.PathLike) -> list[str]:
+    from animacy.io.asset_gltf import read_asset, write_asset_glb
+
+    asset = read_asset(source)
+    write_asset_glb(target, asset, asset.rig)
+    gltf = asset.document.gltf
+    return [f"wrote {target}: {len(gltf.meshes)} meshes, {len(gltf.materials)} materials, {len(gltf.textures)} textures, "
+            f"{0 if asset.rig is None else asset.rig.skeleton.num_joints} joints, {len(gltf.animations)} clips"]
 
 
 def _rig_to_glb(source: str | os.PathLike, target: str | os.PathLike, mesh: str | os.PathLike | None) -> list[str]:
