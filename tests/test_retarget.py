@@ -14,7 +14,7 @@ from animacy.io.rignet import read_rig_txt
 from animacy.capture.schema import schema_positions
 from animacy.retarget.chains import detect_chains, propose_map
 from animacy.retarget.mapping import read_map, validate_pairs, write_map
-from animacy.retarget.transfer import Retargeter, bone_direction_errors, plan_transfer, retarget, heading
+from animacy.retarget.transfer import Retargeter, bone_direction_errors, ground_feet, plan_transfer, retarget, heading
 from animacy import human
 
 JOINT = {name: k for k, name in enumerate(human.JOINTS)}
@@ -52,7 +52,7 @@ def test_bvh_on_ground_truth_humanoid(data_dir, walk, drop_duplicates):
     assert np.all(np.isfinite(out.rotations)) and np.all(np.isfinite(out.world_positions()))
     lengths, rest = _bone_lengths(out)
     assert np.max(np.abs(lengths - rest[None])) < 1e-6
-    errors = bone_direction_errors(out, plan_transfer(skeleton, pairs, walk[0], chains), walk, chains.forward)
+    errors = bone_direction_errors(out, plan_transfer(skeleton, pairs, walk[0], chains), walk, chains.forward, transfer="direction")
     assert np.mean(errors) < (5.0 if drop_duplicates else 0.1)
     # The character walks forward (+z) about as far as the performer, scaled by leg length.
     travel = out.root_positions[-1] - out.root_positions[0]
@@ -68,8 +68,8 @@ def test_root_follows_heading_change(data_dir, walk):
     frames = walk[:20].copy()
     turned = frames.copy()
     turned[10:] = (frames[10:] - frames[10, 0]) @ turn.T + frames[10, 0]
-    out = retarget(turned, 30.0, skeleton, pairs, chains=chains)
-    base = retarget(frames, 30.0, skeleton, pairs, chains=chains)
+    out = retarget(turned, 30.0, skeleton, pairs, keyframe=0, chains=chains)
+    base = retarget(frames, 30.0, skeleton, pairs, keyframe=0, chains=chains)
     assert np.degrees(heading(turned)[10] - heading(frames)[10]) == pytest.approx(90.0, abs=1e-6)
     a = out.world_positions()[10] - out.root_positions[10]
     b = base.world_positions()[10] - base.root_positions[10]
@@ -140,7 +140,7 @@ def test_map_round_trip(tmp_path, data_dir):
 
 def test_longer_character_chain_bends_with_the_arm(data_dir, walk):
     """A character limb with more bones than the human arm follows it by arc length:
-    its end points the way the human wrist does (after the key frame's offset)."""
+    its end points the way the human wrist does."""
     skeleton, vertices = _character(data_dir, "17364")  # arm chains: 4 bones vs human 3
     chains = detect_chains(skeleton, vertices)
     pairs = propose_map(skeleton, vertices, chains)
@@ -148,7 +148,7 @@ def test_longer_character_chain_bends_with_the_arm(data_dir, walk):
     links = [l for l in plan_transfer(skeleton, pairs, walk[0], chains) if l.pair[0] == "left_wrist"]
     assert len(links) == 4
     assert sum(l.end_weights[7] for l in links) > 0  # some stretch reaches the human wrist
-    errors = bone_direction_errors(out, links, walk, chains.forward)
+    errors = bone_direction_errors(out, links, walk, chains.forward, transfer="direction")
     assert np.all(np.isfinite(errors)) and errors.mean() < 10.0
 
 
@@ -181,7 +181,7 @@ def test_typical_keyframe_avoids_an_outlier_key_pose(data_dir, walk):
     pairs = propose_map(skeleton, vertices, chains)
     errors = {}
     for k in (0, key):  # against the clean clip, at the same key frame
-        out = retarget(noisy, 30.0, skeleton, pairs, keyframe=k, chains=chains)
+        out = retarget(noisy, 30.0, skeleton, pairs, keyframe=k, chains=chains, transfer="keyframe")
         links = plan_transfer(skeleton, pairs, clip[k], chains)
         errors[k] = bone_direction_errors(out, links, clip, chains.forward, k)[8:].mean()
     assert errors[key] < 0.01 and errors[0] > 2.0  # measured: 3e-7° and 5.4°
@@ -252,7 +252,9 @@ def test_foot_locking_reduces_planted_foot_slide(data_dir, walk):
     locked = retarget(walk, 30.0, skeleton, pairs, chains=chains, foot_contacts=contacts)
     loose = retarget(walk, 30.0, skeleton, pairs, chains=chains, lock_feet=False)
     np.testing.assert_allclose(locked.rotations, loose.rotations)
-    np.testing.assert_allclose(locked.root_positions[:, 1], loose.root_positions[:, 1])
+    # Heights change only by grounding the lowest planted foot (ground_feet), not by locking.
+    grounded = ground_feet(loose, feet, contacts[:, columns])
+    np.testing.assert_allclose(locked.root_positions[:, 1], grounded.root_positions[:, 1])
     assert foot_skate(locked, feet, contacts[:, columns]) < 0.6 * foot_skate(loose, feet, contacts[:, columns])
     # With one foot planted the locked foot does not move at all.
     single = contacts[1:, columns].sum(axis=1) == 1

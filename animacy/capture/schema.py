@@ -2,23 +2,25 @@
 
 Truth for the tracker has to be defined the way the detector's output is mapped
 (:mod:`animacy.capture.landmarks`), or every comparison carries a definition bias.
-For a BVH skeleton the schema joints are:
+The skeleton's joints are found by their names in any common scheme (CMU, Mixamo,
+Character Creator, Unreal, Unity/VRM, VRoid, Rigify: :mod:`animacy.retarget.naming`);
+the schema joints are then:
 
 =================  ===========================================================
-schema joint       mocap joints (first name found wins; CMU 131 names first)
+schema joint       mocap joints (Mixamo / CMU 131 names)
 =================  ===========================================================
-``left_hip``       ``LeftHip`` / ``LeftUpLeg`` — the hip joint centre (femoral
+``left_hip``       ``LeftUpLeg`` / ``LeftHip`` — the hip joint centre (femoral
                    head), *not* CMU's zero-offset ``LHipJoint`` at the root
-``left_knee``      ``LeftKnee`` / ``LeftLeg``
-``left_ankle``     ``LeftAnkle`` / ``LeftFoot``
-``left_foot``      the toe tip: the end site below ``LeftToe`` / ``LeftToeBase``
-                   (the toe joint itself when the file has no end site) — as
+``left_knee``      ``LeftLeg`` / ``LeftKnee``
+``left_ankle``     ``LeftFoot`` / ``LeftAnkle``
+``left_foot``      the toe tip: the end site below ``LeftToeBase`` / ``LeftToe``
+                   (the toe joint itself when it has no single end site) — as
                    MediaPipe's ``foot_index`` landmark
 ``left_shoulder``  ``LeftArm`` / ``LeftShoulder`` — the shoulder joint centre
-                   (in CMU files ``LeftShoulder`` is the humerus head and
+                   (in CMU 131 files ``LeftShoulder`` is the humerus head and
                    ``LeftCollar`` the clavicle; in Mixamo files ``LeftArm`` is)
-``left_elbow``     ``LeftElbow`` / ``LeftForeArm``
-``left_wrist``     ``LeftWrist`` / ``LeftHand``
+``left_elbow``     ``LeftForeArm`` / ``LeftElbow``
+``left_wrist``     ``LeftHand`` / ``LeftWrist``
 ``pelvis``         midpoint of the two hip joints (CMU's ``Hips`` root sits
                    about 10 cm higher and is not used)
 ``neck``           midpoint of the two shoulder joints
@@ -37,39 +39,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from animacy.errors import InputError
 from animacy.human import JOINTS
 from animacy.motion import Motion
+from animacy.retarget.naming import end_site, motion_joints
 from animacy.skeleton import Skeleton
-
-#: Candidate mocap names of the directly measured schema joints (left side; the right
-#: side replaces "Left" by "Right"), in order of preference.
-LEFT_CANDIDATES: dict[str, list[str]] = {
-    "hip": ["LeftHip", "LeftUpLeg"],
-    "knee": ["LeftKnee", "LeftLeg"],
-    "ankle": ["LeftAnkle", "LeftFoot"],
-    "toe": ["LeftToe", "LeftToeBase"],
-    "shoulder": ["LeftArm", "LeftShoulder"],
-    "elbow": ["LeftElbow", "LeftForeArm"],
-    "wrist": ["LeftWrist", "LeftHand"],
-}
-HEAD_CANDIDATES = ["Head"]
 
 #: Default fraction from the ``Head`` joint to its end site at which the ears lie.
 HEAD_FRACTION = 0.75
-
-
-def _bare(name: str) -> str:
-    """A joint name without a namespace prefix (``mixamorig:LeftArm`` → ``LeftArm``)."""
-    return name.rsplit(":", 1)[-1].rsplit("|", 1)[-1]
-
-
-def _find(skeleton: Skeleton, candidates: list[str]) -> int | None:
-    bare = [_bare(n) for n in skeleton.names]
-    for name in candidates:
-        if name in bare:
-            return bare.index(name)
-    return None
 
 
 def _leaf_child(skeleton: Skeleton, joint: int) -> int | None:
@@ -86,7 +62,8 @@ def schema_matrix(skeleton: Skeleton, head_fraction: float = HEAD_FRACTION) -> n
     Parameters
     ----------
     skeleton : Skeleton
-        A mocap skeleton with CMU, Mixamo-style or schema joint names.
+        A mocap skeleton with joint names in a scheme of :mod:`animacy.retarget.naming`,
+        or the schema's.
     head_fraction : float, default 0.75
         Where the ears lie from the ``Head`` joint (0) to its end site (1).
 
@@ -99,7 +76,8 @@ def schema_matrix(skeleton: Skeleton, head_fraction: float = HEAD_FRACTION) -> n
     Raises
     ------
     InputError
-        When a schema joint has no counterpart in the skeleton.
+        When the names follow no known scheme (the schemes looked for and the names
+        missing).
     """
     count = skeleton.num_joints
     m = np.zeros((len(JOINTS), count))
@@ -108,25 +86,17 @@ def schema_matrix(skeleton: Skeleton, head_fraction: float = HEAD_FRACTION) -> n
             m[s, skeleton.names.index(name)] = 1.0
         return m
 
-    def need(candidates: list[str], what: str) -> int:
-        j = _find(skeleton, candidates)
-        if j is None:
-            raise InputError("motion", f"no joint for the schema's {what} (looked for {', '.join(candidates)})")
-        return j
-
+    _, joint = motion_joints(skeleton)
     row = {name: np.zeros(count) for name in JOINTS}
-    for side, word in (("left", "Left"), ("right", "Right")):
-        names = {part: [c.replace("Left", word) for c in cands] for part, cands in LEFT_CANDIDATES.items()}
+    for side in ("left", "right"):
         for part in ("hip", "knee", "ankle", "shoulder", "elbow", "wrist"):
-            row[f"{side}_{part}"][need(names[part], f"{side} {part}")] = 1.0
-        toe = need(names["toe"], f"{side} toe")
-        tip = _leaf_child(skeleton, toe)
-        row[f"{side}_foot"][toe if tip is None else tip] = 1.0
+            row[f"{side}_{part}"][joint[f"{side}_{part}"]] = 1.0
+        row[f"{side}_foot"][end_site(skeleton, joint[f"{side}_toe"])] = 1.0
     row["pelvis"] = 0.5 * (row["left_hip"] + row["right_hip"])
     row["neck"] = 0.5 * (row["left_shoulder"] + row["right_shoulder"])
     row["spine"] = row["pelvis"] + (row["neck"] - row["pelvis"]) / 3.0
     row["chest"] = row["pelvis"] + 2.0 * (row["neck"] - row["pelvis"]) / 3.0
-    head = need(HEAD_CANDIDATES, "head")
+    head = joint["head"]
     top = _leaf_child(skeleton, head)
     row["head"][head] += 1.0 if top is None else 1.0 - head_fraction
     if top is not None:
@@ -136,6 +106,16 @@ def schema_matrix(skeleton: Skeleton, head_fraction: float = HEAD_FRACTION) -> n
     return m
 
 
+def metres_per_unit(skeleton: Skeleton) -> float:
+    """The length unit of a human mocap skeleton, from its stature: 1 (metres), 0.01
+    (centimetres, as Character Creator's BVH) or 0.001 (millimetres), whichever brings the
+    rest pose's height (head to lowest toe, :func:`schema_matrix`) nearest 1.7 m."""
+    rest = schema_matrix(skeleton) @ skeleton.rest_positions
+    height = max(float(np.ptp(rest[:, 1])), 1e-9)
+    exponent = min((0, 2, 3), key=lambda e: abs(np.log10(height / 1.7) - e))
+    return 10.0 ** -exponent
+
+
 def schema_positions(motion: Motion, head_fraction: float = HEAD_FRACTION) -> np.ndarray:
     """World positions of the 19 schema joints (:data:`animacy.human.JOINTS`).
 
@@ -143,7 +123,7 @@ def schema_positions(motion: Motion, head_fraction: float = HEAD_FRACTION) -> np
     ----------
     motion : Motion
         A mocap motion (e.g. from :func:`animacy.io.bvh.read_bvh`) whose skeleton has
-        CMU, Mixamo-style or schema joint names.
+        joint names in a known scheme (:func:`schema_matrix`).
     head_fraction : float, default 0.75
         See :func:`schema_matrix`.
 

@@ -2,20 +2,25 @@
 
 Format::
 
-    {"pairs": [["left_wrist", "joint_12"], ["head", "joint_9"], ...], "keyframe": 0}
+    {"pairs": [["left_wrist", "joint_12"], ["head", "joint_9"], ...], "keyframe": 0,
+     "transfer": "direction"}
 
 Each pair joins a human schema joint (:data:`animacy.human.JOINTS`) to a character
 joint: the human chain ending at the human joint drives the character chain ending at
 the character joint (each chain starting at its nearest mapped or branching ancestor).
 One human joint may drive several character chains (a butterfly's two wing pairs); a
 character joint takes at most one human joint. ``keyframe`` is the video frame whose
-human pose corresponds to the character's rest pose.
+human pose corresponds to the character's rest pose; ``transfer`` (optional) is
+``"direction"`` or ``"keyframe"`` (:class:`animacy.retarget.transfer.Retargeter`).
 """
 from __future__ import annotations
 
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from animacy import human
 from animacy.errors import InputError
@@ -68,9 +73,26 @@ def validate_pairs(pairs, skeleton: Skeleton | None = None, source: str | os.Pat
     return out
 
 
+@dataclass(frozen=True)
+class MapFile:
+    """What ``MAP.json`` says: the validated pairs, and the key frame and transfer mode
+    (None where the file gives none: the caller's default applies)."""
+
+    pairs: list[tuple[str, str]]
+    keyframe: int | None
+    transfer: str | None
+
+
 def read_map(path: str | os.PathLike, skeleton: Skeleton | None = None) -> tuple[list[tuple[str, str]], int | None]:
-    """Read ``MAP.json``; returns ``(pairs, keyframe)`` (see :func:`validate_pairs`);
-    ``keyframe`` is None when the file gives none (the caller's default applies)."""
+    """Read ``MAP.json``; returns ``(pairs, keyframe)`` (:func:`read_map_file`'s)."""
+    found = read_map_file(path, skeleton)
+    return found.pairs, found.keyframe
+
+
+def read_map_file(path: str | os.PathLike, skeleton: Skeleton | None = None) -> MapFile:
+    """Read ``MAP.json`` (pairs checked with :func:`validate_pairs`)."""
+    from animacy.retarget.transfer import TRANSFERS
+
     source = os.fspath(path)
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
@@ -83,11 +105,65 @@ def read_map(path: str | os.PathLike, skeleton: Skeleton | None = None) -> tuple
     keyframe = data.get("keyframe")
     if keyframe is not None and (not isinstance(keyframe, int) or isinstance(keyframe, bool) or keyframe < 0):
         raise InputError(source, f"'keyframe' must be a non-negative whole number, got {keyframe!r}")
-    return validate_pairs(data["pairs"], skeleton, source), keyframe
+    transfer = data.get("transfer")
+    if transfer is not None and transfer not in TRANSFERS:
+        raise InputError(source, f"'transfer' must be one of {', '.join(TRANSFERS)}, got {transfer!r}")
+    return MapFile(validate_pairs(data["pairs"], skeleton, source), keyframe, transfer)
 
 
-def write_map(path: str | os.PathLike, pairs, keyframe: int = 0) -> None:
-    """Write ``MAP.json`` atomically, one pair a line so that a person can edit it."""
+def write_map(path: str | os.PathLike, pairs, keyframe: int = 0, transfer: str | None = None) -> None:
+    """Write ``MAP.json`` atomically, one pair a line so that a person can edit it
+    (``transfer`` only when given)."""
     checked = validate_pairs(pairs, None, path)
     lines = ",\n".join(f"    {json.dumps(list(p))}" for p in checked)
-    write_text_atomic(path, f'{{\n  "pairs": [\n{lines}\n  ],\n  "keyframe": {int(keyframe)}\n}}\n')
+    mode = "" if transfer is None else f',\n  "transfer": {json.dumps(transfer)}'
+    write_text_atomic(path, f'{{\n  "pairs": [\n{lines}\n  ],\n  "keyframe": {int(keyframe)}{mode}\n}}\n')
+
+
+def chain_limb_joints(skeleton: Skeleton, chains) -> dict[str, int]:
+    """Schema joint → character joint along a biped's detected arm and leg chains.
+
+    An arm chain (attachment … shoulder, elbow, wrist) gives its last three joints; a
+    leg chain gives hip, knee, ankle and foot (toe) when its last bone runs more
+    forward than down, else hip, knee and ankle; zero-length links are skipped.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    chains : CharacterChains
+        :func:`animacy.retarget.chains.detect_chains` of ``skeleton``.
+
+    Returns
+    -------
+    dict of str to int
+        Keys such as ``left_elbow`` for the joints found (none for a chain too short).
+    """
+    from animacy.retarget.chains import is_link
+
+    rest = skeleton.rest_positions
+    joints: dict[str, int] = {}
+    for chain in chains.chains:
+        if chain.kind not in ("arm", "leg") or chain.side not in ("left", "right"):
+            continue
+        path = [j for j in chain.joints[1:] if not is_link(skeleton, j)]
+        if chain.kind == "arm":
+            parts = ("shoulder", "elbow", "wrist")
+        else:
+            last = rest[path[-1]] - rest[path[-2]] if len(path) > 1 else np.zeros(3)
+            toe = np.hypot(last[0], last[2]) > abs(last[1])
+            parts = ("hip", "knee", "ankle", "foot") if toe else ("hip", "knee", "ankle")
+        found = path[-len(parts):]
+        joints.update({f"{chain.side}_{p}": j for p, j in zip(parts[len(parts) - len(found):], found)})
+    return joints
+
+
+def limb_pairs(skeleton: Skeleton, pairs: list[tuple[str, str]], chains) -> list[tuple[str, str]]:
+    """A biped's proposed ``pairs`` (chain ends) with the joints along its arms and legs
+    paired too (:func:`chain_limb_joints`): elbows, shoulders, knees and ankles, so that
+    each character limb bone follows its own human bone rather than a stretch by arc
+    length. A leg that ends at its ankle has that end paired with the human ankle."""
+    if chains.body != "biped":
+        return pairs
+    limb = {h: j for h, j in chain_limb_joints(skeleton, chains).items() if not h.endswith("_hip")}
+    kept = [(h, c) for h, c in pairs if skeleton.index(c) not in limb.values()]
+    return kept + [(h, skeleton.names[j]) for h, j in limb.items()]

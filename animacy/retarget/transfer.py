@@ -10,17 +10,32 @@ mapped or branching ancestor to the paired joint). Then, for every frame:
    bone ``i`` when the chains have as many bones, otherwise by arc length (the character
    joint at a fraction ``u`` of its chain follows the human chain's point at ``u``), so
    a long tentacle bends with a two-bone arm.
-3. The key frame's human pose matches the character's rest pose: ``Q`` is the rotation
-   from the key frame's human direction of that stretch to the character bone's rest
-   direction. The stretch's rotation change since the key frame ``D`` (the human
-   joint's rotation change, twist included, corrected to follow the stretch exactly)
-   is expressed in the character bone's frame, ``Q D Q⁻¹``, and becomes the world
-   rotation of the joint that owns the character bone. A joint owning several mapped
-   bones takes the best rotation for all (weighted Kabsch).
+3. ``Q`` is the shortest rotation from the key frame's human direction of that stretch
+   to the character bone's rest direction, and ``D`` the stretch's rotation change
+   since the key frame (the human joint's rotation change, twist included, corrected
+   to follow the stretch exactly). Two transfers (``transfer=``):
+
+   * ``"direction"`` (default): the bone's world rotation is ``D Q⁻¹``, so it points
+     along the performer's stretch in every frame, whatever the rest pose (a T-posed
+     character shows arms hanging down from the first frame). ``Q⁻¹`` is the
+     reference where both directions agree: the rest bone turned the shortest way onto
+     the key frame's stretch; twist about the bone is then the performer joint's twist
+     since the key frame. The key frame therefore only fixes the twist reference (and
+     the heading and translation origin); :func:`rest_keyframe`, the frame whose pose
+     is closest to the rest pose, keeps ``Q`` small so the reference is well defined.
+   * ``"keyframe"`` (the paper's): ``Q D Q⁻¹``, the change since the key frame
+     expressed in the character bone's frame: the character is in its rest pose at the
+     key frame and moves as the performer moves from there. Its likeness depends on
+     how well the key frame's pose resembles the rest pose (:func:`rest_keyframe`).
+
+   The rotation becomes the world rotation of the joint that owns the character bone.
+   A joint owning several mapped bones takes the best rotation for all (weighted Kabsch).
 4. Unmapped joints keep their rest pose relative to their parent; the root turns with the
    performer's heading and tilts with the pelvis; the root moves with the pelvis, scaled
    by the ratio of leg heights (or body heights for legless characters), and while the
-   performer's feet are planted it is shifted so the character's feet do not slide.
+   performer's feet are planted it is shifted so the character's feet do not slide
+   (:func:`lock_feet_root`) and its lowest planted foot stands on the rest pose's
+   ground (:func:`ground_feet`).
 
 Only rotations change, so the character's bone lengths are exactly its rest lengths.
 """
@@ -37,6 +52,8 @@ from animacy.retarget.chains import UP, CharacterChains, detect_chains, is_link,
 from animacy.skeleton import Skeleton
 
 _J = {name: i for i, name in enumerate(human.JOINTS)}
+#: The transfer modes of :class:`Retargeter` (see the module docstring, step 3).
+TRANSFERS = ("direction", "keyframe")
 _HUMAN_CHILDREN = [[int(c) for c in np.flatnonzero(human.PARENTS == j)] for j in range(len(human.JOINTS))]
 
 
@@ -203,6 +220,51 @@ def typical_keyframe(positions: np.ndarray) -> int:
     return int(np.argmin(distance))
 
 
+def body_positions(positions: np.ndarray, forward: np.ndarray) -> np.ndarray:
+    """Schema positions ``(F, 19, 3)`` in the body frame: pelvis at the origin, the
+    performer turned to face ``forward`` (the character's facing direction)."""
+    pos = np.asarray(positions, dtype=np.float64)
+    phi = np.arctan2(forward[0], forward[2])
+    return rotations.apply(yaw_rotation(phi - heading(pos))[:, None], pos - pos[:, _J["pelvis"], None])
+
+
+def rest_keyframe(positions: np.ndarray, character: Skeleton, pairs: list[tuple[str, str]],
+                  chains: CharacterChains | None = None) -> int:
+    """The frame whose human pose is closest to the character's rest pose: the default
+    key frame of both transfers.
+
+    Each mapped character bone's rest direction is compared with its human stretch's
+    direction in the body frame (:func:`plan_transfer`'s links); the frame with the
+    smallest mean angle, weighted by the character bones' rest lengths, is returned.
+
+    Parameters
+    ----------
+    positions : (F, 19, 3) float
+        Schema joint positions, y up.
+    character : Skeleton
+    pairs : list of (human joint, character joint)
+    chains : CharacterChains, optional
+        :func:`detect_chains` result; detected from the skeleton alone if omitted.
+
+    Returns
+    -------
+    int
+    """
+    from animacy.retarget.mapping import validate_pairs
+
+    chains = detect_chains(character) if chains is None else chains
+    body = body_positions(positions, chains.forward)
+    links = plan_transfer(character, validate_pairs(pairs, character, "map"), body[0], chains)
+    rest = character.rest_positions
+    chords = np.einsum("fjd,lj->fld", body, np.stack([l.end_weights - l.start_weights for l in links]))
+    rest_dirs = np.stack([rest[l.child] - rest[l.owner] for l in links])
+    lengths = np.linalg.norm(rest_dirs, axis=1)
+    cos = np.einsum("fld,ld->fl", chords, rest_dirs) / np.maximum(
+        np.linalg.norm(chords, axis=-1) * lengths, 1e-12)
+    distance = np.arccos(np.clip(cos, -1.0, 1.0)) @ (lengths / max(lengths.sum(), 1e-12))
+    return int(np.argmin(distance))
+
+
 def _kabsch(rest_dirs: np.ndarray, target_dirs: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Rotations ``(F, 4)`` best taking ``rest_dirs (K, 3)`` to ``target_dirs (F, K, 3)``."""
     m = np.einsum("k,fki,kj->fij", weights, target_dirs, rest_dirs)
@@ -214,14 +276,16 @@ def _kabsch(rest_dirs: np.ndarray, target_dirs: np.ndarray, weights: np.ndarray)
 
 def human_inputs(human_motion) -> tuple[np.ndarray, np.ndarray | None, float | None]:
     """Schema positions ``(F, 19, 3)``, world rotations ``(F, 19, 4)`` or None, and fps
-    (None for plain arrays) from a schema-position array or a :class:`Motion`."""
+    (None for plain arrays) from a schema-position array or a :class:`Motion`; a mocap
+    Motion's positions are in metres (:func:`~animacy.capture.schema.metres_per_unit`)."""
     if isinstance(human_motion, Motion):
         if human_motion.skeleton.names == human.JOINTS:
             rot, pos = human_motion.world()
             return pos, rot, human_motion.fps
-        from animacy.capture.schema import schema_positions
+        from animacy.capture.schema import metres_per_unit, schema_positions
 
-        return schema_positions(human_motion), None, human_motion.fps
+        metres = metres_per_unit(human_motion.skeleton)
+        return metres * schema_positions(human_motion), None, human_motion.fps
     pos = np.asarray(human_motion, dtype=np.float64)
     if pos.ndim != 3 or pos.shape[1:] != (len(human.JOINTS), 3):
         raise InputError("motion", f"human positions have shape {pos.shape}, expected (F, {len(human.JOINTS)}, 3)")
@@ -253,6 +317,9 @@ class Retargeter:
         the performer's twist; when omitted, each bone takes the shortest rotation.
     scale : float, optional
         Root translation scale; default :func:`root_scale` of ``human_key``.
+    transfer : {"direction", "keyframe"}, default "direction"
+        Each bone takes the performer's stretch direction, or its change since the key
+        frame (module docstring, step 3).
 
     Attributes
     ----------
@@ -263,8 +330,12 @@ class Retargeter:
 
     def __init__(self, character: Skeleton, pairs: list[tuple[str, str]], human_key: np.ndarray,
                  chains: CharacterChains | None = None, key_rotations: np.ndarray | None = None,
-                 scale: float | None = None):
+                 scale: float | None = None, transfer: str = "direction"):
         from animacy.retarget.mapping import validate_pairs
+
+        if transfer not in TRANSFERS:
+            raise InputError("transfer", f"unknown transfer {transfer!r} (expected one of {', '.join(TRANSFERS)})")
+        self.transfer = transfer
 
         key = np.asarray(human_key, dtype=np.float64)
         if key.shape != (len(human.JOINTS), 3) or not np.all(np.isfinite(key)):
@@ -362,7 +433,9 @@ class Retargeter:
             dirs = body[:, _HUMAN_CHILDREN[_J["pelvis"]]]
             root_world = _kabsch(self._pelvis_dirs_key, dirs / np.linalg.norm(dirs, axis=-1, keepdims=True),
                                  np.ones(len(self._pelvis_dirs_key)))
-        link_world = rotations.multiply(rotations.multiply(self._q, change), rotations.inverse(self._q))  # (F, L, 4)
+        link_world = rotations.multiply(change, rotations.inverse(self._q))  # (F, L, 4): D Q⁻¹
+        if self.transfer == "keyframe":
+            link_world = rotations.multiply(self._q, link_world)  # Q D Q⁻¹
         fits = [_kabsch(rest_dirs, rotations.apply(link_world[:, ks], rest_dirs), weights)
                 for ks, rest_dirs, weights in self._fits]
         candidates = np.concatenate([link_world, *[f[:, None] for f in fits], root_world[:, None]], axis=1)
@@ -384,12 +457,13 @@ def retarget(
     fps: float | None,
     character: Skeleton,
     pairs: list[tuple[str, str]],
-    keyframe: int = 0,
+    keyframe: int | None = None,
     chains: CharacterChains | None = None,
     scale: float | None = None,
     twist: bool = True,
     lock_feet: bool = True,
     foot_contacts: np.ndarray | None = None,
+    transfer: str = "direction",
 ) -> Motion:
     """Transfer a human motion to a character skeleton.
 
@@ -405,8 +479,10 @@ def retarget(
         Target skeleton (y up, any units).
     pairs : list of (human joint, character joint)
         Correspondences (see :mod:`animacy.retarget.mapping`).
-    keyframe : int, default 0
-        Frame whose human pose corresponds to the character's rest pose.
+    keyframe : int, optional
+        Frame whose human pose corresponds to the character's rest pose (the twist,
+        heading and translation reference; in ``"keyframe"`` transfer, the frame at
+        which the character is in its rest pose); default :func:`rest_keyframe`.
     chains : CharacterChains, optional
         :func:`detect_chains` result (facing direction, chains); detected from the
         skeleton alone if omitted.
@@ -420,11 +496,14 @@ def retarget(
     lock_feet : bool, default True
         Shift the root so that the character's feet (the ends of chains mapped to the
         human feet) do not slide while the performer's feet are planted
-        (:func:`lock_feet_root`).
+        (:func:`lock_feet_root`) and the lowest planted one stands on the ground
+        (:func:`ground_feet`).
     foot_contacts : (F, 2) bool, optional
         The performer's planted feet (left, right), e.g. the lifting stage's
         ``track.meta["foot_contacts"]``; found with
         :func:`animacy.capture.ground.foot_contacts` (ground at y = 0) if omitted.
+    transfer : {"direction", "keyframe"}, default "direction"
+        See :class:`Retargeter`.
 
     Returns
     -------
@@ -438,6 +517,9 @@ def retarget(
     frames = len(pos)
     if not np.all(np.isfinite(pos)):
         raise InputError("motion", "human positions contain NaN or Inf (fill gaps before retargeting)")
+    if keyframe is None:
+        chains = detect_chains(character) if chains is None else chains
+        keyframe = rest_keyframe(pos, character, pairs, chains)
     if not 0 <= keyframe < frames:
         raise InputError("keyframe", f"{keyframe} is outside the motion's {frames} frames")
     if twist and world_rot is None:
@@ -445,10 +527,10 @@ def retarget(
 
         world_rot = motion_from_positions(pos, fps).world()[0]
     plan = Retargeter(character, pairs, pos[keyframe], chains,
-                      None if world_rot is None else world_rot[keyframe], scale)
+                      None if world_rot is None else world_rot[keyframe], scale, transfer)
     local, root = plan.pose(pos, world_rot)
     motion = Motion(character, local, root, fps)
-    feet = {p[0].split("_")[0]: character.index(p[1]) for p in plan.pairs if p[0] in ("left_foot", "right_foot")}
+    feet, columns = foot_joints(plan.pairs, character)
     if lock_feet and feet:
         if foot_contacts is None:
             from animacy.capture.ground import foot_contacts as find_contacts
@@ -457,9 +539,21 @@ def retarget(
         contacts = np.asarray(foot_contacts, bool)
         if contacts.shape != (frames, 2):
             raise InputError("foot contacts", f"have shape {contacts.shape}, expected ({frames}, 2)")
-        columns = {"left": 0, "right": 1}
-        motion = lock_feet_root(motion, list(feet.values()), contacts[:, [columns[side] for side in feet]])
+        planted = contacts[:, columns]
+        motion = ground_feet(lock_feet_root(motion, feet, planted), feet, planted)
     return motion
+
+
+def foot_joints(pairs: list[tuple[str, str]], character: Skeleton) -> tuple[list[int], list[int]]:
+    """Character joints mapped to the human feet (toe tips), or to the ankles on a side
+    with no foot pair (a leg ending at its ankle), and the matching contact columns (0
+    left, 1 right)."""
+    feet, columns = [], []
+    for column, side in enumerate(("left", "right")):
+        ends = [c for h, c in pairs if h == f"{side}_foot"] or [c for h, c in pairs if h == f"{side}_ankle"]
+        feet += [character.index(c) for c in ends]
+        columns += [column] * len(ends)
+    return feet, columns
 
 
 def lock_feet_root(motion: Motion, feet: list[int], contacts: np.ndarray) -> Motion:
@@ -492,6 +586,41 @@ def lock_feet_root(motion: Motion, feet: list[int], contacts: np.ndarray) -> Mot
     return Motion(motion.skeleton, motion.rotations, motion.root_positions + shift, motion.fps, motion.offsets)
 
 
+def ground_feet(motion: Motion, feet: list[int], contacts: np.ndarray) -> Motion:
+    """Vertical root correction: the lowest planted foot stands on the ground.
+
+    The ground is the height of the lowest of ``feet`` in the rest pose. In every frame
+    in which a foot is planted the root moves vertically so that the lowest planted
+    foot is at that height; between such frames (a jump, a stride with no contact
+    found) the correction is interpolated linearly, and held before the first and after
+    the last. No foot is left below the ground. Rotations and horizontal positions are
+    untouched.
+
+    Parameters
+    ----------
+    motion : Motion
+    feet : list of int
+        Foot joints of ``motion.skeleton``.
+    contacts : (F, len(feet)) bool
+        Planted flags per frame and foot.
+
+    Returns
+    -------
+    Motion
+    """
+    ground = float(motion.skeleton.rest_positions[feet, 1].min())
+    heights = motion.world_positions()[:, feet, 1]  # (F, K)
+    planted = np.asarray(contacts, bool)
+    lowest = np.where(planted, heights, np.inf).min(axis=1)
+    some = np.isfinite(lowest)
+    frames = np.arange(motion.num_frames)
+    lift = np.interp(frames, frames[some], ground - lowest[some]) if some.any() else np.zeros(motion.num_frames)
+    lift = np.maximum(lift, ground - heights.min(axis=1))  # never below the ground
+    root = motion.root_positions.copy()
+    root[:, 1] += lift
+    return Motion(motion.skeleton, motion.rotations, root, motion.fps, motion.offsets)
+
+
 def root_scale(character: Skeleton, chains: CharacterChains, human_key: np.ndarray) -> float:
     """Character-to-performer scale for root translation: the ratio of leg heights (hip to
     sole, hind legs for quadrupeds), or of body heights when the character has no legs."""
@@ -507,14 +636,14 @@ def root_scale(character: Skeleton, chains: CharacterChains, human_key: np.ndarr
 
 
 def bone_direction_errors(result: Motion, links: list[BoneLink], human_positions: np.ndarray,
-                          forward: np.ndarray, keyframe: int = 0) -> np.ndarray:
+                          forward: np.ndarray, keyframe: int = 0, transfer: str = "keyframe") -> np.ndarray:
     """Angle (degrees) between each mapped character bone and its human stretch, per frame.
 
     Both directions are taken in their own body's heading frame (the character's turned
     back by the performer's heading change, the performer's turned to face the
-    character's ``forward``); the human stretch is then carried by its key-frame rest
-    offset (shortest rotation from the key-frame human direction to the character's rest
-    direction). It reads the result's forward kinematics and the raw human positions
+    character's ``forward``); for the ``"keyframe"`` transfer the human stretch is then
+    carried by its key-frame rest offset (shortest rotation from the key-frame human
+    direction to the character's rest direction). It reads the result's forward kinematics and the raw human positions
     only, so it checks the transfer (hierarchy, branch joints, twist handling) from
     outside.
 
@@ -534,7 +663,8 @@ def bone_direction_errors(result: Motion, links: list[BoneLink], human_positions
     phi = np.arctan2(forward[0], forward[2])
     h = rotations.apply(yaw_rotation(phi - psi)[:, None], human_dirs)
     c = rotations.apply(yaw_rotation(-(psi - psi[keyframe]))[:, None], char_dirs)
-    align = rotations.between(h[keyframe][None], rest_dirs[None])
-    expected = rotations.apply(align, h)
+    expected = h
+    if transfer == "keyframe":
+        expected = rotations.apply(rotations.between(h[keyframe][None], rest_dirs[None]), h)
     cos = np.sum(expected * c, axis=-1) / np.maximum(np.linalg.norm(expected, axis=-1) * np.linalg.norm(c, axis=-1), 1e-12)
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))

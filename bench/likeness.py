@@ -1,0 +1,137 @@
+"""Pose likeness of the transfer (issue 18).
+
+    .venv/bin/python bench/likeness.py [--quick]
+
+Ground-truth human motion (``../shared/data/mocap/*.bvh`` and a few Character Creator
+takes of ``mocap/cmu_cc/``) retargeted onto every humanoid with a usable rig (the
+glTF characters with their own rigs, the 12 RigNet rigs), in both transfer modes
+(``direction``, the default, and ``keyframe``, each with its default key frame). For
+each character: the body-frame angle between the performer's and the character's 8 limb
+bones (:mod:`animacy.eval.likeness`), per bone and mean over frames and takes, and
+whether the feet stand on the ground (the lowest mapped foot's height above the rest
+pose's ground, in character heights, over frames in which the performer has both feet
+planted) and the planted-foot skate (heights/s).
+
+The character's limb joints come from its names (:func:`animacy.retarget.naming.named_joints`)
+or, for a rig with meaningless names, from its detected arm and leg chains
+(:func:`animacy.retarget.mapping.chain_limb_joints`). Targets on humanoids, default mode:
+mean ≤ 8°, no bone's mean above 15°.
+
+``--quick`` runs one take (120 frames) on Xbot and RigNet 17364 (the test's size).
+"""
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data"
+
+from animacy.capture.ground import foot_contacts  # noqa: E402
+from animacy.eval.likeness import LIMB_BONES, likeness_errors  # noqa: E402
+from animacy.io.bvh import read_bvh  # noqa: E402
+from animacy.pipeline import correspondence, foot_skate, load_character, mapped_feet  # noqa: E402
+from animacy.retarget.mapping import chain_limb_joints  # noqa: E402
+from animacy.retarget.naming import named_joints  # noqa: E402
+from animacy.retarget.transfer import TRANSFERS, human_inputs, retarget  # noqa: E402
+
+GLTF = ["characters/gltf/Soldier.glb", "characters/gltf/Xbot.glb", "characters/gltf/readyplayer.me.glb",
+        "rigged/RobotExpressive.glb", "rigged/CesiumMan.glb"]
+RIGNET = ["17364", "8210", "8330", "15446", "2982", "3318", "8338", "1347", "17872", "8184", "9000", "11814"]
+TAKES = ["cmu_131_01_scaled.bvh", "cmu_131_02_scaled.bvh", "cmu_cc/001_01.bvh", "cmu_cc/002_01.bvh",
+         "cmu_cc/005_01.bvh"]
+FPS = 30.0
+MAX_FRAMES = 600
+
+
+def load_takes(names: list[str], frames: int) -> list[tuple[str, object]]:
+    """The takes resampled to 30 fps, at most ``frames`` frames each."""
+    out = []
+    for name in names:
+        motion = read_bvh(DATA / "mocap" / name).resample(FPS)
+        out.append((name, motion.slice(0, min(frames, motion.num_frames))))
+    return out
+
+
+def limb_joints(rig, chains) -> dict[str, int]:
+    """Schema joint → character joint for the hips, knees, ankles, shoulders, elbows and
+    wrists: from the names, else along the detected arm and leg chains."""
+    named = named_joints(rig.skeleton)
+    return chain_limb_joints(rig.skeleton, chains) if named is None else named
+
+
+def ground_and_skate(out, pairs, contacts) -> tuple[float, float]:
+    """Mean |lowest mapped foot − rest ground| over frames with both human feet planted, and
+    the planted-foot skate, both in character heights (per second for the skate)."""
+    feet, columns = mapped_feet(pairs, out.skeleton)
+    if not feet:
+        return float("nan"), float("nan")
+    height = float(np.ptp(out.skeleton.rest_positions[:, 1]))
+    ground = out.skeleton.rest_positions[feet, 1].min()
+    lowest = out.world_positions()[:, feet, 1].min(axis=1)
+    standing = contacts.all(axis=1)
+    gap = np.abs(lowest[standing] - ground).mean() / height if standing.any() else float("nan")
+    return float(gap), foot_skate(out, feet, contacts[:, columns]) / height
+
+
+def characters(quick: bool):
+    if quick:
+        yield "Xbot.glb", load_character(DATA / GLTF[1]), True
+        yield "rignet 17364", load_character(DATA / "rignet" / "17364_ori.obj", DATA / "rignet" / "17364_ori_rig.txt"), None
+        return
+    for path in GLTF:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield Path(path).name, load_character(DATA / path), True
+    for ident in RIGNET:
+        yield f"rignet {ident}", load_character(DATA / "rignet" / f"{ident}_ori.obj",
+                                                DATA / "rignet" / f"{ident}_ori_rig.txt"), None
+
+
+def main(quick: bool) -> dict:
+    takes = load_takes(TAKES[2:3] if quick else TAKES, 120 if quick else MAX_FRAMES)
+    print("takes (30 fps, first frames):", ", ".join(f"{n} ({m.num_frames})" for n, m in takes))
+    inputs = [(human_inputs(m)[0], m) for _, m in takes]
+    contacts = [foot_contacts(pos, FPS) for pos, _ in inputs]
+    print("\n| character | body | mode | " + " | ".join(name for name, _, _ in LIMB_BONES)
+          + " | mean | worst bone | ground gap | skate |")
+    print("|---" * (len(LIMB_BONES) + 7) + "|")
+    results = {}
+    for label, rig, humanoid in characters(quick):
+        pairs, _, chains = correspondence(rig)
+        joints = limb_joints(rig, chains)
+        humanoid = chains.body == "biped" if humanoid is None else humanoid
+        for mode in TRANSFERS:
+            errors, gaps, skates = [], [], []
+            for (pos, motion), planted in zip(inputs, contacts):
+                out = retarget(motion, None, rig.skeleton, pairs, chains=chains, transfer=mode)
+                errors.append(likeness_errors(pos, out.world_positions(), joints) if "left_hip" in joints else
+                              np.full((len(pos), len(LIMB_BONES)), np.nan))
+                gap, skate = ground_and_skate(out, pairs, planted)
+                gaps.append(gap)
+                skates.append(skate)
+            per_bone = np.nanmean(np.concatenate(errors), axis=0) if np.isfinite(np.concatenate(errors)).any() \
+                else np.full(len(LIMB_BONES), np.nan)
+            mean = float(np.nanmean(per_bone)) if np.isfinite(per_bone).any() else float("nan")
+            worst = float(np.nanmax(per_bone)) if np.isfinite(per_bone).any() else float("nan")
+            results[(label, mode)] = dict(per_bone=per_bone, mean=mean, worst=worst, humanoid=humanoid,
+                                          gap=float(np.nanmean(gaps)), skate=float(np.nanmean(skates)))
+            cells = " | ".join("n/a" if not np.isfinite(e) else f"{e:.1f}" for e in per_bone)
+            print(f"| {label} | {chains.body}{' (humanoid)' if humanoid else ''} | {mode} | {cells} | {mean:.1f} | "
+                  f"{worst:.1f} | {np.nanmean(gaps):.3f} | {np.nanmean(skates):.3f} |", flush=True)
+    for mode in TRANSFERS:
+        rows = [r for (label, m), r in results.items() if m == mode and r["humanoid"] and np.isfinite(r["mean"])]
+        if rows:
+            mean = np.mean([r["mean"] for r in rows])
+            met = all(r["mean"] <= 8.0 and r["worst"] <= 15.0 for r in rows)
+            print(f"\n{mode}: humanoids' mean {mean:.1f}°, worst bone {max(r['worst'] for r in rows):.1f}°; "
+                  f"target (each mean ≤ 8°, no bone > 15°) {'met' if met else 'NOT met'}"
+                  + (" (default mode)" if mode == "direction" else ""))
+    return results
+
+
+if __name__ == "__main__":
+    main("--quick" in sys.argv[1:])
