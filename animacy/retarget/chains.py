@@ -1,28 +1,52 @@
-"""Limb chains of an arbitrary character skeleton, and an automatic correspondence map.
+"""Limb chains of an arbitrary character skeleton, its body type, and an automatic
+correspondence map.
 
 A character's skeleton comes with meaningless joint names (RigNet's ``joint_12``, an
 extracted skeleton's numbers), so chains are found from the skeleton's topology and the
-mesh's mirror symmetry alone:
+mesh's mirror symmetry alone, in a way that survives rest poses that are not symmetric
+(a horse modelled mid-gallop, a bird with one wing raised), meshes of many separate
+parts and low-poly meshes:
 
-1. The mirror plane is the candidate plane (world x or z axis, or a principal axis of the
-   mesh, never the up axis) through the centroid that best maps the mesh onto itself.
-2. Joints are grouped into *clusters*: RigNet's ``NAME_dup_N`` copies and zero-length
-   links join their parent's cluster. A cluster is *central* when its mirror image is
-   closer to itself than to any other cluster; so is a joint whose subtree reaches far
-   into both sides (and its ancestors), for poses that are not quite symmetric.
-3. Every subtree hanging off a central cluster into one side is a *side chain* (its
-   longest root-to-leaf path); side chains are paired left/right one-to-one by their
-   mirrored ends and attachments (Hungarian assignment, at most a quarter of the height
-   apart).
-   Central leaves give the head (the highest end) and tails.
-4. Pairs that reach down to the ground (more down than sideways) are legs, the others arms (or wings/fins). With two leg
-   pairs, the one nearer the head is the front legs. The character faces the head end
-   (quadrupeds) or the toes (bipeds); +z otherwise. Left is ``up × forward``.
+1. **Mirror plane, from the mesh.** The plane contains the up axis; its normal is the
+   horizontal direction (searched every 5°, and along the mesh's principal axes) whose
+   reflection best maps the surface onto itself in a *trimmed* sense (the mean of the
+   closest 60 % of nearest-point distances, so posed limbs that have no mirror image do
+   not count), refined by a trimmed ICP of the mirrored surface (:func:`mirror_plane`).
+   Joint positions of a posed skeleton are never used for the plane.
+2. **Pairs, from the topology.** Joints are grouped into *clusters* (RigNet's
+   ``NAME_dup_N`` copies and zero-length links join their parent's cluster). Walking
+   down from the root, the child subtrees of each cluster that lie on one side of the
+   plane (at least 80 % of their off-plane joints on that side) are *side subtrees*;
+   side subtrees of opposite sides hanging off the same cluster are paired one-to-one
+   (Hungarian assignment) by similar length, joint count, lateral offset and the
+   mirrored position of their proximal part (so a galloping horse's left fore leg pairs
+   with its right fore leg whatever their swing). Side subtrees left over are paired
+   across nearby attachments (a junction the skeleton split in two). A pair's chain is
+   the subtree's longest path, from its attachment joint. Subtrees on both sides are
+   the body: walked into further.
+3. **Legs** are pairs whose limb reaches the ground: the lowest mesh point around the
+   chain's end and its extension (the end joint sits inside the foot) is within 12 %
+   of the height above the ground, and the limb descends (more down than sideways, or a
+   steep last bone and an end a quarter of the height below its attachment: a spider's
+   splayed legs). Central leaves give the head (the highest end) and tails.
+4. **Body type**: ``multiped`` (three or more leg pairs), ``quadruped`` (two), ``biped``
+   (one, upright torso), ``bird`` (one leg pair, a torso more horizontal than vertical
+   and a side pair spanning wider than the legs: wings), ``legless`` (no leg pair).
+   Leg pairs are ordered front to back. The character faces the head end (quadrupeds,
+   multipeds, birds) or its toes (bipeds); otherwise the head when it lies well along
+   the body axis; +z failing all. Left is ``up × forward``.
 
-The proposal maps arms (or front legs, wings, fins) to the human wrists, legs (hind legs,
-a legless creature's lowest side pair) to the feet, the head, and the chest where the arms attach.
+The proposal (:func:`propose_map`) maps arms (or wings, fins) to the human wrists, legs
+to the feet, the head, and the chest where the arms attach. Leg pairs alternate between
+the human arms and legs, front to back: pair 1 (front legs) from the wrists, pair 2 from
+the feet, pair 3 from the wrists, … on the same side. Because a walking human swings
+each arm with the opposite leg, the legs L1, R2, L3, R4 (driven by the left wrist and
+the right foot) move together, against R1, L2, R3, L4: the alternating tetrapod gait of
+a spider and the tripod gait (L1, R2, L3) of an insect; a quadruped gets fore legs from
+the arms and hind legs from the legs.
 
-Up is +y (glTF's convention and the tracking schema's).
+Up is +y (glTF's convention and the tracking schema's) unless the asset declares
+another up axis (``up``).
 """
 from __future__ import annotations
 
@@ -31,11 +55,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
 
 from animacy.rigging.skinning import is_duplicate_link
 from animacy.skeleton import Skeleton
 
 UP = np.array([0.0, 1.0, 0.0])
+
+#: Body types :func:`detect_chains` reports.
+BODY_TYPES = ("biped", "quadruped", "multiped", "bird", "legless")
 
 
 @dataclass(frozen=True)
@@ -45,7 +73,8 @@ class Chain:
     Parameters
     ----------
     kind : str
-        ``arm``, ``leg``, ``front_leg``, ``hind_leg``, ``limb`` (a side chain of a
+        ``arm``, ``leg`` (a biped's or bird's), ``front_leg``, ``mid_leg``, ``hind_leg``
+        (quadrupeds and multipeds), ``wing`` (a bird's), ``limb`` (a side chain of a
         legless creature: wing, fin), ``lower_limb`` (a legless creature's lowest
         pair when it has several), ``extra`` (further side pairs), ``spine``,
         ``head`` or ``tail``.
@@ -54,11 +83,14 @@ class Chain:
     joints : list of int
         Joint indices from the attachment joint (a central joint, not moved by the
         chain) to the end joint, parents first.
+    index : int
+        For leg pairs, the pair's place front to back (0 the front legs); 0 otherwise.
     """
 
     kind: str
     side: str
     joints: list[int]
+    index: int = 0
 
     @property
     def end(self) -> int:
@@ -72,6 +104,7 @@ class CharacterChains:
     Attributes
     ----------
     chains : list of Chain
+        Side chains come in pairs, left then right.
     forward : (3,) float
         Unit horizontal direction the character faces.
     mirror_normal : (3,) float
@@ -79,10 +112,11 @@ class CharacterChains:
     center : (3,) float
         A point on the mirror plane.
     symmetry_error : float
-        Mean distance of the mirrored mesh (or joints) to the original, divided by the
-        bounding-box diagonal (0 for a perfectly symmetric mesh).
+        Trimmed mean distance of the mirrored mesh (or joints) to the original, divided
+        by the bounding-box diagonal (0 for a perfectly symmetric mesh).
     body : str
-        ``biped``, ``quadruped``, ``multiped`` (more leg pairs), ``legless``.
+        One of :data:`BODY_TYPES`.
+    notes : list of str
     """
 
     chains: list[Chain]
@@ -95,6 +129,20 @@ class CharacterChains:
 
     def of_kind(self, kind: str) -> list[Chain]:
         return [c for c in self.chains if c.kind == kind]
+
+    @property
+    def pairs(self) -> list[tuple[Chain, Chain]]:
+        """Every left/right pair of side chains, as ``(left, right)``."""
+        return [(a, b) for a, b in zip(self.chains, self.chains[1:]) if a.side == "left" and b.side == "right"]
+
+    @property
+    def legs(self) -> list[Chain]:
+        """All leg chains (of any leg kind)."""
+        return [c for c in self.chains if c.kind in LEG_KINDS]
+
+
+#: Chain kinds that are legs.
+LEG_KINDS = ("leg", "front_leg", "mid_leg", "hind_leg")
 
 
 def is_link(skeleton: Skeleton, child: int, tolerance: float = 1e-9) -> bool:
@@ -122,39 +170,71 @@ def joint_clusters(skeleton: Skeleton) -> np.ndarray:
     return cluster
 
 
-def mirror_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """The mirror plane that best maps a point set onto itself.
+def to_y_up(up) -> np.ndarray:
+    """The rotation ``(3, 3)`` that turns the direction ``up`` into +y (the identity for +y)."""
+    up = np.asarray(up, dtype=np.float64)
+    up = up / np.linalg.norm(up)
+    if np.allclose(up, UP):
+        return np.eye(3)
+    if np.allclose(up, -UP):
+        return np.diag([1.0, -1.0, -1.0])
+    return Rotation.align_vectors([UP], [up])[0].as_matrix()
+
+
+def mirror_plane(points: np.ndarray, trim: float = 0.6, iterations: int = 6) -> tuple[np.ndarray, np.ndarray, float]:
+    """The vertical mirror plane (containing +y) that best maps a point set onto itself,
+    robust to parts posed without a mirror image.
 
     Parameters
     ----------
-    points : (N, 3) float
-        Mesh vertices (or joints). Candidates: world x, world z, the principal axes.
+    points : (N, 3) float, y up
+        Mesh vertices (or joints).
+    trim : float, default 0.6
+        Fraction of the closest reflected points that scores a plane (the rest are
+        posed limbs, a raised wing).
+    iterations : int, default 6
+        Trimmed ICP steps refining the best candidate: matched point pairs ``p, q``
+        give the normal (the principal direction of ``p − q``) and the offset (the
+        median of their midpoints).
 
     Returns
     -------
-    normal : (3,) unit normal (never within 25° of up)
-    center : (3,) centroid the plane passes through
+    normal : (3,) unit horizontal normal
+    center : (3,) a point on the plane
     error : float
-        Mean nearest-point distance of the reflection, divided by the bbox diagonal.
+        Trimmed mean nearest-point distance of the reflection, divided by the bbox diagonal.
     """
     pts = np.asarray(points, dtype=np.float64)
-    center = pts.mean(axis=0)
-    rel = pts - center
-    _, _, vt = np.linalg.svd(rel[:: max(1, len(rel) // 5000)], full_matrices=False)
-    options = [np.array([1.0, 0, 0]), np.array([0, 0, 1.0])] + [v for v in vt]
-    tree = cKDTree(rel)
-    sample = rel[:: max(1, len(rel) // 4000)]
+    tree = cKDTree(pts)
+    sample = pts[:: max(1, len(pts) // 4000)]
     diag = max(_extent(pts), 1e-12)
-    best = (np.inf, options[0])
-    for n in options:
-        n = n / np.linalg.norm(n)
-        if abs(n @ UP) > np.cos(np.radians(25.0)):
-            continue
-        reflected = sample - 2.0 * np.outer(sample @ n, n)
-        err = float(tree.query(reflected)[0].mean()) / diag
-        if err < best[0] - 1e-9:
-            best = (err, n)
-    return best[1], center, best[0]
+    keep = max(1, int(trim * len(sample)))
+
+    def matches(normal: np.ndarray, center: np.ndarray):
+        reflected = sample - 2.0 * np.outer((sample - center) @ normal, normal)
+        dist, idx = tree.query(reflected)
+        best = np.argpartition(dist, keep - 1)[:keep]
+        return float(dist[best].mean()) / diag, sample[best], pts[idx[best]]
+
+    center = np.median(pts, axis=0)
+    rel = sample - center
+    _, _, vt = np.linalg.svd(rel, full_matrices=False)
+    angles = np.radians(np.arange(0.0, 180.0, 5.0))
+    options = [np.array([np.sin(a), 0.0, np.cos(a)]) for a in angles] + [v * [1.0, 0.0, 1.0] for v in vt]
+    options = [n / np.linalg.norm(n) for n in options if np.linalg.norm(n) > 0.3]
+    error, normal = min(((matches(n, center)[0], n) for n in options), key=lambda t: t[0])
+    for _ in range(iterations):
+        err, p, q = matches(normal, center)
+        if err > error + 1e-12:
+            break
+        error = err
+        diff = (p - q) * [1.0, 0.0, 1.0]
+        if np.linalg.norm(diff) > 1e-12 * diag:
+            direction = np.linalg.svd(diff, full_matrices=False)[2][0]
+            normal = direction * (np.sign(direction @ normal) or 1.0)
+        center = center + normal * float(np.median(((p + q) / 2 - center) @ normal))
+    error = matches(normal, center)[0]
+    return normal, center, error
 
 
 def _longest_path(skeleton: Skeleton, start: int, allowed: set[int]) -> list[int]:
@@ -172,167 +252,312 @@ def _longest_path(skeleton: Skeleton, start: int, allowed: set[int]) -> list[int
     return best[1]
 
 
-def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None) -> CharacterChains:
-    """Find a character's limb, spine, head and tail chains.
+@dataclass
+class _SideSubtree:
+    """A subtree on one side of the mirror plane, hanging off a central joint."""
+
+    chain: list[int]      # attachment joint, then the subtree's longest path
+    members: set[int]     # the subtree's joints
+    side: float           # +1 or -1: the side of the mirror plane
+    lateral: float        # mean signed distance of its joints to the plane
+    length: float         # chain length
+    bones: int            # bones of non-zero length on the chain
+    proximal: np.ndarray  # (3,) the chain's point at 30 % of its length
+
+
+def _chain_point(points: np.ndarray, fraction: float) -> np.ndarray:
+    """The point ``fraction`` of the way along a polyline ``(K, 3)``."""
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    if steps.sum() <= 0:
+        return points[-1]
+    at = np.concatenate([[0.0], np.cumsum(steps)]) / steps.sum()
+    return np.array([np.interp(fraction, at, points[:, d]) for d in range(3)])
+
+
+def _pair_cost(a: _SideSubtree, b: _SideSubtree, reflect, height: float) -> float:
+    """How unlike mirror partners two side subtrees are (0 for mirror images); inf when
+    their lengths differ by more than a factor of two."""
+    ratio = max(a.length, b.length) / max(min(a.length, b.length), 1e-12 * height)
+    if ratio > 2.0:
+        return np.inf
+    mean_length = max(0.5 * (a.length + b.length), 1e-12 * height)
+    return (np.log(ratio) + abs(a.bones - b.bones) / max(a.bones, b.bones, 1)
+            + abs(a.lateral + b.lateral) / max(abs(a.lateral) + abs(b.lateral), 1e-12)
+            + 2.0 * np.linalg.norm(reflect(a.proximal) - b.proximal) / mean_length)
+
+
+def _match(pos_side: list[_SideSubtree], neg_side: list[_SideSubtree], cost_of, limit: float):
+    """Hungarian matching of two lists; pairs costing less than ``limit``."""
+    if not pos_side or not neg_side:
+        return []
+    cost = np.array([[cost_of(a, b) for b in neg_side] for a in pos_side])
+    rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e9))
+    return [(pos_side[i], neg_side[k]) for i, k in zip(rows, cols) if cost[i, k] < limit]
+
+
+def _limb_reach(chain: list[int], rest: np.ndarray, shape: np.ndarray, height: float) -> float:
+    """Height of the lowest mesh point around the chain's end joint and its extension
+    by half the chain's length (the end joint sits inside a hand or foot)."""
+    end = rest[chain[-1]]
+    points = rest[chain]
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    length = float(steps.sum())
+    last = next((points[-1] - points[k] for k in range(len(points) - 2, -1, -1) if steps[k] > 0), None)
+    if last is None or length <= 0:
+        return float(end[1])
+    direction = last / np.linalg.norm(last)
+    t = np.clip((shape - end) @ direction, 0.0, 0.5 * length)
+    near = np.linalg.norm(shape - (end + t[:, None] * direction), axis=1) < 0.06 * height
+    return float(min(end[1], shape[near, 1].min())) if near.any() else float(end[1])
+
+
+def limb_flatness(chain: list[int], rest: np.ndarray, parents: np.ndarray, shape: np.ndarray) -> float:
+    """How flat the mesh around a chain is, across its bones: for the vertices nearest to
+    each of the chain's bones (among all bones), the ratio of the larger to the smaller
+    spread perpendicular to the bone, averaged over the chain's vertices. About 1–2 for a
+    leg or an arm (a tube), several times that for a wing or a fin (a sheet).
+
+    Parameters
+    ----------
+    chain : list of int, rest : (J, 3) float, parents : (J,) int
+    shape : (V, 3) float, the mesh (a few thousand points are enough)
+
+    Returns
+    -------
+    float (1 when no vertex is near the chain)
+    """
+    child = np.flatnonzero(parents >= 0)
+    a, b = rest[parents[child]], rest[child]
+    ab = b - a
+    t = np.clip(np.einsum("vbk,bk->vb", shape[:, None] - a[None], ab) / np.maximum((ab * ab).sum(1), 1e-30), 0, 1)
+    near = np.argmin(np.linalg.norm(shape[:, None] - (a[None] + t[..., None] * ab[None]), axis=2), axis=1)
+    ratios, counts = [], []
+    for j in chain[1:]:
+        hits = np.flatnonzero(child[near] == j)
+        length = np.linalg.norm(ab[child == j])
+        if len(hits) < 6 or length <= 0:
+            continue
+        direction = ab[child == j][0] / length
+        offsets = shape[hits] - rest[j]
+        offsets -= np.outer(offsets @ direction, direction)
+        spread = np.linalg.svd(offsets - offsets.mean(axis=0), compute_uv=False)[:2]
+        ratios.append(spread[0] / max(spread[1], 1e-12 * spread[0] + 1e-300))
+        counts.append(len(hits))
+    return float(np.average(ratios, weights=counts)) if ratios else 1.0
+
+
+def _descends(chain: list[int], rest: np.ndarray, height: float) -> bool:
+    """A limb that goes down to its end from its first joint off the body (the chain's
+    second; a wide robot's hip sits well out from its pelvis): more down than sideways,
+    or a steep (> 45°) last bone and an end a quarter of the height below that joint."""
+    start, end = rest[chain[min(1, len(chain) - 2)]], rest[chain[-1]]
+    drop = start[1] - end[1]
+    sideways = np.linalg.norm((end - start) * [1.0, 0.0, 1.0])
+    if drop > max(0.1 * height, sideways):
+        return True
+    last = end - rest[chain[-2]] if len(chain) >= 2 else np.zeros(3)
+    steep = -last[1] > np.linalg.norm(last * [1.0, 0.0, 1.0])
+    return bool(steep and drop > 0.25 * height)
+
+
+def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP) -> CharacterChains:
+    """Find a character's limb pairs, spine, head and tail chains and its body type.
 
     Parameters
     ----------
     skeleton : Skeleton
-        The character skeleton (y up).
+        The character skeleton.
     vertices : (V, 3) float, optional
-        The mesh, for the mirror plane and the ground height; the joints otherwise.
+        The mesh, for the mirror plane, the ground height and where limbs end; the
+        joints otherwise.
+    up : (3,) float, default +y
+        The up axis the asset declares; every returned direction is in the skeleton's
+        own coordinates.
 
     Returns
     -------
     CharacterChains
     """
-    rest = skeleton.rest_positions
-    shape = rest if vertices is None or len(vertices) == 0 else np.asarray(vertices, float)
+    to_y = to_y_up(up)
+    rest = skeleton.rest_positions @ to_y.T
+    shape = rest if vertices is None or len(vertices) == 0 else np.asarray(vertices, float) @ to_y.T
     normal, center, sym_err = mirror_plane(shape)
     ground = float(shape[:, 1].min())
     height = max(float(shape[:, 1].max()) - ground, 1e-12)
+    size = max(float(np.max(np.ptp(shape, axis=0))), 1e-12)  # a flat spider's legs lie far apart
     cluster = joint_clusters(skeleton)
-    ids = np.unique(cluster)
-    reflected = rest - 2.0 * np.outer((rest - center) @ normal, normal)
-    tree = cKDTree(rest[ids])
-    nearest = ids[tree.query(reflected[ids])[1]]
-    signed = (rest - center) @ normal
-    central_cluster = {int(c) for c, m in zip(ids, nearest) if m == c or abs(signed[c]) < 1e-3 * height}
-    central = np.array([cluster[j] in central_cluster for j in range(skeleton.num_joints)])
-    central[skeleton.root] = True
     parents = skeleton.parents
-    # A joint whose subtree reaches well into both sides is on the body's midline even
-    # when the mirror test misses it (an asymmetric pose tilts the plane).
-    reach = 0.1 * height
-    far_pos = signed > reach
-    far_neg = signed < -reach
+    signed = (rest - center) @ normal
+    bone = np.linalg.norm(skeleton.offsets(), axis=1) > 1e-9 * height
+    surface = shape[:: max(1, len(shape) // 3000)]
+
+    def reflect(p: np.ndarray) -> np.ndarray:
+        return p - 2.0 * ((p - center) @ normal) * normal
+
+    subtree: list[set[int]] = [{j} for j in range(skeleton.num_joints)]
     for j in skeleton.order[::-1]:
-        p = parents[j]
-        if p >= 0:
-            far_pos[p] |= far_pos[j]
-            far_neg[p] |= far_neg[j]
-    spans_both = far_pos & far_neg
-    for j in np.flatnonzero(spans_both):  # and so are its ancestors
-        while j >= 0 and not central[j]:
-            central[j] = True
-            j = parents[j]
-    central_cluster |= {int(cluster[j]) for j in np.flatnonzero(central)}
+        if parents[j] >= 0:
+            subtree[parents[j]] |= subtree[j]
 
-    # Side chains: subtrees whose top joint is off-plane and whose parent is central.
-    side_chains: list[list[int]] = []
-    for j in skeleton.order[1:]:
-        if not central[j] and central[parents[j]]:
-            members = set()
-            stack = [int(j)]
-            while stack:
-                k = stack.pop()
-                members.add(k)
-                stack.extend(skeleton.children(k))
-            side_chains.append([int(parents[j])] + _longest_path(skeleton, int(j), members))
-    # Central chains: paths from the root to central leaves.
-    central_leaves = []
-    for c in central_cluster:
+    def side_subtree(top: int) -> _SideSubtree | None:
+        members = subtree[top]
+        s = signed[sorted(members)]
+        off = s[np.abs(s) > 0.02 * height]
+        if len(off) == 0 or abs(s.mean()) <= 0.02 * height:
+            return None
+        side = float(np.sign(off.sum()))
+        if np.mean(np.sign(off) == side) < 0.8:
+            return None
+        chain = [int(parents[top])] + _longest_path(skeleton, top, members)
+        length = float(np.linalg.norm(np.diff(rest[chain], axis=0), axis=1).sum())
+        return _SideSubtree(chain, members, side, float(s.mean()), length,
+                            int(bone[chain[1:]].sum()), _chain_point(rest[chain], 0.3))
+
+    def sibling_cost(a: _SideSubtree, b: _SideSubtree) -> float:
+        return _pair_cost(a, b, reflect, height)
+
+    def nearby_cost(a: _SideSubtree, b: _SideSubtree) -> float:
+        apart = np.linalg.norm(reflect(rest[a.chain[0]]) - rest[b.chain[0]])
+        return np.inf if apart > 0.2 * size else sibling_cost(a, b) + apart / (0.2 * size)
+
+    reach = np.zeros(skeleton.num_joints)  # longest path length from each joint down to a leaf
+    for j in skeleton.order[::-1]:
+        if parents[j] >= 0:
+            reach[parents[j]] = max(reach[parents[j]], reach[j] + np.linalg.norm(rest[j] - rest[parents[j]]))
+
+    def several_limbs(top: int, length: float) -> bool:
+        """A one-sided subtree that forks into two or more long branches (limbs of one
+        side joined on that side, not one limb with fingers)."""
+        for m in subtree[top]:
+            kids = skeleton.children(m)
+            long = [k for k in kids if reach[k] + np.linalg.norm(rest[k] - rest[m]) >= max(0.4 * length, 0.1 * size)]
+            if len(long) >= 2:
+                return True
+        return False
+
+    # Walk down from the root cluster; one-sided child subtrees are limbs.
+    grouped: set[int] = set()
+    pairs: list[tuple[_SideSubtree, _SideSubtree]] = []
+    lone: list[_SideSubtree] = []
+    queue = [int(cluster[skeleton.root])]
+    while queue:
+        c = queue.pop()
         members = np.flatnonzero(cluster == c)
-        kids = {int(cluster[k]) for m in members for k in skeleton.children(int(m))} - {c}
-        if not kids & central_cluster:
-            central_leaves.append(int(c))
+        kids = [int(k) for m in members for k in skeleton.children(int(m)) if cluster[k] != c]
+        sides = []
+        for k in kids:
+            found = side_subtree(k)
+            if found is not None and several_limbs(k, found.length):
+                grouped |= found.members  # a side of a spider: its legs are paired one by one
+                found = None
+            if found is None:
+                queue.append(int(cluster[k]))
+            else:
+                sides.append(found)
+        matched = _match([s for s in sides if s.side > 0], [s for s in sides if s.side < 0], sibling_cost, 2.0)
+        pairs += matched
+        paired = {id(s) for p in matched for s in p}
+        lone += [s for s in sides if id(s) not in paired]
+    across = _match([s for s in lone if s.side > 0], [s for s in lone if s.side < 0], nearby_cost, 2.5)
+    pairs += across
+    paired = {id(s) for p in across for s in p}
     notes: list[str] = []
-
-    # Pair side chains by mirroring their end joints.
-    def end_sign(chain: list[int]) -> float:
-        return float(np.sign(signed[chain[-1]]) or 1.0)
-
-    pos_side = [c for c in side_chains if end_sign(c) > 0]
-    neg_side = [c for c in side_chains if end_sign(c) < 0]
-    pairs: list[tuple[list[int], list[int]]] = []
-    if pos_side and neg_side:
-        # One-to-one pairing by mirrored end and attachment positions; pairs farther
-        # apart than a quarter of the height are not mirror images.
-        cost = np.array([[np.linalg.norm(reflected[a[-1]] - rest[b[-1]]) + np.linalg.norm(reflected[a[0]] - rest[b[0]])
-                          for b in neg_side] for a in pos_side])
-        for i, k in zip(*linear_sum_assignment(cost)):
-            if cost[i, k] < 0.25 * height:
-                pairs.append((pos_side[i], neg_side[k]))
-    paired = [id(c) for p in pairs for c in p]
-    unpaired = [c for c in pos_side + neg_side if id(c) not in paired]
+    unpaired = [s for s in lone if id(s) not in paired]
     if unpaired:
         notes.append(f"{len(unpaired)} side chain(s) without a mirror partner left unmapped")
+    central = np.ones(skeleton.num_joints, dtype=bool)
+    central[sorted(grouped)] = False
+    for s in lone + [s for p in pairs for s in p]:
+        central[sorted(s.members)] = False
 
     # Head: the highest central leaf; tails: the other central leaves.
     root = skeleton.root
+    central_clusters = {int(cluster[j]) for j in np.flatnonzero(central)}
     leaf_paths = []
-    for leaf in central_leaves:
-        if leaf == root:
+    for c in central_clusters:
+        kids = {int(cluster[k]) for m in np.flatnonzero(cluster == c) for k in skeleton.children(int(m))} - {c}
+        if c == cluster[root] or kids & central_clusters:
             continue
-        path = [leaf]
+        path = [c]
         while path[-1] != root:
             path.append(int(parents[path[-1]]))
         leaf_paths.append(path[::-1])
     head_path = max(leaf_paths, key=lambda p: rest[p[-1], 1]) if leaf_paths else None
 
-    # Forward axis: horizontal, perpendicular to the mirror normal.
-    axis = np.cross(normal, UP)
+    axis = np.cross(normal, UP)  # the body's horizontal axis, in the mirror plane
     axis /= max(np.linalg.norm(axis), 1e-12)
 
-    def reaches_ground(chain: list[int]) -> bool:
-        start, end = rest[chain[0]], rest[chain[-1]]
-        drop = start[1] - end[1]
-        sideways = np.linalg.norm((end - start) - drop * -UP)
-        return end[1] - ground < 0.2 * height and drop > max(0.1 * height, sideways) and end[1] < rest[root, 1]
+    # Legs reach the ground; the rest are arms, wings, fins.
+    def is_leg_pair(pair: tuple[_SideSubtree, _SideSubtree]) -> bool:
+        chains = [s.chain for s in pair]
+        lowest = min(_limb_reach(c, rest, shape, height) for c in chains)
+        # One leg of a galloping pair may swing forward, off the ground and out.
+        lowered = all(rest[c[0], 1] - rest[c[-1], 1] > 0.1 * height for c in chains)
+        if not (lowest - ground < 0.12 * height and lowered and any(_descends(c, rest, height) for c in chains)):
+            return False
+        # A wing hanging down (a flapping bird) is a sheet, a leg a tube.
+        return max(limb_flatness(c, rest, parents, surface) for c in chains) < 4.0
 
-    leg_pairs = [p for p in pairs if reaches_ground(p[0]) and reaches_ground(p[1])]
-    other_pairs = [p for p in pairs if p not in leg_pairs]
-    along = lambda chain: float(rest[chain[0]] @ axis)  # noqa: E731
-    if len(leg_pairs) >= 2 and head_path is not None:
-        sign = np.sign((rest[head_path[-1]] - rest[root]) @ axis) or 1.0
-        forward = axis * sign
+    leg_pairs = [p for p in pairs if is_leg_pair(p)]
+    other_pairs = [p for p in pairs if not any(p is q for q in leg_pairs)]
+
+    head_lead = 0.0 if head_path is None else float((rest[head_path[-1]] - rest[root]) @ axis)
+    span = lambda p: 0.5 * (p[0].length + p[1].length)  # noqa: E731
+    if len(leg_pairs) == 1:
+        legs_top = 0.5 * (rest[leg_pairs[0][0].chain[0]] + rest[leg_pairs[0][1].chain[0]])
+        torso = (rest[head_path[-1]] - legs_top) if head_path is not None else UP
+        upright = torso[1] > np.linalg.norm(torso * [1.0, 0.0, 1.0])
+        winged = any(span(p) > span(leg_pairs[0]) for p in other_pairs)
+        # A horizontal body on one short pair (a seal's flippers) does not stand on legs.
+        extent = float(np.ptp(shape @ axis))
+        body = "biped" if upright else "bird" if winged else "biped" if span(leg_pairs[0]) > 0.25 * extent else "legless"
+        if body == "legless":
+            other_pairs, leg_pairs = leg_pairs + other_pairs, []
     else:
-        forward = None
-        toes = [rest[c[-1]] - rest[c[-2]] for p in leg_pairs for c in p if len(c) >= 3]
+        body = {0: "legless", 2: "quadruped"}.get(len(leg_pairs), "multiped")
+
+    forward = None
+    if body in ("quadruped", "multiped", "bird") and head_path is not None:
+        forward = axis * (np.sign(head_lead) or 1.0)
+    elif body == "biped":
+        toes = [rest[s.chain[-1]] - rest[s.chain[-2]] for s in leg_pairs[0] if len(s.chain) >= 3]
         if toes:
             lean = float(np.mean([t @ axis for t in toes]))
-            lengths = float(np.mean([np.linalg.norm(t) for t in toes]))
-            if abs(lean) > 0.3 * lengths:
+            if abs(lean) > 0.3 * float(np.mean([np.linalg.norm(t) for t in toes])):
                 forward = axis * np.sign(lean)
-        if forward is None:
-            forward = axis * (np.sign(axis[2]) or 1.0)
-            notes.append("facing direction not evident from the skeleton; assumed +z")
+    if forward is None and abs(head_lead) > 0.15 * height:
+        forward = axis * np.sign(head_lead)
+    if forward is None:
+        forward = axis * (np.sign(axis[2]) or 1.0)
+        notes.append("facing direction not evident from the skeleton; assumed +z")
     left = np.cross(UP, forward)
-
-    def sided(pair: tuple[list[int], list[int]]) -> tuple[list[int], list[int]]:
-        a, b = pair
-        return (a, b) if (rest[a[-1]] - center) @ left >= 0 else (b, a)
 
     chains: list[Chain] = []
 
-    def add(kind: str, pair: tuple[list[int], list[int]]) -> None:
-        lft, rgt = sided(pair)
-        chains.append(Chain(kind, "left", lft))
-        chains.append(Chain(kind, "right", rgt))
+    def add(kind: str, pair: tuple[_SideSubtree, _SideSubtree], index: int = 0) -> None:
+        a, b = pair
+        lft, rgt = (a, b) if a.side * float(normal @ left) > 0 else (b, a)
+        chains.append(Chain(kind, "left", lft.chain, index))
+        chains.append(Chain(kind, "right", rgt.chain, index))
 
-    span = lambda p: float(np.sum(np.linalg.norm(np.diff(rest[p[0]], axis=0), axis=1)))  # noqa: E731
     if len(leg_pairs) >= 2:
-        body = "quadruped" if len(leg_pairs) == 2 else "multiped"
-        leg_pairs.sort(key=lambda p: -along(p[0]) * float(forward @ axis))
-        add("front_leg", leg_pairs[0])
-        for p in leg_pairs[1:]:
-            add("hind_leg", p)
+        leg_pairs.sort(key=lambda p: -float((p[0].proximal + p[1].proximal) @ forward))
+        for i, p in enumerate(leg_pairs):
+            add("front_leg" if i == 0 else "hind_leg" if i == len(leg_pairs) - 1 else "mid_leg", p, i)
         for p in other_pairs:
             add("extra", p)
     elif len(leg_pairs) == 1:
-        body = "biped"
         add("leg", leg_pairs[0])
         other_pairs.sort(key=span, reverse=True)
         for i, p in enumerate(other_pairs):
-            add("arm" if i == 0 else "extra", p)
+            add(("arm" if body == "biped" else "wing") if i == 0 else "extra", p)
     else:
-        body = "legless"
-        other_pairs.sort(key=lambda p: rest[p[0][-1], 1])  # lowest end first
+        other_pairs.sort(key=lambda p: min(rest[p[0].chain[-1], 1], rest[p[1].chain[-1], 1]))  # lowest end first
         for i, p in enumerate(other_pairs):
             add("lower_limb" if i == 0 and len(other_pairs) >= 2 else "limb", p)
 
     if head_path is not None:
-        attach = _arm_attachment(chains, head_path, cluster)
+        attach = _arm_attachment(chains, head_path, cluster, parents)
         cut = 0 if attach is None or cluster[attach] == cluster[root] else head_path.index(attach)
         for kind, path in (("spine", head_path[: cut + 1]), ("head", head_path[cut:])):
             if any(not is_link(skeleton, j) for j in path[1:]):
@@ -344,16 +569,24 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None) -> Cha
             while shared < min(len(path), len(head_path)) and path[shared] == head_path[shared]:
                 shared += 1
             chains.append(Chain("tail", "center", path[max(shared - 1, 0):]))
-    return CharacterChains(chains, forward, normal, center, sym_err, body, notes)
+    back = to_y.T
+    return CharacterChains(chains, back @ forward, back @ normal, back @ center, sym_err, body, notes)
 
 
-def _arm_attachment(chains: list[Chain], head_path: list[int], cluster: np.ndarray) -> int | None:
+def _arm_attachment(chains: list[Chain], head_path: list[int], cluster: np.ndarray, parents: np.ndarray) -> int | None:
     """The joint on the head path where the arms (or front legs, or wings) attach: the
-    first head-path joint of the cluster (joint and duplicates) the arms start from,
-    taking the cluster farthest along the path when several limbs attach."""
+    first head-path joint of the cluster (joint and duplicates) the arms start from (or
+    branch off from, through a shoulder they share with a wing), taking the cluster
+    farthest along the path when several limbs attach."""
     path_clusters = [int(cluster[j]) for j in head_path]
-    for kind in ("arm", "front_leg", "limb"):
-        starts = {int(cluster[c.joints[0]]) for c in chains if c.kind == kind}
+
+    def joined_at(joint: int) -> int:
+        while int(cluster[joint]) not in path_clusters and parents[joint] >= 0:
+            joint = int(parents[joint])
+        return int(cluster[joint])
+
+    for kind in ("arm", "wing", "front_leg", "limb"):
+        starts = {joined_at(c.joints[0]) for c in chains if c.kind == kind}
         on_path = [path_clusters.index(c) for c in starts if c in path_clusters]
         if on_path:
             return head_path[max(on_path)]
@@ -361,15 +594,27 @@ def _arm_attachment(chains: list[Chain], head_path: list[int], cluster: np.ndarr
 
 
 #: Which human joint each character chain kind's end is mapped to, per side
-#: (``extra`` side pairs of bipeds and quadrupeds stay unmapped).
+#: (``extra`` side pairs stay unmapped; leg pairs of multipeds alternate, see
+#: :func:`human_end`).
 HUMAN_END = {
-    "arm": "wrist", "front_leg": "wrist", "limb": "wrist",
+    "arm": "wrist", "wing": "wrist", "front_leg": "wrist", "limb": "wrist",
     "leg": "foot", "hind_leg": "foot", "lower_limb": "foot",
 }
 
 
+def human_end(chain: Chain) -> str | None:
+    """The human joint (``left_wrist``, …) that drives a side chain, None for unmapped
+    chains: quadruped and multiped leg pairs alternate wrists and feet front to back
+    (even ``index`` from the wrists), so diagonal legs move together (module docstring)."""
+    if chain.kind in ("front_leg", "mid_leg", "hind_leg"):
+        return f"{chain.side}_{'wrist' if chain.index % 2 == 0 else 'foot'}"
+    if chain.kind in HUMAN_END:
+        return f"{chain.side}_{HUMAN_END[chain.kind]}"
+    return None
+
+
 def propose_map(skeleton: Skeleton, vertices: np.ndarray | None = None,
-                chains: CharacterChains | None = None) -> list[tuple[str, str]]:
+                chains: CharacterChains | None = None, up=UP) -> list[tuple[str, str]]:
     """An automatic correspondence map: ``[(human joint, character joint), …]``.
 
     Parameters
@@ -379,20 +624,25 @@ def propose_map(skeleton: Skeleton, vertices: np.ndarray | None = None,
         The character mesh (for the mirror plane).
     chains : CharacterChains, optional
         A previous :func:`detect_chains` result.
+    up : (3,) float, default +y
+        The asset's up axis, when ``chains`` is not given.
 
     Returns
     -------
     list of (str, str)
-        Arms (front legs, wings, fins) → ``left_wrist``/``right_wrist``; legs (hind legs)
-        → ``left_foot``/``right_foot``; the head chain's end → ``head``; the joint where
-        the arms attach to the spine → ``chest``.
+        Arms (wings, fins) → ``left_wrist``/``right_wrist``; legs → ``left_foot``/
+        ``right_foot``; quadruped and multiped legs alternate between wrists and feet
+        front to back (:func:`human_end`; one human joint may drive several leg
+        chains); the head chain's end → ``head``; the joint where the arms attach to the
+        spine → ``chest``.
     """
-    found = detect_chains(skeleton, vertices) if chains is None else chains
+    found = detect_chains(skeleton, vertices, up) if chains is None else chains
     names = skeleton.names
     pairs: list[tuple[str, str]] = []
     for chain in found.chains:
-        if chain.kind in HUMAN_END:
-            pairs.append((f"{chain.side}_{HUMAN_END[chain.kind]}", names[chain.end]))
+        driver = human_end(chain)
+        if driver is not None:
+            pairs.append((driver, names[chain.end]))
         elif chain.kind == "spine":
             pairs.append(("chest", names[chain.end]))
         elif chain.kind == "head":
