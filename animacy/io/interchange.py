@@ -1,0 +1,379 @@
+"""Characters in other formats, converted to one GLB that keeps what the file had.
+
+:func:`as_gltf` turns FBX, OBJ (+MTL), PLY, STL and OFF files into a GLB in a work folder,
+so that the rest of animacy reads one format (glTF) only. It keeps the meshes (one node
+per part, with its name), the materials as PBR with their textures embedded, UVs, vertex
+colours, an existing skin and existing animations, and converts units and axes so that the
+GLB is Y-up and in metres; the file's own unit is recorded in the GLB's
+``asset.extras["animacy_unit_metres"]``.
+
+Which implementation reads what, and why (measured in ``bench/fbx_readers.py``):
+
+* **binary FBX 7.x** — Blender's own FBX importer and glTF exporter (Debian's ``blender``
+  3.4, already the project's reference client), in a background Blender. It reads skins,
+  every take, embedded and referenced textures, the unit and the axis settings.
+* **ASCII FBX 7.x** — Blender 3.4 refuses ASCII FBX, so Assimp (Debian's ``assimp-utils``,
+  ``assimp export IN.fbx OUT.glb``) converts it; Assimp leaves the file's axes and unit
+  as they are, so the GLB gets a root node that turns them into glTF's Y-up metres.
+* **OBJ with its .mtl** — Blender's OBJ importer: one node per OBJ group, the materials
+  with their diffuse (``map_Kd``) and normal (``map_Bump``/``norm``) maps, texture paths
+  written Windows-style (``.\\name.jpg``) found beside the ``.obj``. trimesh's MTL reader
+  merges the groups and kept 2 of the spider's 4 materials and 1 of its 4 textures.
+* **PLY/STL/OFF, and OBJ without materials** — trimesh, in process (PLY vertex colours
+  kept; a surface without colours gets one grey material).
+
+FBX older than 7.1 (FBX 6.x, ASCII or binary) is refused with an :class:`InputError`
+that says so, as are truncated or unreadable files. Missing texture images and a missing
+``.mtl`` are one warning each; the GLB is still written (those materials keep their
+colour, or a grey one).
+"""
+from __future__ import annotations
+
+import base64
+import io
+import os
+import re
+import shutil
+import struct
+import subprocess
+import warnings
+from dataclasses import dataclass
+from pathlib import Path, PureWindowsPath
+from urllib.parse import unquote
+
+import numpy as np
+
+from animacy.errors import InputError
+from animacy.io.atomic import atomic_output
+
+#: Suffixes :func:`as_gltf` converts.
+CONVERTED_SUFFIXES = (".fbx", ".obj", ".ply", ".stl", ".off")
+#: Suffixes that already are glTF (returned unchanged).
+GLTF_SUFFIXES = (".glb", ".gltf", ".vrm")
+#: Key in the GLB's ``asset.extras``: the source file's unit, in metres (0.01 for centimetres).
+UNIT_KEY = "animacy_unit_metres"
+#: Oldest FBX version read (FBX 2011, 7.1); Blender 3.4's importer starts there too.
+OLDEST_FBX = 7100
+
+_BLENDER_SCRIPT = Path(__file__).with_name("blender_to_glb.py")
+_BINARY_MAGIC = b"Kaydara FBX Binary  \x00"
+_GREY = [0.5, 0.5, 0.5, 1.0]
+
+
+@dataclass(frozen=True)
+class FbxHeader:
+    """What the first bytes of an FBX file say: ``version`` as an int (7400 for 7.4) and
+    whether the file is ``binary`` (else ASCII)."""
+
+    version: int
+    binary: bool
+
+
+def as_gltf(path: str | os.PathLike, workdir: str | os.PathLike, timeout: float = 600.0) -> Path:
+    """Convert a character file to a GLB in ``workdir`` and return the GLB's path.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        ``.fbx``, ``.obj`` (with its ``.mtl`` and textures beside it), ``.ply``, ``.stl`` or
+        ``.off``. A ``.glb``, ``.gltf`` or ``.vrm`` is already glTF and is returned as is.
+    workdir : str or PathLike
+        Folder for the GLB (``<stem>.glb``), made if missing.
+    timeout : float
+        Seconds allowed for the Blender or Assimp conversion of an FBX.
+
+    Returns
+    -------
+    Path
+        A GLB, Y-up, in metres, with ``asset.extras["animacy_unit_metres"]`` (float).
+
+    Raises
+    ------
+    InputError
+        Unknown suffix; missing, empty, truncated or unreadable file; FBX older than 7.1.
+    """
+    source = Path(path)
+    suffix = source.suffix.lower()
+    if suffix in GLTF_SUFFIXES:
+        return source
+    if suffix not in CONVERTED_SUFFIXES:
+        raise InputError(source, f"unknown character format {suffix or '(no suffix)'!r}; "
+                                 f"use one of {', '.join(CONVERTED_SUFFIXES + GLTF_SUFFIXES)}")
+    if not source.is_file():
+        raise InputError(source, "file not found" if not source.exists() else "is a folder, not a file")
+    if source.stat().st_size == 0:
+        raise InputError(source, "file is empty")
+    target = Path(workdir) / f"{source.stem}.glb"
+    if suffix == ".fbx":
+        _fbx_to_glb(source, target, timeout)
+    else:
+        _mesh_to_glb(source, target, timeout)
+    return target
+
+
+# ----------------------------------------------------------------------------- FBX
+def fbx_header(source: Path) -> FbxHeader:
+    """Version and encoding of an FBX file; InputError if it is not FBX or older than 7.1."""
+    with open(source, "rb") as file:
+        head = file.read(4096)
+    if head.startswith(_BINARY_MAGIC):
+        if len(head) < 27:
+            raise InputError(source, "FBX file is truncated (its header is incomplete)")
+        header = FbxHeader(version=struct.unpack_from("<I", head, 23)[0], binary=True)
+    else:
+        found = re.search(rb"FBXVersion:\s*(\d+)", head) or re.match(rb"\s*; FBX (\d)\.(\d)", head)
+        if found is None:
+            raise InputError(source, "is not an FBX file (neither the binary 'Kaydara FBX Binary' header "
+                                     "nor an ASCII 'FBXVersion')")
+        digits = found.groups()
+        version = int(digits[0]) if len(digits) == 1 else int(digits[0]) * 1000 + int(digits[1]) * 100
+        header = FbxHeader(version=version, binary=False)
+    if header.version < OLDEST_FBX:
+        kind = "binary" if header.binary else "ASCII"
+        raise InputError(source, f"FBX {header.version // 1000}.{header.version % 1000 // 100} ({kind}) is not "
+                                 "supported: only FBX 7.1 (2011) or later is read; re-export it as FBX 7.x")
+    return header
+
+
+def check_fbx_complete(source: Path, version: int) -> None:
+    """Raise InputError unless a binary FBX's top-level records all end inside the file
+    and the list ends with its null record (a download or copy cut short fails here).
+
+    A record starts with its end offset (uint32, uint64 from FBX 7.5) followed by the
+    property count and length of the same width and a one-byte name length; a record
+    whose end offset is 0 closes the list.
+    """
+    width = 8 if version >= 7500 else 4
+    unpack = "<Q" if width == 8 else "<I"
+    size = source.stat().st_size
+    with open(source, "rb") as file:
+        offset = 27
+        while True:
+            file.seek(offset)
+            field = file.read(width)
+            if len(field) < width:
+                raise InputError(source, f"FBX file is truncated (ends at byte {size} inside its node list)")
+            end = struct.unpack(unpack, field)[0]
+            if end == 0:
+                return
+            if end <= offset or end > size:
+                raise InputError(source, f"FBX file is truncated or corrupt (a node ends at byte {end}, "
+                                         f"the file has {size})")
+            offset = end
+
+
+def _fbx_to_glb(source: Path, target: Path, timeout: float) -> None:
+    header = fbx_header(source)
+    if header.binary:
+        check_fbx_complete(source, header.version)
+        _blender_to_glb(source, target, timeout)
+    else:
+        _ascii_fbx_to_glb(source, target, timeout)
+
+
+def _blender_to_glb(source: Path, target: Path, timeout: float) -> None:
+    """Blender imports the FBX (unit and axes converted) or OBJ and exports the GLB."""
+    from animacy.eval.blender import run_blender_script
+
+    with atomic_output(target) as tmp:
+        try:
+            report = run_blender_script(_BLENDER_SCRIPT, source.resolve(), tmp, timeout=timeout)
+        except RuntimeError as err:
+            raise InputError(source, f"Blender could not convert it: {_last_error_line(str(err))}") from None
+        if report.get("error"):
+            raise InputError(source, f"Blender's importer could not read it: {report['error']}")
+        _stamp_unit(tmp, report["unit_metres"] or 0.01)
+    if report["missing_images"]:
+        _warn_missing_images(source, report["missing_images"])
+
+
+def _ascii_fbx_to_glb(source: Path, target: Path, timeout: float) -> None:
+    """Assimp converts the FBX as stored; a root node turns its axes and unit into Y-up metres."""
+    assimp = shutil.which("assimp")
+    if assimp is None:
+        raise InputError(source, "ASCII FBX needs Assimp (Debian package `assimp-utils`, installed by setup.sh)")
+    text = source.read_bytes().decode("utf-8", errors="replace")
+    with atomic_output(target) as tmp:
+        done = subprocess.run([assimp, "export", str(source), str(tmp), "-fglb2"],
+                              capture_output=True, text=True, timeout=timeout, check=False)
+        if done.returncode != 0 or not tmp.stat().st_size:
+            raise InputError(source, f"Assimp could not read this ASCII FBX: {_last_error_line(done.stdout + done.stderr)}")
+        unit = _ascii_setting(text, "UnitScaleFactor", 1.0) / 100.0
+        _stamp_unit(tmp, unit, root_matrix=fbx_axes_to_gltf(text) * unit)
+
+
+def _ascii_setting(text: str, name: str, default: float) -> float:
+    """A number from an ASCII FBX's ``GlobalSettings`` (``P: "NAME", "type", …, VALUE``)."""
+    found = re.search(rf'P:\s*"{name}",\s*"[^"]*",\s*"[^"]*",\s*"[^"]*",\s*(-?[\d.eE+-]+)', text)
+    return float(found.group(1)) if found else default
+
+
+def fbx_axes_to_gltf(text: str) -> np.ndarray:
+    """``(3, 3)`` rotation taking an ASCII FBX's axes (``CoordAxis``, ``UpAxis``,
+    ``FrontAxis`` and their signs in ``GlobalSettings``) to glTF's: X right-hand coordinate,
+    Y up, Z towards the front. FBX's default (Y-up, Z front) gives the identity."""
+    rotation = np.zeros((3, 3))
+    for row, (axis, default) in enumerate((("CoordAxis", 0), ("UpAxis", 1), ("FrontAxis", 2))):
+        rotation[row, int(_ascii_setting(text, axis, default))] = _ascii_setting(text, axis + "Sign", 1)
+    return rotation
+
+
+def _stamp_unit(glb: Path, unit_metres: float, root_matrix: np.ndarray | None = None) -> None:
+    """Record the source unit in the GLB's ``asset.extras``, make its normals unit length
+    (Blender 3.4 exports an OBJ's unnormalised ``vn`` as they are, which glTF forbids) and,
+    with ``root_matrix (3, 3)``, put the scene's root nodes under one node with that
+    linear transform."""
+    import pygltflib
+
+    document = pygltflib.GLTF2().load_binary(str(glb))
+    _normalise_normals(document)
+    extras = document.asset.extras if isinstance(document.asset.extras, dict) else {}
+    document.asset.extras = {**extras, UNIT_KEY: float(unit_metres)}
+    if root_matrix is not None and not np.allclose(root_matrix, np.eye(3)):
+        scene = document.scenes[document.scene or 0]
+        matrix = np.eye(4)
+        matrix[:3, :3] = root_matrix
+        document.nodes.append(pygltflib.Node(name="animacy_axes_and_unit", children=list(scene.nodes),
+                                             matrix=matrix.T.reshape(-1).tolist()))  # glTF is column-major
+        scene.nodes = [len(document.nodes) - 1]
+    document.save_binary(str(glb))
+
+
+def _normalise_normals(document) -> None:
+    """Scale every float ``NORMAL`` accessor of a GLB ``document`` to unit length, in place
+    (zero vectors become +Y)."""
+    blob = bytearray(document.binary_blob() or b"")
+    normal_accessors = {p.attributes.NORMAL for m in document.meshes for p in m.primitives} - {None}
+    for index in normal_accessors:
+        accessor = document.accessors[index]
+        if accessor.componentType != 5126 or accessor.bufferView is None or accessor.sparse is not None:
+            continue
+        view = document.bufferViews[accessor.bufferView]
+        start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
+        stride = view.byteStride or 12
+        rows = np.ndarray((accessor.count, 3), np.float32, blob, start, (stride, 4))
+        lengths = np.linalg.norm(rows, axis=1, keepdims=True)
+        rows[:] = np.where(lengths > 0, rows / np.maximum(lengths, 1e-30), [0.0, 1.0, 0.0])
+    document.set_binary_blob(bytes(blob))
+
+
+def _last_error_line(output: str) -> str:
+    lines = [line.strip() for line in output.splitlines() if line.strip()]
+    errors = [line for line in lines if "error" in line.lower()]
+    return (errors or lines or ["no message"])[-1][:300]
+
+
+# ----------------------------------------------------------------------------- OBJ, PLY, STL, OFF
+def _mesh_to_glb(source: Path, target: Path, timeout: float) -> None:
+    """An OBJ with its material library goes through Blender's OBJ importer (groups,
+    materials, diffuse and normal maps); anything else through trimesh."""
+    libraries = _mtl_libraries(source) if source.suffix.lower() == ".obj" else []
+    missing = [name for name in libraries if _beside(source, name) is None]
+    if missing:
+        warnings.warn(f"{source}: material library {', '.join(missing)} not found beside it; "
+                      "the character is written with a grey material")
+    if libraries and not missing:
+        _blender_to_glb(source, target, timeout)
+    else:
+        _trimesh_to_glb(source, target)
+
+
+def _mtl_libraries(source: Path) -> list[str]:
+    """The ``mtllib`` names an OBJ refers to, as written."""
+    from animacy.io.textfile import read_text
+
+    return [line.split(None, 1)[1].strip() for line in read_text(str(source)).splitlines()
+            if line.startswith("mtllib") and len(line.split()) > 1]
+
+
+def _beside(source: Path, name: str) -> Path | None:
+    """The file ``name`` refers to, as written or (for Windows-style and absolute paths
+    from another machine) by its file name beside ``source``; None if neither exists."""
+    written = name.strip().strip('"')
+    for candidate in (source.parent / written.replace("\\", "/"), source.parent / PureWindowsPath(written).name):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _trimesh_to_glb(source: Path, target: Path) -> None:
+    """trimesh keeps PLY vertex colours; surfaces without colours get one grey PBR material."""
+    import trimesh
+    from trimesh.visual.material import PBRMaterial
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # trimesh's chatter about missing materials, reported above
+            scene = trimesh.load(str(source), process=False, maintain_order=True, force="scene")
+    except Exception as err:  # trimesh raises many types for unreadable files
+        raise InputError(source, f"cannot read it: {err}") from None
+    if not any(len(getattr(g, "faces", ())) for g in scene.geometry.values()):
+        raise InputError(source, "has no faces (a point cloud or lines only?); a surface mesh is needed")
+    for geometry in scene.geometry.values():
+        if geometry.visual.kind != "vertex":
+            geometry.visual = trimesh.visual.TextureVisuals(
+                uv=getattr(geometry.visual, "uv", None),
+                material=PBRMaterial(name="grey", baseColorFactor=_GREY, metallicFactor=0.0, roughnessFactor=1.0))
+    with atomic_output(target) as tmp:
+        tmp.write_bytes(scene.export(file_type="glb"))
+        _stamp_unit(tmp, 1.0)
+
+
+def _warn_missing_images(source: Path, names: list[str]) -> None:
+    shown = sorted(dict.fromkeys(names))
+    warnings.warn(f"{source}: texture image{'s' if len(shown) > 1 else ''} not found: {', '.join(shown)}; "
+                  "the character is written with those materials' colours instead")
+
+
+# ----------------------------------------------------------------------------- glTF images
+def check_gltf_images(gltf_file: str | os.PathLike) -> dict[int, str]:
+    """Images of a ``.gltf``/``.glb``/``.vrm`` that cannot be used, ``{image index: problem}``.
+
+    An image is unusable when its file (a ``uri`` relative to the glTF) is missing, or
+    when its bytes (file, data URI or buffer view) are not an image PIL can decode. When
+    there are any, one warning names them (the character can still be used without
+    them). Raises InputError when the glTF itself cannot be parsed.
+    """
+    import pygltflib
+    from PIL import Image
+
+    path = Path(gltf_file)
+    try:
+        document = pygltflib.GLTF2().load(str(path))
+    except Exception as err:  # pygltflib raises json, struct and key errors alike
+        raise InputError(path, f"cannot parse the glTF: {err}") from None
+    problems: dict[int, str] = {}
+    for index, image in enumerate(document.images or []):
+        label = image.uri if image.uri and not image.uri.startswith("data:") else f"image {index}"
+        try:
+            if image.uri and image.uri.startswith("data:"):
+                data = base64.b64decode(image.uri.split(",", 1)[1])
+            elif image.uri:
+                file = path.parent / unquote(image.uri)
+                if not file.is_file():
+                    problems[index] = f"{label}: file not found"
+                    continue
+                data = file.read_bytes()
+            else:
+                data = _buffer_view_bytes(document, path, image.bufferView)
+            Image.open(io.BytesIO(data)).verify()
+        except (OSError, ValueError, IndexError, TypeError) as err:
+            problems[index] = f"{label}: not an image ({type(err).__name__})"
+    if problems:
+        warnings.warn(f"{path}: {len(problems)} unusable texture image{'s' if len(problems) > 1 else ''} "
+                      f"({'; '.join(problems.values())}); those materials keep their colours")
+    return problems
+
+
+def _buffer_view_bytes(document, path: Path, view_index: int) -> bytes:
+    """The bytes of buffer view ``view_index`` (GLB chunk, data URI or ``.bin`` beside ``path``)."""
+    view = document.bufferViews[view_index]
+    buffer = document.buffers[view.buffer]
+    if buffer.uri is None:
+        data = document.binary_blob()
+    elif buffer.uri.startswith("data:"):
+        data = base64.b64decode(buffer.uri.split(",", 1)[1])
+    else:
+        data = (path.parent / unquote(buffer.uri)).read_bytes()
+    start = view.byteOffset or 0
+    return data[start:start + view.byteLength]
