@@ -152,22 +152,24 @@ def synth(
 
 @app.command()
 def retarget(
-    motion: Path = typer.Argument(..., help="Human motion: .bvh or tracking .json."),
+    motion: Path = typer.Argument(..., help="Human motion: .bvh, an animated humanoid .glb/.gltf/.vrm/.fbx, or tracking .json."),
     character: Path = typer.Argument(..., help="Character (.glb .gltf .vrm, .fbx, .obj ...; rigged or not), or a mesh with --rig."),
     output: Path = typer.Option(..., "-o", "--output", help="Output .glb (the character with the clip added) or .fbx."),
     rig_file: Optional[Path] = typer.Option(None, "--rig", help="RigNet rig .txt for a plain mesh."),
     map_file: Optional[Path] = typer.Option(None, "--map", help="MAP.json correspondences (proposed if omitted)."),
     write_map_file: Optional[Path] = typer.Option(None, "--write-map", help="Write the map used to this file."),
-    keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else 0 for .bvh, the most typical pose for .json)."),
+    keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else the frame closest to the rest pose)."),
     bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
     rerig: bool = typer.Option(False, "--rerig", help="Extract a new skeleton even if the character has a skin."),
     replace_animations: bool = typer.Option(False, "--replace-animations", help="Drop the character's own clips from the output."),
+    transfer: Optional[str] = typer.Option(None, "--transfer", help="'direction' (bones point as the performer's; default) or 'keyframe' (change since the key frame); default the map's."),
+    clip: Optional[str] = typer.Option(None, "--clip", help="The clip of an animated .glb/.gltf/.vrm/.fbx MOTION (default: the first)."),
 ) -> None:
     """Transfer a human motion to a character (its own skin kept; rigged first when it has none)."""
     from animacy.pipeline import retarget_file
 
     log = retarget_file(motion, character, output, rig_file, map_file, write_map_file, keyframe, bvh, console=console,
-                        rerig=rerig, replace_animations=replace_animations)
+                        rerig=rerig, replace_animations=replace_animations, transfer=transfer, clip=clip)
     console.print(log.table())
 
 
@@ -180,7 +182,8 @@ def animate(
     write_map_file: Optional[Path] = typer.Option(None, "--write-map", help="Write the map used to this file."),
     bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
     preview: Optional[Path] = typer.Option(None, "--preview", help="Side-by-side preview .mp4."),
-    keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else the most typical pose)."),
+    keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else the frame closest to the rest pose)."),
+    transfer: Optional[str] = typer.Option(None, "--transfer", help="'direction' (bones point as the performer's; default) or 'keyframe' (change since the key frame); default the map's."),
     camera: Optional[int] = typer.Option(None, "--camera", help="Record from webcam N instead of a video file."),
     seconds: float = typer.Option(10.0, "--seconds", help="Recording length with --camera."),
     height: float = typer.Option(1.70, "--height", help="Performer height in metres."),
@@ -202,7 +205,7 @@ def animate(
     if video is None:
         raise InputError("video", "give a video file (or --camera N)")
     log, _ = run_animate(video, mesh, output, map_file, bvh, preview, keyframe, write_map_file, height, console=console,
-                         rerig=rerig, replace_animations=replace_animations)
+                         rerig=rerig, replace_animations=replace_animations, transfer=transfer)
     console.print(log.table())
 
 

@@ -116,17 +116,43 @@ def load_character(path: str | os.PathLike, rig_path: str | os.PathLike | None =
     return Rig(vertices, faces, skeleton, weights)
 
 
-def load_human_motion(path: str | os.PathLike, height: float = 1.70):
-    """Human motion from a mocap ``.bvh`` (a Motion) or a tracking ``.json`` (lifted to a
+def _animation_clip(path: Path, clip: str | None) -> Motion:
+    """The clip ``clip`` (default: the first) of an animated glTF/GLB/VRM or FBX file."""
+    import tempfile
+
+    from animacy.io.gltf import read_gltf
+
+    if path.suffix.lower() == ".fbx":
+        try:
+            from animacy.io.interchange import as_gltf
+        except ImportError:
+            raise InputError(path, "FBX motion needs animacy.io.interchange, which this install lacks") from None
+        with tempfile.TemporaryDirectory() as work:
+            _, clips = read_gltf(as_gltf(path, work))
+    else:
+        _, clips = read_gltf(path)
+    if not clips:
+        raise InputError(path, "has no animation clip to use as the human motion")
+    if clip is None:
+        return next(iter(clips.values()))
+    if clip not in clips:
+        raise InputError(path, f"has no clip {clip!r} (its clips: {', '.join(clips)})")
+    return clips[clip]
+
+
+def load_human_motion(path: str | os.PathLike, height: float = 1.70, clip: str | None = None):
+    """Human motion from a mocap ``.bvh`` or an animated humanoid ``.glb``/``.gltf``/``.vrm``/
+    ``.fbx`` (its clip ``clip``, default the first) whose joint names follow a known scheme
+    (:mod:`animacy.retarget.naming`), as a Motion; or a tracking ``.json`` (lifted to a
     Motion on the schema skeleton with :func:`animacy.capture.lift.lift_track`)."""
     path = Path(path)
     suffix = path.suffix.lower()
     # Problems found past the reader (not a human skeleton, nothing to lift) name the file.
-    if suffix == ".bvh":
+    if suffix in (".bvh", ".glb", ".gltf", ".vrm", ".fbx"):
         from animacy.capture.schema import schema_matrix
         from animacy.io.bvh import read_bvh
 
-        motion = read_bvh(path)
+        motion = read_bvh(path) if suffix == ".bvh" else _animation_clip(path, clip)
         try:
             schema_matrix(motion.skeleton)  # the human joints the transfer needs
         except InputError as err:
@@ -144,21 +170,32 @@ def load_human_motion(path: str | os.PathLike, height: float = 1.70):
                 raise
             raise InputError(path, err.problem) from None
         return motion
-    raise InputError(path, "expected a motion .bvh or a tracking .json")
+    raise InputError(path, "expected a motion .bvh, an animated .glb/.gltf/.vrm/.fbx or a tracking .json")
 
 
-def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default_keyframe: int = 0):
-    """``(pairs, keyframe, chains)``: the map file's pairs or the automatic proposal; the
-    key frame is ``keyframe``, else the map file's, else ``default_keyframe``."""
+def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default_keyframe: int | None = None):
+    """``(pairs, keyframe, chains)``: the map file's pairs, else the pairs the joint names
+    give (:func:`~animacy.retarget.naming.name_pairs`, the character then facing the way
+    its names say), else the automatic proposal; the key frame is ``keyframe``, else the
+    map file's, else ``default_keyframe`` (None: the caller picks one)."""
+    from dataclasses import replace
+
     from animacy.retarget.chains import detect_chains, propose_map
-    from animacy.retarget.mapping import read_map, validate_pairs
+    from animacy.retarget.mapping import limb_pairs, read_map, validate_pairs
+    from animacy.retarget.naming import name_pairs, named_forward
 
     chains = detect_chains(rig.skeleton, rig.vertices)
+    named = name_pairs(rig.skeleton)
     if map_path is not None:
         pairs, file_key = read_map(map_path, rig.skeleton)
         keyframe = file_key if keyframe is None else keyframe
+    elif named is not None:
+        pairs = validate_pairs(named, rig.skeleton, "named map")
     else:
-        pairs = validate_pairs(propose_map(rig.skeleton, rig.vertices, chains), rig.skeleton, "proposed map")
+        proposed = limb_pairs(rig.skeleton, propose_map(rig.skeleton, rig.vertices, chains), chains)
+        pairs = validate_pairs(proposed, rig.skeleton, "proposed map")
+    if named is not None and set(named) <= set(pairs):
+        chains = replace(chains, forward=named_forward(rig.skeleton, named))
     return pairs, default_keyframe if keyframe is None else keyframe, chains
 
 
@@ -306,14 +343,11 @@ def foot_skate(motion: Motion, feet: list[int], contacts: np.ndarray) -> float:
 
 
 def mapped_feet(pairs, skeleton) -> tuple[list[int], list[int]]:
-    """Character joints mapped to the human feet, and the matching contact columns
-    (0 left, 1 right)."""
-    feet, columns = [], []
-    for h, c in pairs:
-        if h in ("left_foot", "right_foot"):
-            feet.append(skeleton.index(c))
-            columns.append(0 if h == "left_foot" else 1)
-    return feet, columns
+    """Character joints mapped to the human feet (or ankles), and the matching contact
+    columns (0 left, 1 right): :func:`~animacy.retarget.transfer.foot_joints`."""
+    from animacy.retarget.transfer import foot_joints
+
+    return foot_joints(pairs, skeleton)
 
 
 def write_outputs(rig: Rig, motion: Motion, output, bvh=None, asset=None, replace_animations: bool = False) -> None:
@@ -342,35 +376,41 @@ def write_outputs(rig: Rig, motion: Motion, output, bvh=None, asset=None, replac
 
 # --------------------------------------------------------------------------- commands
 def map_stage(log: StageLog, console, rig: Rig, num_frames: int, map_path=None, keyframe: int | None = None,
-              write_map_path=None, default_keyframe: int = 0):
-    """The "map" stage of ``retarget`` and ``animate``: the correspondences (from the file
-    or proposed) and the key frame (see :func:`correspondence`), checked against the
+              write_map_path=None, default_keyframe: int | None = None, human: Motion | None = None):
+    """The "map" stage of ``retarget`` and ``animate``: the correspondences (from the file,
+    the names or proposed) and the key frame (see :func:`correspondence`; without one, the
+    frame of the ``human`` motion closest to the character's rest pose,
+    :func:`~animacy.retarget.transfer.rest_keyframe`, or 0), checked against the
     motion's ``num_frames``, printed and optionally written. Returns ``(pairs, keyframe, chains)``."""
     from animacy.retarget.mapping import write_map
+    from animacy.retarget.transfer import human_inputs, rest_keyframe
 
     with log.stage("map", console) as note:
         pairs, key, chains = correspondence(rig, map_path, keyframe, default_keyframe)
+        if key is None:
+            key = 0 if human is None else rest_keyframe(human_inputs(human)[0], rig.skeleton, pairs, chains)
         if not 0 <= key < num_frames:
             raise InputError("keyframe", f"{key} is outside the motion's {num_frames} frames")
         if console is not None:
             console.print(describe_map(pairs, chains, rig.skeleton), highlight=False)
         if write_map_path is not None:
             write_map(write_map_path, pairs, key)
-        note[0] = f"{len(pairs)} pairs ({'file' if map_path else 'proposed'}), {chains.body}, key frame {key}"
+        note[0] = f"{len(pairs)} pairs ({'file' if map_path else 'named or proposed'}), {chains.body}, key frame {key}"
     return pairs, key, chains
 
 
 def retarget_file(motion_path, character_path, output, rig_path=None, map_path=None, write_map_path=None,
                   keyframe: int | None = None, bvh=None, console=None, rerig: bool = False,
-                  replace_animations: bool = False) -> StageLog:
+                  replace_animations: bool = False, transfer: str | None = None, clip: str | None = None) -> StageLog:
     """``animacy retarget``: a motion file onto a character, written as glTF.
 
     The character keeps its own skin unless ``rerig`` (or it has none): then a skeleton
     is extracted and skinned (:func:`rig_stage`). A mesh with ``rig_path`` (a RigNet rig)
-    is written as the rig alone. Without a key frame from ``keyframe`` or the map file, a
-    lifted motion (tracking ``.json``) is keyed on its most typical pose
-    (:func:`~animacy.retarget.transfer.typical_keyframe`), a mocap ``.bvh`` on frame 0."""
-    from animacy.retarget.transfer import retarget, typical_keyframe
+    is written as the rig alone. Without a key frame from ``keyframe`` or the map file,
+    the motion is keyed on its frame closest to the character's rest pose
+    (:func:`~animacy.retarget.transfer.rest_keyframe`). ``transfer`` is the mode
+    (:func:`transfer_mode`); ``clip`` picks a glTF/FBX motion's clip (:func:`load_human_motion`)."""
+    from animacy.retarget.transfer import retarget
 
     log = StageLog()
     asset = None
@@ -382,15 +422,14 @@ def retarget_file(motion_path, character_path, output, rig_path=None, map_path=N
             rig = None if rerig else asset.rig
         else:
             rig = load_character(character_path, rig_path)
-        human = load_human_motion(motion_path)
+        human = load_human_motion(motion_path, clip=clip)
         note[0] = f"{len(asset.vertices) if rig is None else rig.num_vertices} vertices; {human.num_frames} frames at {human.fps:g} fps"
     if rig is None:
         rig = rig_stage(log, console, asset.vertices, asset.faces, character_path)
-    # Lifted motion (a tracking .json) defaults to its most typical pose; mocap to frame 0.
-    default_key = typical_keyframe(human.world_positions()) if Path(motion_path).suffix.lower() == ".json" else 0
-    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, default_key)
+    mode = transfer_mode(map_path, transfer)
+    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, human=human)
     with log.stage("transfer", console) as note:
-        motion = retarget(human, None, rig.skeleton, pairs, key, chains)
+        motion = retarget(human, None, rig.skeleton, pairs, key, chains, transfer=mode)
         note[0] = f"{motion.num_frames} frames"
     with log.stage("write", console) as note:
         write_outputs(rig, motion, output, bvh, asset, replace_animations)
@@ -464,15 +503,30 @@ def rig_stage(log: StageLog, console, vertices: np.ndarray, faces: np.ndarray, m
     return rig
 
 
-def transfer_stage(log: StageLog, console, track, human: Motion, rig: Rig, pairs, key: int, chains) -> Motion:
-    """The "transfer" stage of ``animate``: the human motion on the character, feet
-    planted where the track's foot contacts say so; the note gives the planted-foot skate."""
+def transfer_mode(map_path=None, transfer: str | None = None) -> str:
+    """The transfer mode: ``transfer`` (``--transfer``), else the map file's, else
+    ``"direction"`` (:class:`~animacy.retarget.transfer.Retargeter`)."""
+    from animacy.retarget.mapping import read_map_file
+    from animacy.retarget.transfer import TRANSFERS
+
+    if transfer is None and map_path is not None:
+        transfer = read_map_file(map_path).transfer
+    if transfer is not None and transfer not in TRANSFERS:
+        raise InputError("--transfer", f"unknown transfer {transfer!r} (expected one of {', '.join(TRANSFERS)})")
+    return transfer or "direction"
+
+
+def transfer_stage(log: StageLog, console, track, human: Motion, rig: Rig, pairs, key: int, chains,
+                   transfer: str = "direction") -> Motion:
+    """The "transfer" stage of ``animate``: the human motion on the character (``transfer``
+    mode), feet planted where the track's foot contacts say so; the note gives the
+    planted-foot skate."""
     from animacy.retarget.transfer import retarget
 
     with log.stage("transfer", console) as note:
         contacts = track.meta.get("foot_contacts")
         contacts = None if contacts is None else np.asarray(contacts, bool)
-        motion = retarget(human, None, rig.skeleton, pairs, key, chains, foot_contacts=contacts)
+        motion = retarget(human, None, rig.skeleton, pairs, key, chains, foot_contacts=contacts, transfer=transfer)
         feet, columns = mapped_feet(pairs, rig.skeleton)
         note[0] = f"{motion.num_frames} frames at {motion.fps:g} fps"
         if feet and contacts is not None:
@@ -502,7 +556,7 @@ def output_stage(log: StageLog, console, rig: Rig, motion: Motion, output, bvh=N
 
 def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe: int | None = None,
             write_map_path=None, height: float = 1.70, console=None, mesh_arrays=None, rerig: bool = False,
-            replace_animations: bool = False) -> tuple[StageLog, dict]:
+            replace_animations: bool = False, transfer: str | None = None) -> tuple[StageLog, dict]:
     """``animacy animate``: video + character → animated glTF (and BVH, preview).
 
     Parameters
@@ -513,8 +567,8 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     map_path : MAP.json, optional (proposed automatically otherwise)
     bvh, preview : optional output paths
     keyframe : int, optional
-        Overrides the map's key frame; without either, the lifted motion's most typical
-        pose (:func:`~animacy.retarget.transfer.typical_keyframe`).
+        Overrides the map's key frame; without either, the lifted motion's frame closest
+        to the character's rest pose (:func:`~animacy.retarget.transfer.rest_keyframe`).
     write_map_path : path to write the (proposed) map to, optional
     height : float, default 1.70
         Performer height in metres (lifting).
@@ -525,6 +579,8 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         otherwise, skeleton and weights).
     replace_animations : bool, default False
         Drop the clips the character file had (the new clip is added beside them otherwise).
+    transfer : {"direction", "keyframe"}, optional
+        The transfer mode (:func:`transfer_mode`).
 
     Returns
     -------
@@ -534,8 +590,6 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     :func:`transfer_stage` and :func:`output_stage`, which ``animacy batch``
     (:mod:`animacy.batch`) runs apart so that a clip or a character is processed once.
     """
-    from animacy.retarget.transfer import typical_keyframe
-
     log = StageLog()
     results: dict = {}
     asset = None
@@ -551,9 +605,9 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         rig = asset.rig  # the character's own skeleton and weights
     else:
         rig = rig_stage(log, console, vertices, faces, mesh if mesh_arrays is None else None)
-    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path,
-                                   typical_keyframe(human.world_positions()))
-    motion = transfer_stage(log, console, track, human, rig, pairs, key, chains)
+    mode = transfer_mode(map_path, transfer)
+    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, human=human)
+    motion = transfer_stage(log, console, track, human, rig, pairs, key, chains, mode)
     output_stage(log, console, rig, motion, output, bvh, preview, video, track, chains.forward, asset, replace_animations)
     results.update(track=track, human=human, rig=rig, pairs=pairs, chains=chains, motion=motion, keyframe=key, asset=asset)
     return log, results
