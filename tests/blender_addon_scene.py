@@ -1,24 +1,36 @@
-"""Run inside Blender: install the animacy add-on zip, animate a mesh with it, report the scene.
+"""Run inside Blender: install the animacy add-on zip, animate a character with it, report the scene.
 
-    blender -b --factory-startup --python tests/blender_addon_scene.py -- ADDON.zip ANIMACY VIDEO MESH.obj
+    blender -b --factory-startup --python tests/blender_addon_scene.py -- ADDON.zip ANIMACY VIDEO CHARACTER
 
-Installs and enables the zip, points its preferences at the ANIMACY executable, imports
-MESH.obj twice (``first`` and ``second``) with a material of its own, runs
-``animacy.animate`` on ``first`` (background mode: the operator waits for the subprocess),
-then ``animacy.import_result`` with that result onto ``second`` (an unrigged mesh) and onto
-``first`` again (now rigged with the same bone names: the motion is baked onto its
-armature). Prints ``RESULT {json}``: the operator's seconds, for each mesh its counts,
-vertex groups, weights, modifiers and materials, the armatures and actions, the scene's
-fps and frame range, and the evaluated vertices of both meshes on a middle frame.
+Installs and enables the zip and points its preferences at the ANIMACY executable. Then,
+by CHARACTER's suffix (background mode: ``animacy.animate`` waits for the subprocess):
+
+* ``.obj`` (an unrigged mesh): imports it twice (``first`` and ``second``) with a
+  material of its own, runs ``animacy.animate`` on ``first``, then
+  ``animacy.import_result`` with that result onto ``second`` (an unrigged mesh) and onto
+  ``first`` again (now rigged with the same bone names: the motion is baked onto its
+  armature);
+* ``.glb``/``.gltf`` (a rigged character): imports it, runs ``animacy.animate`` on its
+  armature, then ``animacy.import_result`` with no object selected (the result imported
+  as it is, for comparison).
+
+Prints ``RESULT {json}``: the operator's seconds, each mesh's counts, vertex groups,
+weights, modifiers and materials before and after, the armatures and actions, the scene's
+fps and frame range, and evaluated vertices on a middle frame.
 """
 import json
 import sys
 import time
 
-import bpy
+import numpy
+
+if "bool" not in vars(numpy):
+    numpy.bool = bool  # Blender 3.4's glTF importer uses the alias removed in numpy 1.24
+
+import bpy  # noqa: E402
 
 args = sys.argv[sys.argv.index("--") + 1:]
-addon_zip, executable, video, mesh_path = args
+addon_zip, executable, video, character_path = args
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.preferences.addon_install(filepath=addon_zip, overwrite=True)
 bpy.ops.preferences.addon_enable(module="animacy_blender")
@@ -29,7 +41,7 @@ scene.render.fps = 24  # not the video's rate: the add-on must set it
 
 def import_mesh(name):
     before = set(bpy.data.objects)
-    bpy.ops.wm.obj_import(filepath=mesh_path)
+    bpy.ops.wm.obj_import(filepath=character_path)
     (obj,) = set(bpy.data.objects) - before
     obj.name = name
     material = bpy.data.materials.new(f"{name} skin")
@@ -40,9 +52,11 @@ def import_mesh(name):
 
 
 def select(obj):
+    """Make ``obj`` the only selected and the active object (None: nothing selected)."""
     for other in bpy.context.view_layer.objects:
         other.select_set(False)
-    obj.select_set(True)
+    if obj is not None:
+        obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
 
 
@@ -65,34 +79,64 @@ def evaluated(obj, frame):
     return points
 
 
-first, second = import_mesh("first"), import_mesh("second")
-rest = {"first": describe(first), "second": describe(second)}
-select(first)
-scene.animacy.video = video
-start = time.perf_counter()
-outcome = bpy.ops.animacy.animate()
-seconds = time.perf_counter() - start
-output = scene.animacy.output
-after_animate = {"first": describe(first), "second": describe(second),
-                 "actions": {a.name: list(a.frame_range) for a in bpy.data.actions},
-                 "fps": scene.render.fps / scene.render.fps_base, "frame_range": [scene.frame_start, scene.frame_end]}
-rig = bpy.data.objects[after_animate["first"]["armature"]]
-select(second)
-imported = bpy.ops.animacy.import_result(filepath=output)
-select(first)
-baked = bpy.ops.animacy.import_result(filepath=output)  # same bone names: baked onto ``rig``
-middle = (scene.frame_start + scene.frame_end) // 2
-result = {
-    "outcome": sorted(outcome), "imported": sorted(imported), "baked": sorted(baked), "seconds": seconds,
-    "output": output, "rest": rest, "after_animate": after_animate,
-    "first": describe(first), "second": describe(second),
-    "armatures": {o.name: len(o.data.bones) for o in bpy.data.objects if o.type == "ARMATURE"},
-    "rig_action": rig.animation_data.action.name if rig.animation_data and rig.animation_data.action else None,
-    "actions": {a.name: list(a.frame_range) for a in bpy.data.actions},
-    "materials": sorted(m.name for m in bpy.data.materials),
-    "objects": sorted(o.name for o in bpy.data.objects),
-    "fps": scene.render.fps / scene.render.fps_base, "frame_range": [scene.frame_start, scene.frame_end],
-    "posed_first": evaluated(first, middle), "posed_second": evaluated(second, middle),
-    "unposed_first": [list(first.matrix_world @ v.co) for v in first.data.vertices],
-}
-print("RESULT " + json.dumps(result))
+def animate(obj):
+    """Run the operator on ``obj``: its outcome and seconds, and the scene right after."""
+    select(obj)
+    scene.animacy.video = video
+    start = time.perf_counter()
+    outcome = bpy.ops.animacy.animate()
+    seconds = time.perf_counter() - start
+    return {"outcome": sorted(outcome), "seconds": seconds, "output": scene.animacy.output,
+            "meshes": {o.name: describe(o) for o in bpy.data.objects if o.type == "MESH"},
+            "armatures": {o.name: len(o.data.bones) for o in bpy.data.objects if o.type == "ARMATURE"},
+            "actions": {a.name: list(a.frame_range) for a in bpy.data.actions},
+            "materials": sorted(m.name for m in bpy.data.materials),
+            "fps": scene.render.fps / scene.render.fps_base, "frame_range": [scene.frame_start, scene.frame_end]}
+
+
+def mesh_scenario():
+    first, second = import_mesh("first"), import_mesh("second")
+    rest = {"first": describe(first), "second": describe(second)}
+    after_animate = animate(first)
+    rig = bpy.data.objects[after_animate["meshes"]["first"]["armature"]]
+    select(second)
+    imported = bpy.ops.animacy.import_result(filepath=after_animate["output"])
+    select(first)
+    baked = bpy.ops.animacy.import_result(filepath=after_animate["output"])  # same bone names: baked onto ``rig``
+    middle = (scene.frame_start + scene.frame_end) // 2
+    return {
+        "rest": rest, "after_animate": after_animate, "imported": sorted(imported), "baked": sorted(baked),
+        "first": describe(first), "second": describe(second),
+        "armatures": {o.name: len(o.data.bones) for o in bpy.data.objects if o.type == "ARMATURE"},
+        "rig_action": rig.animation_data.action.name if rig.animation_data and rig.animation_data.action else None,
+        "actions": {a.name: list(a.frame_range) for a in bpy.data.actions},
+        "materials": sorted(m.name for m in bpy.data.materials),
+        "objects": sorted(o.name for o in bpy.data.objects),
+        "posed_first": evaluated(first, middle), "posed_second": evaluated(second, middle),
+        "unposed_first": [list(first.matrix_world @ v.co) for v in first.data.vertices],
+    }
+
+
+def rigged_scenario():
+    bpy.ops.import_scene.gltf(filepath=character_path)
+    (armature,) = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    meshes = [o for o in bpy.data.objects if o.type == "MESH"]
+    rest = {"meshes": {o.name: describe(o) for o in meshes}, "bones": sorted(armature.data.bones.keys()),
+            "actions": {a.name: list(a.frame_range) for a in bpy.data.actions},
+            "materials": sorted(m.name for m in bpy.data.materials)}
+    after_animate = animate(armature)
+    after_animate["armature_action"] = armature.animation_data.action.name
+    after_animate["bones"] = sorted(armature.data.bones.keys())
+    middle = (scene.frame_start + scene.frame_end) // 2
+    posed = [p for o in meshes for p in evaluated(o, middle)]
+    select(None)
+    before = set(bpy.data.objects)
+    as_is = bpy.ops.animacy.import_result(filepath=after_animate["output"])
+    result_meshes = [o for o in bpy.data.objects if o not in before and o.type == "MESH"]
+    return {"rest": rest, "after_animate": after_animate, "as_is": sorted(as_is), "posed": posed,
+            "posed_result": [p for o in result_meshes for p in evaluated(o, middle)],
+            "unposed": [list(o.matrix_world @ v.co) for o in meshes for v in o.data.vertices]}
+
+
+report = mesh_scenario() if character_path.lower().endswith(".obj") else rigged_scenario()
+print("RESULT " + json.dumps(report))

@@ -8,13 +8,16 @@ rigged first mesh (the baking route). Without Blender these tests fail; they do 
 """
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from animacy.blender_addon.job import STAGE_SHARES, RunProgress
 from animacy.eval.blender import BlenderUnavailable, run_blender_script
@@ -34,15 +37,15 @@ def write_addon(folder: Path) -> Path:
     return path
 
 
-def run_addon(data_dir: Path, tmp_path: Path, monkeypatch) -> dict:
-    """The Blender scene report of :file:`blender_addon_scene.py` (module docstring)."""
+def run_addon(data_dir: Path, tmp_path: Path, monkeypatch, character: str) -> dict:
+    """The report of :file:`blender_addon_scene.py` on ``character`` (its module docstring)."""
     addon = write_addon(tmp_path)
     # The add-on installs into Blender's user scripts folder and writes results to the
     # temporary folder: both inside tmp_path, not the user's.
     monkeypatch.setenv("BLENDER_USER_SCRIPTS", str(tmp_path / "blender_scripts"))
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     try:
-        return run_blender_script(SCRIPT, addon, ANIMACY, data_dir / VIDEO, data_dir / MESH, timeout=300)
+        return run_blender_script(SCRIPT, addon, ANIMACY, data_dir / VIDEO, data_dir / character, timeout=300)
     except BlenderUnavailable as err:
         pytest.fail(str(err))
 
@@ -72,19 +75,19 @@ def test_progress_follows_the_stage_and_progress_lines():
 
 @pytest.mark.blender
 def test_operator_animates_a_mesh_and_imports_results(data_dir, tmp_path, monkeypatch):
-    report = run_addon(data_dir, tmp_path, monkeypatch)
+    report = run_addon(data_dir, tmp_path, monkeypatch, MESH)
     video = probe(data_dir / VIDEO)
-    assert report["outcome"] == report["imported"] == report["baked"] == ["FINISHED"]
+    assert report["after_animate"]["outcome"] == report["imported"] == report["baked"] == ["FINISHED"]
 
     # animate: the mesh (its data, its material) is skinned to a new armature
-    rest, animated = report["rest"]["first"], report["after_animate"]["first"]
+    rest, animated = report["rest"]["first"], report["after_animate"]["meshes"]["first"]
     assert animated["materials"] == rest["materials"] == ["first skin"]
     assert (animated["vertices"], animated["polygons"]) == (rest["vertices"], rest["polygons"])
     bones = report["armatures"][animated["armature"]]
     assert bones >= 5 and animated["vertex_groups"] == bones
     assert animated["weighted_vertices"] == animated["vertices"]
     assert animated["modifiers"] == [["ARMATURE", "animacy"]] and animated["parent"] == animated["armature"]
-    assert report["after_animate"]["second"] == report["rest"]["second"]  # only the selected object
+    assert report["after_animate"]["meshes"]["second"] == report["rest"]["second"]  # only the selected object
     # one action, a key per video frame, at the video's rate (the scene started at 24 fps)
     assert report["after_animate"]["actions"] == {"first animacy": [0.0, video.frames - 1.0]}
     assert report["after_animate"]["fps"] == pytest.approx(video.fps)
@@ -104,3 +107,43 @@ def test_operator_animates_a_mesh_and_imports_results(data_dir, tmp_path, monkey
     size = np.ptp(unposed, axis=0).max()
     assert np.abs(posed - other).max() < 1e-4 * size
     assert np.abs(posed - unposed).max() > 0.05 * size  # and it does move the character
+
+
+def test_job_reports_progress_while_running_and_cancels(data_dir, tmp_path):
+    """What the modal operator relies on: polling does not block, progress arrives while
+    animacy runs, and Cancel stops it without leaving an output file."""
+    from animacy.blender_addon.job import AnimacyJob, animacy_command
+
+    output = tmp_path / "out.glb"
+    job = AnimacyJob(animacy_command(str(ANIMACY), str(data_dir / VIDEO), str(data_dir / MESH), str(output)))
+    try:
+        while job.poll() is None and job.progress.fraction == 0.0:
+            time.sleep(0.05)
+        running = job.poll()
+    finally:
+        job.cancel()
+    assert running is None and job.progress.stage == "track"
+    assert 0.0 < job.progress.fraction < STAGE_SHARES["track"]
+    assert job.process.returncode == 128 + signal.SIGTERM  # animacy's own exit on SIGTERM
+    assert not list(tmp_path.iterdir())  # no output, no partial file
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_operator_bakes_the_motion_onto_a_rigged_character(data_dir, tmp_path, monkeypatch):
+    """A rigged character keeps its armature, bones, weights, materials and clips; the new
+    action on its armature deforms it as the result file itself does."""
+    report = run_addon(data_dir, tmp_path, monkeypatch, "rigged/CesiumMan.glb")
+    video = probe(data_dir / VIDEO)
+    rest, animated = report["rest"], report["after_animate"]
+    assert animated["outcome"] == report["as_is"] == ["FINISHED"]
+    assert animated["bones"] == rest["bones"] and animated["meshes"] == rest["meshes"]
+    assert animated["materials"] == rest["materials"]
+    assert animated["actions"] == {**rest["actions"], animated["armature_action"]: [0.0, video.frames - 1.0]}
+    assert animated["fps"] == pytest.approx(video.fps)
+    posed, result, unposed = (np.array(report[key]) for key in ("posed", "posed_result", "unposed"))
+    size = np.ptp(unposed, axis=0).max()
+    # the result file may split vertices differently: compare the posed surfaces both ways
+    assert cKDTree(result).query(posed)[0].max() < 1e-3 * size
+    assert cKDTree(posed).query(result)[0].max() < 1e-3 * size
+    assert np.abs(posed - unposed).max() > 0.05 * size

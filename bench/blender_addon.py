@@ -1,0 +1,96 @@
+"""The Blender add-on's cost over the shell (issue 21: overhead ≤ 10 %) and the scene it leaves.
+
+    .venv/bin/python bench/blender_addon.py [--quick] [--repeats N]
+
+For each character (RigNet meshes from ``../shared/data/rignet/``; ``--quick``: the
+smallest, once) and the shared 3.3 s clip, alternately: ``animacy --progress-lines animate
+VIDEO MESH -o OUT.glb`` from the shell (the command line the add-on runs), and headless
+Blender 3.4 running :file:`tests/blender_addon_scene.py` (install the zip written by
+``animacy blender-addon``, import the mesh, ``animacy.animate`` on it). The operator's time
+covers exporting the character, the same animacy run and putting the result on the mesh.
+Prints per character the median times, the overhead, and the scene's counts after the run.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from animacy.eval.blender import run_blender_script  # noqa: E402
+
+DATA = ROOT.parent / "shared" / "data"
+VIDEO = DATA / "video" / "mmhuman3d_single_person_demo.mp4"
+CHARACTERS = ["8184_ori", "2982_ori", "3318_ori"]  # 334, ~1k, ~2.7k vertices
+ANIMACY = Path(sys.executable).with_name("animacy")
+SCRIPT = ROOT / "tests" / "blender_addon_scene.py"
+OUT = ROOT / "bench" / "out" / "blender_addon"
+
+
+def shell_seconds(mesh: Path, output: Path) -> float:
+    """Wall seconds of the add-on's animacy command run from the shell."""
+    start = time.perf_counter()
+    done = subprocess.run([str(ANIMACY), "--progress-lines", "animate", str(VIDEO), str(mesh), "-o", str(output)],
+                          capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(done.stdout[-2000:])
+    return seconds
+
+
+def operator_report(addon: Path, mesh: Path, work: Path) -> dict:
+    """:file:`tests/blender_addon_scene.py`'s report, the add-on's files kept in ``work``."""
+    env = {"BLENDER_USER_SCRIPTS": str(work / "blender_scripts"), "TMPDIR": str(work)}
+    saved = {key: os.environ.get(key) for key in env}
+    os.environ.update(env)
+    try:
+        return run_blender_script(SCRIPT, addon, ANIMACY, VIDEO, mesh, timeout=600)
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key)
+            else:
+                os.environ[key] = value
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="the smallest character, once")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    characters, repeats = (CHARACTERS[:1], 1) if args.quick else (CHARACTERS, args.repeats)
+    OUT.mkdir(parents=True, exist_ok=True)
+    addon = OUT / "animacy_blender.zip"
+    subprocess.run([str(ANIMACY), "blender-addon", "-o", str(addon)], check=True, capture_output=True)
+    print(f"clip {VIDEO.name}; {repeats} run(s) each, shell and Blender alternating")
+    print(f"{'character':<10} {'verts':>6} {'shell s':>8} {'operator s':>10} {'overhead':>8}  "
+          f"{'bones':>5} {'groups':>6} {'weighted':>8} {'frames':>6} {'fps':>4}  materials")
+    for name in characters:
+        mesh = DATA / "rignet" / f"{name}.obj"
+        shell, operator, report = [], [], {}
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory(dir=OUT) as work:
+                shell.append(shell_seconds(mesh, Path(work) / "out.glb"))
+                report = operator_report(addon, mesh, Path(work))
+                operator.append(report["after_animate"]["seconds"])
+        animated = report["after_animate"]["meshes"]["first"]
+        (action_range,) = report["after_animate"]["actions"].values()
+        overhead = statistics.median(operator) / statistics.median(shell) - 1.0
+        print(f"{name:<10} {animated['vertices']:>6} {statistics.median(shell):8.2f} {statistics.median(operator):10.2f} "
+              f"{overhead:+8.1%}  {report['armatures'][animated['armature']]:>5} {animated['vertex_groups']:>6} "
+              f"{animated['weighted_vertices']:>8} {int(action_range[1] - action_range[0]) + 1:>6} "
+              f"{report['after_animate']['fps']:>4g}  {', '.join(animated['materials'])}")
+        print(f"{'':<10} runs: shell {', '.join(f'{s:.2f}' for s in shell)}; operator {', '.join(f'{s:.2f}' for s in operator)}")
+    print("target: overhead ≤ 10 %; load average: " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+          + f" on {os.cpu_count()} cores")
+
+
+if __name__ == "__main__":
+    main()
