@@ -1,0 +1,170 @@
+"""CharacterAsset: the user's character read whole and written back with a skin and a clip."""
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from animacy.cli import main
+from animacy.io.asset_gltf import read_asset, write_asset_glb
+from animacy.io.gltf import GltfImportWarning, load_gltf_file, read_gltf
+from animacy.io.gltf_validate import ValidatorUnavailable, validate_gltf
+from animacy.motion import Motion
+from animacy.pipeline import correspondence, follow_cameras, load_character, load_human_motion
+from animacy.rig import Rig
+from animacy.skeleton import Skeleton
+
+
+def _validator_errors(path) -> int | None:
+    """The Khronos validator's error count, None where it is not installed."""
+    try:
+        return validate_gltf(path)["errors"]
+    except ValidatorUnavailable:
+        return None
+
+
+def _counts(path) -> dict:
+    gltf = load_gltf_file(path).gltf
+    primitives = [p for m in gltf.meshes for p in m.primitives]
+    return {
+        "meshes": len(gltf.meshes), "primitives": len(primitives), "materials": len(gltf.materials),
+        "textures": len(gltf.textures), "images": len(gltf.images), "samplers": len(gltf.samplers),
+        "morph targets": sum(len(p.targets or []) for p in primitives),
+        "uv sets": sum(p.attributes.TEXCOORD_0 is not None for p in primitives),
+        "colours": sum(p.attributes.COLOR_0 is not None for p in primitives),
+        "node names": [n.name for n in gltf.nodes],
+    }
+
+
+def test_skinned_asset_keeps_its_rig_and_vertices(data_dir):
+    path = data_dir / "rigged" / "CesiumMan.glb"
+    asset = read_asset(path)
+    rig, clips = read_gltf(path)
+    assert asset.rig.skeleton.names == rig.skeleton.names
+    assert list(asset.clips) == list(clips)
+    # one skinned primitive: the flattened vertices are the rig's bind-pose mesh
+    assert len(asset.spans) == 1 and asset.spans[0].count == rig.num_vertices
+    np.testing.assert_allclose(asset.vertices, rig.vertices, atol=1e-9)
+    nodes = asset.document.gltf.nodes
+    assert [nodes[n].name for n in asset.joint_nodes] == rig.skeleton.names
+
+
+@pytest.mark.parametrize("name", ["CesiumMan.glb", "RiggedSimple.glb"])
+def test_clip_on_existing_joints_round_trips(data_dir, tmp_path, name):
+    """A file's own clip written back as a new clip on its joint nodes poses the joints
+    as the original clip does; everything else of the file is kept."""
+    path = data_dir / "rigged" / name
+    asset = read_asset(path)
+    clip_name, clip = next(iter(asset.clips.items()))
+    out = tmp_path / "out.glb"
+    write_asset_glb(out, asset, asset.rig, {"copy": clip})
+    rig2, clips2 = read_gltf(out)
+    assert rig2.skeleton.names == asset.rig.skeleton.names
+    assert set(clips2) == {clip_name, "copy"}
+    error = np.abs(clips2["copy"].world_positions() - clip.world_positions()).max()
+    assert error < 1e-5 * asset.size
+    assert _counts(out) == _counts(path)
+    assert _validator_errors(out) in (0, None)
+
+
+def _two_joint_rig(asset) -> Rig:
+    """A two-joint rig of the asset's vertices (weights blending along the longest axis)."""
+    lo, hi = asset.vertices.min(axis=0), asset.vertices.max(axis=0)
+    axis = int(np.argmax(hi - lo))
+    a, b = (lo + hi) / 2, (lo + hi) / 2
+    a[axis], b[axis] = lo[axis], hi[axis]
+    t = np.clip((asset.vertices[:, axis] - lo[axis]) / (hi[axis] - lo[axis]), 0, 1)
+    skeleton = Skeleton(["base", "tip"], np.array([-1, 0]), np.stack([a, b]))
+    return Rig(asset.vertices, asset.faces, skeleton, sp.csr_matrix(np.c_[1 - t, t]))
+
+
+@pytest.mark.filterwarnings("ignore:.*morph:UserWarning")
+def test_unskinned_asset_gets_a_skin_and_keeps_its_look(data_dir, tmp_path):
+    """Horse: vertex colours, a morph-target clip, centimetre scale. The new skin leaves
+    the bind pose where the file showed it, and keeps morph targets and the morph clip."""
+    path = data_dir / "characters" / "gltf" / "Horse.glb"
+    asset = read_asset(path)
+    assert asset.rig is None and asset.size > 100
+    rig = _two_joint_rig(asset)
+    frames = 5
+    bend = np.zeros((frames, 2, 4))
+    bend[..., 3] = 1.0
+    bend[:, 1] = [0.0, np.sin(0.2), 0.0, np.cos(0.2)]
+    motion = Motion(rig.skeleton, bend, np.repeat(rig.skeleton.rest_positions[:1], frames, axis=0), 30.0)
+    out = tmp_path / "horse.glb"
+    write_asset_glb(out, asset, rig, {"animate": motion})
+    again, clips = read_gltf(out)  # the morph targets are there: the reader says it ignores them
+    np.testing.assert_allclose(again.vertices, asset.vertices, atol=1e-5 * asset.size)
+    assert list(clips) == ["animate"]
+    np.testing.assert_allclose(clips["animate"].world_positions(), motion.world_positions(), atol=1e-5 * asset.size)
+    before, after = _counts(path), _counts(out)
+    assert after["node names"][:len(before["node names"])] == before["node names"]
+    assert after["node names"][len(before["node names"]):] == ["base", "tip"]
+    assert {k: v for k, v in after.items() if k != "node names"} == {k: v for k, v in before.items() if k != "node names"}
+    gltf = load_gltf_file(out).gltf
+    assert [a.name for a in gltf.animations] == [a.name for a in load_gltf_file(path).gltf.animations] + ["animate"]
+    assert len(gltf.skins) == 1
+    assert _validator_errors(out) in (0, None)
+    write_asset_glb(out, asset, rig, {"animate": motion}, replace_animations=True)
+    assert [a.name for a in load_gltf_file(out).gltf.animations] == ["animate"]
+
+
+def test_external_buffers_merge_and_missing_images_become_placeholders(data_dir, tmp_path):
+    asset = read_asset(data_dir / "rigged" / "SimpleSkin.gltf")  # data-URI buffers
+    out = tmp_path / "simple.glb"
+    write_asset_glb(out, asset, asset.rig)
+    written = load_gltf_file(out).gltf
+    assert len(written.buffers) == 1 and written.buffers[0].uri is None
+    assert _validator_errors(out) in (0, None)
+
+    textured = read_asset(data_dir / "rigged" / "CesiumMan.glb")
+    image = textured.document.gltf.images[0]
+    image.uri, image.bufferView, image.mimeType = "gone.png", None, None
+    with pytest.warns(GltfImportWarning, match="image 0 refers to a missing file 'gone.png'; written as a grey placeholder"):
+        write_asset_glb(out, textured, textured.rig)
+    kept = load_gltf_file(out).gltf
+    assert kept.images[0].uri is None and kept.images[0].mimeType == "image/png"
+    assert len(kept.images) == len(textured.document.gltf.images)
+
+
+def test_cli_convert_keeps_the_character(data_dir, tmp_path, capsys):
+    source = data_dir / "characters" / "gltf" / "Horse.glb"
+    out = tmp_path / "horse.glb"
+    assert main(["convert", str(source), str(out)]) == 0
+    assert "1 meshes, 1 materials" in capsys.readouterr().err
+    assert _counts(out) == _counts(source)
+
+
+def test_load_character_refuses_an_unrigged_file(data_dir):
+    from animacy.errors import InputError
+
+    with pytest.raises(InputError, match="has no skin"):
+        load_character(data_dir / "characters" / "gltf" / "Horse.glb")
+
+
+def test_retargeting_is_independent_of_the_character_unit(data_dir):
+    """A RigNet humanoid with its own rig scaled ×0.01, ×1, ×100 gets the same joint
+    rotations (and proportionally scaled root motion) from the same BVH."""
+    from animacy.retarget.transfer import retarget
+
+    rig = load_character(data_dir / "rignet" / "1347_ori.obj", data_dir / "rignet" / "1347_ori_rig.txt")
+    human = load_human_motion(data_dir / "mocap" / "cmu_131_01_scaled.bvh").slice(0, 40)
+    motions = {}
+    for factor in (0.01, 1.0, 100.0):
+        scaled = Rig(rig.vertices * factor, rig.faces, rig.skeleton.scaled(factor), rig.weights)
+        pairs, key, chains = correspondence(scaled)
+        motions[factor] = retarget(human, None, scaled.skeleton, pairs, key, chains)
+    for factor in (0.01, 100.0):
+        assert np.abs(motions[factor].rotations - motions[1.0].rotations).max() < 1e-6
+        np.testing.assert_allclose(motions[factor].root_positions / factor, motions[1.0].root_positions, atol=1e-6)
+
+
+def test_preview_of_a_centimetre_character_is_not_blank(data_dir):
+    """Horse stands ~300 units tall: the preview camera's clipping planes follow its size."""
+    from animacy.render import Renderer
+
+    asset = read_asset(data_dir / "characters" / "gltf" / "Horse.glb")
+    camera = follow_cameras(asset.vertices[None], 96, 96)[0]
+    background = (1.0, 1.0, 1.0)
+    with Renderer(96, 96) as renderer:
+        image = renderer.render([(asset.vertices.astype(np.float32), asset.faces, (0.5, 0.4, 0.3))], camera, background=background)
+    covered = np.any(np.abs(image.astype(int) - 255) > 10, axis=-1).mean()
+    assert covered > 0.05
