@@ -1,8 +1,9 @@
-"""Run inside Blender: import a glTF file and export it as FBX (armature, skin, animation).
+"""Run inside Blender: import a glTF file and export it as FBX (armature, skin, animation,
+materials with their textures embedded in the FBX).
 
     blender -b --factory-startup --python animacy/io/blender_fbx.py -- IN.glb OUT.fbx
 
-Prints ``RESULT {json}`` with the bone, mesh-vertex and action counts it exported.
+Prints ``RESULT {json}`` with the bone, mesh-vertex, action, image and material counts it exported.
 """
 import json
 import sys
@@ -17,11 +18,13 @@ source, target = sys.argv[sys.argv.index("--") + 1:][:2]
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.import_scene.gltf(filepath=source, merge_vertices=False)
 bpy.ops.export_scene.fbx(filepath=target, add_leaf_bones=False, bake_anim=True, bake_anim_use_all_actions=True,
-                         bake_anim_use_nla_strips=False, path_mode="COPY")
+                         bake_anim_use_nla_strips=False, path_mode="COPY", embed_textures=True)
 armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]
 meshes = [o for o in bpy.data.objects if o.type == "MESH"]
 print("RESULT " + json.dumps({
     "bones": sum(len(a.data.bones) for a in armatures),
     "vertices": sum(len(m.data.vertices) for m in meshes),
     "actions": len(bpy.data.actions),
+    "images": len([i for i in bpy.data.images if i.users and i.type == "IMAGE"]),
+    "materials": len([m for m in bpy.data.materials if m.users]),
 }))

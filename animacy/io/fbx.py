@@ -31,12 +31,26 @@ def write_fbx(path: str | os.PathLike, rig: Rig, animations: dict[str, Motion] |
               timeout: float = 600.0) -> dict:
     """Write ``rig`` and its ``animations`` as FBX (via glTF and Blender), atomically.
 
-    Returns Blender's report: ``{"bones": int, "vertices": int, "actions": int}``.
+    Returns Blender's report (see :func:`glb_to_fbx`).
     Raises :class:`animacy.eval.blender.BlenderUnavailable` when Blender is missing.
     """
     blender_executable()
     with tempfile.TemporaryDirectory(prefix="animacy-fbx-") as folder:
         glb = Path(folder) / "scene.glb"
         write_glb(glb, rig, animations)
-        with atomic_output(path) as tmp:
-            return run_blender_script(_SCRIPT, glb, tmp, timeout=timeout)
+        return glb_to_fbx(glb, path, timeout=timeout)
+
+
+def glb_to_fbx(glb: str | os.PathLike, path: str | os.PathLike, timeout: float = 600.0) -> dict:
+    """Convert a GLB (an animacy output with its materials and textures) to FBX, atomically.
+
+    Blender imports the GLB and exports binary FBX 7.4 with the textures embedded
+    (``path_mode="COPY"``, ``embed_textures=True``), the same bones (no added leaf
+    bones) and every animation baked as its own take.
+
+    Returns Blender's report: ``{"bones", "vertices", "actions", "images", "materials"}``
+    (ints, as exported). Raises :class:`animacy.eval.blender.BlenderUnavailable` when
+    Blender is missing.
+    """
+    with atomic_output(path) as tmp:
+        return run_blender_script(_SCRIPT, Path(glb).resolve(), tmp, timeout=timeout)

@@ -1,0 +1,214 @@
+"""Characters in FBX, OBJ+MTL, PLY and VRM: converted to a GLB that keeps what the file had
+(animacy.io.interchange, animacy.io.vrm), and FBX written back with its textures."""
+import warnings
+
+import numpy as np
+import pygltflib
+import pytest
+from PIL import Image
+
+from animacy.errors import InputError
+from animacy.io.interchange import UNIT_KEY, as_gltf, check_gltf_images
+from animacy.io.vrm import vrm_humanoid
+
+
+def glb(path):
+    return pygltflib.GLTF2().load_binary(str(path))
+
+
+def world_extent(path) -> np.ndarray:
+    """(3,) size of the GLB's scene bounding box, node transforms applied (trimesh)."""
+    import trimesh
+
+    return np.ptp(trimesh.load(str(path), force="scene").bounds, axis=0)
+
+
+def convert(path, workdir):
+    """as_gltf with its warnings recorded: (GLB path, list of warning messages)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = as_gltf(path, workdir)
+    return out, [str(w.message) for w in caught]
+
+
+def test_ascii_fbx_keeps_its_embedded_texture_and_turns_z_up_into_y_up(data_dir, tmp_path):
+    source = data_dir / "characters/fbx/box_ascii_embedded_texture.fbx"
+    out, messages = convert(source, tmp_path)
+    document = glb(out)
+    assert (len(document.meshes), len(document.materials), len(document.textures), len(document.images)) == (1, 1, 1, 1)
+    assert document.materials[0].pbrMetallicRoughness.baseColorTexture is not None
+    assert document.asset.extras[UNIT_KEY] == 1.0  # UnitScaleFactor 100: one unit is a metre
+    # The box is 1.2 units tall along the file's up axis Z; in the GLB that is Y.
+    np.testing.assert_allclose(world_extent(out), [1.2, 1.2, 1.2], atol=1e-4)
+    assert messages == []
+
+
+def test_fbx_6_ascii_is_refused_with_its_version(tmp_path):
+    old = tmp_path / "old.fbx"
+    old.write_text("; FBX 6.1.0 project file\n; ----\n\nFBXHeaderExtension:  {\n\tFBXHeaderVersion: 1003\n"
+                   "\tFBXVersion: 6100\n}\n")
+    with pytest.raises(InputError, match=r"FBX 6\.1 \(ASCII\) is not supported.*7\.x") as caught:
+        as_gltf(old, tmp_path / "out")
+    assert caught.value.source == str(old)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_truncated_binary_fbx_is_refused_before_blender_runs(data_dir, tmp_path):
+    cut = tmp_path / "cut.fbx"
+    cut.write_bytes((data_dir / "characters/fbx/samba_dancing.fbx").read_bytes()[:1_500_000])
+    with pytest.raises(InputError, match="truncated"):
+        as_gltf(cut, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.fbx"]
+
+
+def test_not_an_fbx_and_unknown_suffixes_are_refused(tmp_path):
+    fake = tmp_path / "fake.fbx"
+    fake.write_text("solid cube\nendsolid\n")
+    with pytest.raises(InputError, match="not an FBX"):
+        as_gltf(fake, tmp_path)
+    with pytest.raises(InputError, match="unknown character format"):
+        as_gltf(tmp_path / "x.blend", tmp_path)
+    with pytest.raises(InputError, match="file not found"):
+        as_gltf(tmp_path / "missing.fbx", tmp_path)
+
+
+def test_gltf_inputs_are_returned_as_they_are(data_dir, tmp_path):
+    source = data_dir / "characters/vrm/expressions_sample.vrm"
+    assert as_gltf(source, tmp_path) == source
+
+
+def write_quad_obj(folder, mtl_lines=None):
+    """A textured quad OBJ (4 vertices, UVs, two groups) and, with ``mtl_lines``, its .mtl."""
+    obj = folder / "quad.obj"
+    obj.write_text("mtllib quad.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+                   "g lower\nusemtl skin\nf 1/1 2/2 3/3\ng upper\nusemtl skin\nf 1/1 3/3 4/4\n")
+    if mtl_lines is not None:
+        (folder / "quad.mtl").write_text("newmtl skin\nKd 0.8 0.6 0.5\n" + "".join(line + "\n" for line in mtl_lines))
+    return obj
+
+
+def test_obj_without_its_mtl_warns_once_and_is_written_grey(tmp_path):
+    obj = write_quad_obj(tmp_path)
+    out, messages = convert(obj, tmp_path / "out")
+    assert len(messages) == 1 and "quad.mtl not found" in messages[0] and str(obj) in messages[0]
+    document = glb(out)
+    assert len(document.materials) == 1
+    np.testing.assert_allclose(document.materials[0].pbrMetallicRoughness.baseColorFactor, [0.5, 0.5, 0.5, 1], atol=0.01)
+    assert document.asset.extras[UNIT_KEY] == 1.0
+
+
+def test_ply_vertex_colours_are_kept(tmp_path):
+    import trimesh
+
+    mesh = trimesh.creation.icosahedron()
+    colours = np.tile([[255, 0, 0, 255]], (len(mesh.vertices), 1)).astype(np.uint8)
+    colours[::2] = [0, 0, 255, 255]
+    mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=colours)
+    source = tmp_path / "ball.ply"
+    mesh.export(source)
+    document = glb(as_gltf(source, tmp_path / "out"))
+    assert document.meshes[0].primitives[0].attributes.COLOR_0 is not None
+
+
+def test_vrm_1_humanoid_map_names_the_nodes(data_dir):
+    document = pygltflib.GLTF2().load_binary(str(data_dir / "characters/vrm/expressions_sample.vrm")).to_dict()
+    bones = vrm_humanoid(document)
+    assert len(bones) == 22
+    assert (bones["hips"], bones["leftUpperLeg"], bones["rightHand"], bones["head"]) == ("Hips", "UpperLeg.L", "Hand.R", "Head")
+
+
+def test_vrm_0_humanoid_list_and_bad_node_index():
+    document = {"nodes": [{"name": "J_Bip_C_Hips"}, {"name": "J_Bip_L_UpperLeg"}, {}],
+                "extensions": {"VRM": {"humanoid": {"humanBones": [
+                    {"bone": "hips", "node": 0, "useDefaultValues": True},
+                    {"bone": "leftUpperLeg", "node": 1}, {"bone": "spine", "node": 2}]}}}}
+    assert vrm_humanoid(document) == {"hips": "J_Bip_C_Hips", "leftUpperLeg": "J_Bip_L_UpperLeg", "spine": "node2"}
+    assert vrm_humanoid({"nodes": []}) == {}
+    document["extensions"]["VRM"]["humanoid"]["humanBones"].append({"bone": "head", "node": 7})
+    with pytest.raises(InputError, match="'head' refers to node 7"):
+        vrm_humanoid(document, "avatar.vrm")
+
+
+def test_gltf_images_missing_or_not_images_are_reported_once(tmp_path):
+    Image.new("RGB", (2, 2), (200, 10, 10)).save(tmp_path / "good.png")
+    (tmp_path / "broken.png").write_text("not a picture")
+    document = pygltflib.GLTF2(images=[pygltflib.Image(uri="good.png"), pygltflib.Image(uri="gone.png"),
+                                       pygltflib.Image(uri="broken.png")])
+    document.save(str(tmp_path / "scene.gltf"))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        problems = check_gltf_images(tmp_path / "scene.gltf")
+    assert sorted(problems) == [1, 2]
+    assert "gone.png: file not found" in problems[1] and "not an image" in problems[2]
+    assert len(caught) == 1 and "scene.gltf" in str(caught[0].message)
+
+
+# ----------------------------------------------------------------------------- through Blender
+@pytest.mark.blender
+def test_rigged_binary_fbx_keeps_skin_clip_and_centimetre_unit(data_dir, tmp_path):
+    out, messages = convert(data_dir / "characters/fbx/huesitos.fbx", tmp_path)
+    document = glb(out)
+    assert [len(s.joints) for s in document.skins] == [11]
+    assert [a.name for a in document.animations] == ["Armature|Armature|Action"]
+    assert document.asset.extras[UNIT_KEY] == pytest.approx(0.01)
+    assert messages == []
+
+
+@pytest.mark.blender
+def test_fbx_parts_stay_separate_and_missing_textures_warn_once(data_dir, tmp_path):
+    source = data_dir / "characters/fbx/spider.fbx"
+    out, messages = convert(source, tmp_path)
+    document = glb(out)
+    assert len(document.meshes) == 19 and len(document.materials) == 4
+    assert len({n.name for n in document.nodes if n.mesh is not None}) == 19
+    assert len(messages) == 1 and "SpiderTex.jpg" in messages[0] and str(source) in messages[0]
+
+
+@pytest.mark.blender
+def test_obj_mtl_windows_and_absolute_texture_paths_and_normal_map(tmp_path):
+    Image.new("RGB", (4, 4), (200, 120, 90)).save(tmp_path / "diffuse.png")
+    Image.new("RGB", (4, 4), (128, 128, 255)).save(tmp_path / "normal.png")
+    obj = write_quad_obj(tmp_path, ["map_Kd .\\diffuse.png", "map_Bump C:\\Users\\artist\\maps\\normal.png"])
+    out, messages = convert(obj, tmp_path / "out")
+    document = glb(out)
+    material = document.materials[0]
+    assert material.pbrMetallicRoughness.baseColorTexture is not None and material.normalTexture is not None
+    assert len(document.images) == 2
+    assert sorted(n.name for n in document.nodes if n.mesh is not None) == ["lower", "upper"]
+    assert messages == []
+
+
+@pytest.mark.slow
+@pytest.mark.blender
+def test_obj_missing_texture_warns_once_and_still_writes(tmp_path):
+    obj = write_quad_obj(tmp_path, ["map_Kd .\\gone.jpg"])
+    out, messages = convert(obj, tmp_path / "out")
+    assert out.is_file() and len(glb(out).meshes) == 2
+    assert len(messages) == 1 and "gone.jpg" in messages[0]
+
+
+@pytest.mark.slow
+@pytest.mark.blender
+def test_mixamo_fbx_in_metres_with_its_65_bones_and_clip(data_dir, tmp_path):
+    out, _ = convert(data_dir / "characters/fbx/samba_dancing.fbx", tmp_path)
+    document = glb(out)
+    assert len(document.meshes) == 2 and len(document.materials) == 2
+    assert [len(s.joints) for s in document.skins] == [65]
+    assert len(document.animations) == 1
+    assert document.asset.extras[UNIT_KEY] == pytest.approx(0.01)
+    assert 1.5 < world_extent(out)[1] < 2.0  # a person, in metres
+
+
+@pytest.mark.slow
+@pytest.mark.blender
+def test_textured_rigged_glb_to_fbx_and_back_keeps_textures_and_bones(data_dir, tmp_path):
+    from animacy.io.fbx import glb_to_fbx
+
+    source = data_dir / "characters/gltf/readyplayer.me.glb"
+    before = glb(source)
+    report = glb_to_fbx(source, tmp_path / "avatar.fbx")
+    assert (tmp_path / "avatar.fbx").read_bytes()[:18] == b"Kaydara FBX Binary"
+    after = glb(as_gltf(tmp_path / "avatar.fbx", tmp_path / "back"))
+    assert len(after.images) == len(before.images) == report["images"]
+    assert {after.nodes[j].name for s in after.skins for j in s.joints} == \
+        {before.nodes[j].name for s in before.skins for j in s.joints}
