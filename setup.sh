@@ -8,7 +8,8 @@ cd "$(dirname "$0")"
 SYSTEM_PACKAGES=(
   libegl1 libgl1-mesa-dri libegl-mesa0   # offscreen OpenGL (EGL on Mesa llvmpipe) for rendering
   libsuitesparse-dev                      # CHOLMOD for scikit-sparse (fast sparse solves in skinning)
-  blender python3-numpy                   # headless Blender: glTF/BVH import checks, baseline weights
+  blender python3-numpy                   # headless Blender: glTF/BVH import checks, baseline weights, FBX/OBJ in and FBX out
+  assimp-utils                            # ASCII FBX 7.x in (Blender 3.4 reads binary FBX only)
   chromium                                # browser end-to-end tests of the web app (Playwright)
 )
 
