@@ -20,6 +20,11 @@ adds is appended:
   ``G_j(t) = T_j(t) · translate(-rest_j) · G_j(bind)``, and the local TRS written is that
   of ``G_parent(t)⁻¹ · G_j(t)``;
 * the new clips, beside the file's own (``replace_animations`` drops those).
+
+Two exporter slips that the Khronos validator counts as errors are mended on the way,
+without changing what a player shows: skin weights whose sums are off 1 (Mixamo exports,
+RobotExpressive) are renormalised, and animation or inverse-bind-matrix accessors in
+strided buffer views (which the specification forbids) are copied out packed.
 """
 from __future__ import annotations
 
@@ -41,17 +46,13 @@ from animacy.asset import CharacterAsset, PrimitiveSpan
 from animacy.errors import InputError
 from animacy.io.atomic import atomic_output
 from animacy.io.gltf import (
-    BinaryChunk, GltfFile, GltfImportWarning, check_motion, continuous_quaternions, default_trs, keyed_animation, load_gltf_file,
+    ARRAY_BUFFER, BinaryChunk, GltfFile, GltfImportWarning, check_motion, continuous_quaternions, default_trs, keyed_animation, load_gltf_file,
     node_parents, parents_first, polar_rotations, primitive_triangles, read_accessor, rest_local_matrices,
     scene_nodes, skeleton_animation, skin_attributes, skinned_scene, world_matrices,
 )
 from animacy.motion import Motion
 from animacy.rig import Rig
 
-#: Suffixes read as glTF directly (VRM is a GLB with a humanoid extension).
-GLTF_SUFFIXES = (".glb", ".gltf", ".vrm")
-#: Geometry-only formats converted with trimesh when :mod:`animacy.io.interchange` is absent.
-MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off")
 #: Reader warnings that do not hold for an asset, which keeps what the rig leaves out.
 _RIG_ONLY_WARNINGS = (r".*morph", r".*is neither skinned nor below a joint")
 
@@ -74,36 +75,15 @@ def read_asset(path: str | os.PathLike, fps: float | None = None) -> CharacterAs
     InputError
         Unreadable or malformed file, or no triangle mesh in its scene.
     """
+    from animacy.io.interchange import GLTF_SUFFIXES, as_gltf
+
     path = Path(path)
     if path.suffix.lower() in GLTF_SUFFIXES:
         return asset_from_document(path, load_gltf_file(path), fps)
     with tempfile.TemporaryDirectory(prefix="animacy-asset-") as work:
-        converted = load_gltf_file(_converted_glb(path, Path(work)))
+        converted = load_gltf_file(as_gltf(path, work))
     # Errors and warnings name the user's file; the converted GLB holds its images.
     return asset_from_document(path, GltfFile(path, converted.gltf, converted.buffers), fps)
-
-
-def _converted_glb(path: Path, workdir: Path) -> Path:
-    """A GLB made from a non-glTF character file, in ``workdir``."""
-    try:
-        from animacy.io.interchange import as_gltf
-    except ImportError:  # the FBX/OBJ interchange has not landed: trimesh reads plain meshes
-        if path.suffix.lower() not in MESH_SUFFIXES:
-            raise InputError(path, f"cannot read {path.suffix or 'a file without a suffix'}; use .glb, .gltf, .vrm or {', '.join(MESH_SUFFIXES)}") from None
-        return _trimesh_glb(path, workdir)
-    return as_gltf(path, workdir)
-
-
-def _trimesh_glb(path: Path, workdir: Path) -> Path:
-    import trimesh
-
-    from animacy.io.mesh import load_mesh
-
-    load_mesh(path)  # the mesh checks and their errors
-    scene = trimesh.load(str(path), process=path.suffix.lower() == ".stl")
-    target = workdir / f"{path.stem}.glb"
-    target.write_bytes(trimesh.Scene(scene).export(file_type="glb"))
-    return target
 
 
 def asset_from_document(source: Path, doc: GltfFile, fps: float | None = None) -> CharacterAsset:
@@ -179,6 +159,7 @@ def write_asset_glb(path: str | os.PathLike, asset: CharacterAsset, rig: Rig | N
         check_motion(name, motion, rig.skeleton)
     gltf = copy.deepcopy(asset.document.gltf)
     chunk = _merged_chunk(asset.document, gltf)
+    _mend_for_validator(chunk, asset.document, gltf)
     if replace_animations:
         gltf.animations = []
     names = {a.name for a in gltf.animations}
@@ -223,6 +204,36 @@ def _merged_chunk(doc: GltfFile, gltf: pygltflib.GLTF2) -> BinaryChunk:
             raw, mime = _image_bytes(doc, index, image.uri)
             image.bufferView, image.mimeType, image.uri = chunk.add_bytes(raw), mime, None
     return chunk
+
+
+def _mend_for_validator(chunk: BinaryChunk, doc: GltfFile, gltf: pygltflib.GLTF2) -> None:
+    """Renormalise skin weights that do not sum to 1 and pack animation and
+    inverse-bind-matrix accessors held in strided views (module docstring)."""
+    for mesh in gltf.meshes:
+        for primitive in mesh.primitives:
+            names = [n for n in vars(primitive.attributes) if n.startswith("WEIGHTS_") and getattr(primitive.attributes, n) is not None]
+            if not names:
+                continue
+            names.sort(key=lambda n: int(n.split("_")[1]))
+            weights = np.concatenate([read_accessor(doc, getattr(primitive.attributes, n)) for n in names], axis=1)
+            sums = weights.sum(axis=1)
+            if np.abs(sums - 1.0).max() <= 2e-7 * weights.shape[1]:
+                continue
+            weights = np.where(sums[:, None] > 0, weights / np.where(sums > 0, sums, 1.0)[:, None], weights).astype(np.float32)
+            largest = np.argmax(weights, axis=1)
+            rows = np.arange(len(weights))
+            weights[rows, largest] += (1.0 - weights.astype(np.float64).sum(axis=1)).astype(np.float32) * (sums > 0)
+            for k, name in enumerate(names):
+                setattr(primitive.attributes, name, chunk.add(weights[:, 4 * k: 4 * k + 4], "VEC4", 5126, ARRAY_BUFFER))
+    unstrided = [s.inverseBindMatrices for s in gltf.skins if s.inverseBindMatrices is not None]
+    unstrided += [i for a in gltf.animations for sampler in a.samplers for i in (sampler.input, sampler.output)]
+    for index in unstrided:  # an accessor used twice is packed once: its view has no stride then
+        accessor = gltf.accessors[index]
+        if accessor.bufferView is None or not gltf.bufferViews[accessor.bufferView].byteStride:
+            continue
+        values = read_accessor(doc, index).astype(np.float32)
+        accessor.bufferView, accessor.byteOffset = chunk.add_bytes(values.tobytes()), 0
+        accessor.componentType, accessor.normalized, accessor.sparse = 5126, None, None
 
 
 _MAGIC_MIME = ((b"\x89PNG", "image/png"), (b"\xff\xd8\xff", "image/jpeg"), (b"RIFF", "image/webp"), (b"\xabKTX 20", "image/ktx2"))
