@@ -159,6 +159,16 @@ def glb_out(out: Path, src: Path, _run) -> None:
     assert rig.num_vertices > 0 and motions
 
 
+def character_glb(meshes: int, materials: int):
+    """The converted character is a GLB with ``meshes`` meshes and ``materials`` materials."""
+    def check(out: Path, src: Path, _run) -> None:
+        import pygltflib
+
+        document = pygltflib.GLTF2().load_binary(str(out / "character.glb"))
+        assert (len(document.meshes), len(document.materials)) == (meshes, materials)
+    return check
+
+
 VFR_TIMES = np.cumsum([0.0] + [0.02 if i % 2 else 0.05 for i in range(9)])
 
 # ----------------------------------------------------------------------------- the table
@@ -166,6 +176,7 @@ CONVERT_PLY = ("convert", "{in}", "{out}/mesh.ply")
 CONVERT_OBJ = ("convert", "{in}", "{out}/mesh.obj")
 CONVERT_BVH = ("convert", "{in}", "{out}/motion.bvh")
 CONVERT_JSON = ("convert", "{in}", "{out}/skeleton.json")
+CONVERT_GLB = ("convert", "{in}", "{out}/character.glb")
 RIG = ("rig", "{in}", "-o", "{out}/rig.txt")
 SKIN_MESH = ("skin", "{in}", "--skeleton", "{skeleton}", "-o", "{out}/rig.txt")
 SKIN_SKELETON = ("skin", "{mesh}", "--skeleton", "{in}", "-o", "{out}/rig.txt")
@@ -287,6 +298,12 @@ CASES = [
     Case("glTF buffer pointing outside its folder", CONVERT_OBJ, "error"),
     Case("glTF with sparse accessors", CONVERT_OBJ, "ok", sparse_out),
     Case("glTF with sparse accessors", RETARGET_CHARACTER, "ok", glb_out),
+    # character formats (issue 17)
+    Case("truncated binary .fbx", CONVERT_GLB, "error"),
+    Case("FBX 6.1 ASCII", CONVERT_GLB, "error"),
+    Case("OBJ whose .mtl is missing", CONVERT_GLB, "warn", character_glb(meshes=1, materials=1)),
+    Case("glTF whose image is missing", CONVERT_GLB, "warn", character_glb(meshes=1, materials=1)),
+    Case("glTF whose image is not an image", CONVERT_GLB, "warn", character_glb(meshes=1, materials=1)),
 ]
 
 #: Every generated kind appears in at least one row (and there are at least 30 kinds).

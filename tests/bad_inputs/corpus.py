@@ -758,3 +758,47 @@ def all_degenerate(folder: Path) -> Path:
     # Every triangle has two corners at the same place (a "mesh" of slivers collapsed to lines).
     v = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
     return _obj(folder, "all_degenerate.obj", v, [(0, 1, 1), (2, 3, 3), (0, 0, 0)])
+
+
+# ----------------------------------------------------------------------------- character formats (issue 17)
+@kind("truncated binary .fbx")
+def truncated_fbx(folder: Path) -> Path:
+    # An FBX 7.4 header and a first node whose end offset lies past the end of the file.
+    node = (5000).to_bytes(4, "little") + bytes(8) + bytes([13]) + b"FBXHeaderExtension" + bytes(40)
+    return _write(folder, "cut.fbx", b"Kaydara FBX Binary  \x00\x1a\x00" + (7400).to_bytes(4, "little") + node)
+
+
+@kind("FBX 6.1 ASCII")
+def fbx6_ascii(folder: Path) -> Path:
+    return _write(folder, "old.fbx", "; FBX 6.1.0 project file\n; ----\n\nFBXHeaderExtension:  {\n"
+                                     "\tFBXHeaderVersion: 1003\n\tFBXVersion: 6100\n}\n")
+
+
+@kind("OBJ whose .mtl is missing")
+def obj_without_mtl(folder: Path) -> Path:
+    return _write(folder, "no_mtl.obj", "mtllib gone.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl skin\nf 1 2 3\n")
+
+
+def _textured_gltf(folder: Path, name: str, image: dict) -> Path:
+    """A textured box as one self-contained .gltf whose only image is ``image``."""
+    import json
+
+    import trimesh
+    from PIL import Image
+
+    box = trimesh.creation.box()
+    box.visual = trimesh.visual.TextureVisuals(uv=np.zeros((len(box.vertices), 2)), image=Image.new("RGB", (2, 2)))
+    document = json.loads(trimesh.exchange.gltf.export_gltf(trimesh.Scene(box), embed_buffers=True)["model.gltf"])
+    document["images"] = [image]
+    return _write(folder, name, json.dumps(document))
+
+
+@kind("glTF whose image is missing")
+def gltf_missing_image(folder: Path) -> Path:
+    return _textured_gltf(folder, "missing_image.gltf", {"uri": "gone.png"})
+
+
+@kind("glTF whose image is not an image")
+def gltf_text_image(folder: Path) -> Path:
+    _write(folder, "notes.png", "this is text, not a PNG")
+    return _textured_gltf(folder, "text_image.gltf", {"uri": "notes.png"})
