@@ -162,7 +162,7 @@ def retarget(
     bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
     rerig: bool = typer.Option(False, "--rerig", help="Extract a new skeleton even if the character has a skin."),
     replace_animations: bool = typer.Option(False, "--replace-animations", help="Drop the character's own clips from the output."),
-    transfer: Optional[str] = typer.Option(None, "--transfer", help="'direction' (bones point as the performer's; default) or 'keyframe' (change since the key frame); default the map's."),
+    transfer: Optional[str] = typer.Option(None, "--transfer", help="'direction' (bones point as the performer's) or 'keyframe' (change since the key frame); default the map's, else direction for bipeds, keyframe for other bodies."),
     clip: Optional[str] = typer.Option(None, "--clip", help="The clip of an animated .glb/.gltf/.vrm/.fbx MOTION (default: the first)."),
 ) -> None:
     """Transfer a human motion to a character (its own skin kept; rigged first when it has none)."""
@@ -183,7 +183,7 @@ def animate(
     bvh: Optional[Path] = typer.Option(None, "--bvh", help="Also write the character motion as BVH."),
     preview: Optional[Path] = typer.Option(None, "--preview", help="Side-by-side preview .mp4."),
     keyframe: Optional[int] = typer.Option(None, "--keyframe", help="Frame matched to the rest pose (default: the map's, else the frame closest to the rest pose)."),
-    transfer: Optional[str] = typer.Option(None, "--transfer", help="'direction' (bones point as the performer's; default) or 'keyframe' (change since the key frame); default the map's."),
+    transfer: Optional[str] = typer.Option(None, "--transfer", help="'direction' (bones point as the performer's) or 'keyframe' (change since the key frame); default the map's, else direction for bipeds, keyframe for other bodies."),
     camera: Optional[int] = typer.Option(None, "--camera", help="Record from webcam N instead of a video file."),
     seconds: float = typer.Option(10.0, "--seconds", help="Recording length with --camera."),
     height: float = typer.Option(1.70, "--height", help="Performer height in metres."),

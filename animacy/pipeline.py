@@ -175,8 +175,8 @@ def load_human_motion(path: str | os.PathLike, height: float = 1.70, clip: str |
 
 def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default_keyframe: int | None = None):
     """``(pairs, keyframe, chains)``: the map file's pairs, else the pairs the joint names
-    give (:func:`~animacy.retarget.naming.name_pairs`, the character then facing the way
-    its names say), else the automatic proposal; the key frame is ``keyframe``, else the
+    give (:func:`~animacy.retarget.naming.name_pairs`, the character then a biped facing
+    the way its names say), else the automatic proposal; the key frame is ``keyframe``, else the
     map file's, else ``default_keyframe`` (None: the caller picks one)."""
     from dataclasses import replace
 
@@ -194,8 +194,8 @@ def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default
     else:
         proposed = limb_pairs(rig.skeleton, propose_map(rig.skeleton, rig.vertices, chains), chains)
         pairs = validate_pairs(proposed, rig.skeleton, "proposed map")
-    if named is not None and set(named) <= set(pairs):
-        chains = replace(chains, forward=named_forward(rig.skeleton, named))
+    if named is not None and set(named) <= set(pairs):  # a humanoid naming scheme: a biped
+        chains = replace(chains, forward=named_forward(rig.skeleton, named), body="biped")
     return pairs, default_keyframe if keyframe is None else keyframe, chains
 
 
@@ -503,9 +503,9 @@ def rig_stage(log: StageLog, console, vertices: np.ndarray, faces: np.ndarray, m
     return rig
 
 
-def transfer_mode(map_path=None, transfer: str | None = None) -> str:
-    """The transfer mode: ``transfer`` (``--transfer``), else the map file's, else
-    ``"direction"`` (:class:`~animacy.retarget.transfer.Retargeter`)."""
+def transfer_mode(map_path=None, transfer: str | None = None) -> str | None:
+    """The transfer mode: ``transfer`` (``--transfer``), else the map file's, else None
+    (the body type's, :func:`~animacy.retarget.transfer.default_transfer`)."""
     from animacy.retarget.mapping import read_map_file
     from animacy.retarget.transfer import TRANSFERS
 
@@ -513,13 +513,13 @@ def transfer_mode(map_path=None, transfer: str | None = None) -> str:
         transfer = read_map_file(map_path).transfer
     if transfer is not None and transfer not in TRANSFERS:
         raise InputError("--transfer", f"unknown transfer {transfer!r} (expected one of {', '.join(TRANSFERS)})")
-    return transfer or "direction"
+    return transfer
 
 
 def transfer_stage(log: StageLog, console, track, human: Motion, rig: Rig, pairs, key: int, chains,
-                   transfer: str = "direction") -> Motion:
+                   transfer: str | None = None) -> Motion:
     """The "transfer" stage of ``animate``: the human motion on the character (``transfer``
-    mode), feet planted where the track's foot contacts say so; the note gives the
+    mode, default the body type's), feet planted where the track's foot contacts say so; the note gives the
     planted-foot skate."""
     from animacy.retarget.transfer import retarget
 

@@ -17,7 +17,7 @@ or, for a rig with meaningless names, from its detected arm and leg chains
 (:func:`animacy.retarget.mapping.chain_limb_joints`). Targets on humanoids, default mode:
 mean ≤ 8°, no bone's mean above 15°.
 
-``--quick`` runs one take (120 frames) on Xbot and RigNet 17364 (the test's size).
+``--quick`` runs one take (120 frames) on Xbot and RigNet 17364 and 2982 (the test's size).
 """
 from __future__ import annotations
 
@@ -36,7 +36,10 @@ from animacy.io.bvh import read_bvh  # noqa: E402
 from animacy.pipeline import correspondence, foot_skate, load_character, mapped_feet  # noqa: E402
 from animacy.retarget.mapping import chain_limb_joints  # noqa: E402
 from animacy.retarget.naming import named_joints  # noqa: E402
-from animacy.retarget.transfer import TRANSFERS, human_inputs, retarget  # noqa: E402
+from animacy import rotations  # noqa: E402
+from animacy.retarget.transfer import (  # noqa: E402
+    TRANSFERS, body_positions, bone_direction_errors, heading, human_inputs, plan_transfer, retarget, rest_keyframe,
+    yaw_rotation)
 
 GLTF = ["characters/gltf/Soldier.glb", "characters/gltf/Xbot.glb", "characters/gltf/readyplayer.me.glb",
         "rigged/RobotExpressive.glb", "rigged/CesiumMan.glb"]
@@ -77,10 +80,51 @@ def ground_and_skate(out, pairs, contacts) -> tuple[float, float]:
     return float(gap), foot_skate(out, feet, contacts[:, columns]) / height
 
 
+def rest_deviation(out, links, human: np.ndarray, keyframe: int) -> float:
+    """Mean angle (degrees) of the mapped character bones from their rest directions, the
+    character's heading change undone: how far the character leaves its modelled pose."""
+    psi = heading(human)
+    char = out.world_positions()
+    rest = out.skeleton.rest_positions
+    dirs = np.stack([char[:, l.child] - char[:, l.owner] for l in links], axis=1)
+    dirs = rotations.apply(yaw_rotation(-(psi - psi[keyframe]))[:, None], dirs)
+    rest_dirs = np.stack([rest[l.child] - rest[l.owner] for l in links])
+    cos = np.sum(dirs * rest_dirs, axis=-1) / np.maximum(np.linalg.norm(dirs, axis=-1) * np.linalg.norm(rest_dirs, axis=-1), 1e-12)
+    return float(np.degrees(np.arccos(np.clip(cos, -1, 1))).mean())
+
+
+def non_humanoids(inputs, contacts, others) -> None:
+    """Both modes on the characters that are not humanoid: the mean angle between each
+    mapped bone and its performer stretch in the body frame (what the direction mode
+    zeroes), the mean angle from the bone's rest direction (what the key-frame mode keeps
+    small), and the ground gap."""
+    print("\nNon-humanoids (mapped bones: angle to the performer's stretch / to the rest direction, degrees; ground gap):")
+    print("| character | body | pairs | direction: stretch / rest | keyframe: stretch / rest | ground gap dir / key |")
+    print("|---|---|---|---|---|---|")
+    for label, rig, pairs, chains in others:
+        cells, gaps = [], []
+        for mode in TRANSFERS:
+            stretch, deviation, gap = [], [], []
+            for (pos, motion), planted in zip(inputs, contacts):
+                key = rest_keyframe(pos, rig.skeleton, pairs, chains)
+                out = retarget(motion, None, rig.skeleton, pairs, key, chains, transfer=mode)
+                links = plan_transfer(rig.skeleton, pairs, body_positions(pos, chains.forward)[key], chains)
+                stretch.append(bone_direction_errors(out, links, pos, chains.forward, key, transfer="direction").mean())
+                deviation.append(rest_deviation(out, links, pos, key))
+                gap.append(ground_and_skate(out, pairs, planted)[0])
+            cells.append(f"{np.mean(stretch):.1f} / {np.mean(deviation):.1f}")
+            gaps.append(f"{np.nanmean(gap):.3f}")
+        kinds = sorted({h.split("_")[-1] for h, _ in pairs})
+        print(f"| {label} | {chains.body} | {len(pairs)} ({', '.join(kinds)}) | {cells[0]} | {cells[1]} | {' / '.join(gaps)} |",
+              flush=True)
+
+
 def characters(quick: bool):
     if quick:
         yield "Xbot.glb", load_character(DATA / GLTF[1]), True
-        yield "rignet 17364", load_character(DATA / "rignet" / "17364_ori.obj", DATA / "rignet" / "17364_ori_rig.txt"), None
+        for ident in ("17364", "2982"):  # a humanoid and a quadruped
+            yield f"rignet {ident}", load_character(DATA / "rignet" / f"{ident}_ori.obj",
+                                                    DATA / "rignet" / f"{ident}_ori_rig.txt"), None
         return
     for path in GLTF:
         with warnings.catch_warnings():
@@ -100,10 +144,14 @@ def main(quick: bool) -> dict:
           + " | mean | worst bone | ground gap | skate |")
     print("|---" * (len(LIMB_BONES) + 7) + "|")
     results = {}
+    others = []
     for label, rig, humanoid in characters(quick):
         pairs, _, chains = correspondence(rig)
         joints = limb_joints(rig, chains)
         humanoid = chains.body == "biped" if humanoid is None else humanoid
+        if not humanoid:
+            others.append((label, rig, pairs, chains))
+            continue
         for mode in TRANSFERS:
             errors, gaps, skates = [], [], []
             for (pos, motion), planted in zip(inputs, contacts):
@@ -130,6 +178,8 @@ def main(quick: bool) -> dict:
             print(f"\n{mode}: humanoids' mean {mean:.1f}°, worst bone {max(r['worst'] for r in rows):.1f}°; "
                   f"target (each mean ≤ 8°, no bone > 15°) {'met' if met else 'NOT met'}"
                   + (" (default mode)" if mode == "direction" else ""))
+    if others:
+        non_humanoids(inputs, contacts, others)
     return results
 
 

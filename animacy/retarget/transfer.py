@@ -15,7 +15,7 @@ mapped or branching ancestor to the paired joint). Then, for every frame:
    since the key frame (the human joint's rotation change, twist included, corrected
    to follow the stretch exactly). Two transfers (``transfer=``):
 
-   * ``"direction"`` (default): the bone's world rotation is ``D Q⁻¹``, so it points
+   * ``"direction"`` (the default for bipeds, :func:`default_transfer`): the bone's world rotation is ``D Q⁻¹``, so it points
      along the performer's stretch in every frame, whatever the rest pose (a T-posed
      character shows arms hanging down from the first frame). ``Q⁻¹`` is the
      reference where both directions agree: the rest bone turned the shortest way onto
@@ -23,7 +23,7 @@ mapped or branching ancestor to the paired joint). Then, for every frame:
      since the key frame. The key frame therefore only fixes the twist reference (and
      the heading and translation origin); :func:`rest_keyframe`, the frame whose pose
      is closest to the rest pose, keeps ``Q`` small so the reference is well defined.
-   * ``"keyframe"`` (the paper's): ``Q D Q⁻¹``, the change since the key frame
+   * ``"keyframe"`` (the paper's; the default for other bodies): ``Q D Q⁻¹``, the change since the key frame
      expressed in the character bone's frame: the character is in its rest pose at the
      key frame and moves as the performer moves from there. Its likeness depends on
      how well the key frame's pose resembles the rest pose (:func:`rest_keyframe`).
@@ -54,6 +54,21 @@ from animacy.skeleton import Skeleton
 _J = {name: i for i, name in enumerate(human.JOINTS)}
 #: The transfer modes of :class:`Retargeter` (see the module docstring, step 3).
 TRANSFERS = ("direction", "keyframe")
+
+
+def default_transfer(chains: CharacterChains) -> str:
+    """The default transfer for a body type: ``"direction"`` for bipeds, ``"keyframe"``
+    for every other body.
+
+    A biped's rest pose (T, A or any other) differs from the performer's poses mostly in
+    its arms, and matching directions makes it look like the performer. A quadruped's
+    spine, neck and head are horizontal where the performer's are upright, and wings or
+    tentacles are spread where human arms hang: matching directions would rear the
+    quadruped up and fold the wings down (``bench/likeness.py``: 45° from the rest pose
+    on average against 19° for the key-frame delta on a RigNet quadruped), so those
+    bodies move by their change since the key frame instead.
+    """
+    return "direction" if chains.body == "biped" else "keyframe"
 _HUMAN_CHILDREN = [[int(c) for c in np.flatnonzero(human.PARENTS == j)] for j in range(len(human.JOINTS))]
 
 
@@ -317,9 +332,9 @@ class Retargeter:
         the performer's twist; when omitted, each bone takes the shortest rotation.
     scale : float, optional
         Root translation scale; default :func:`root_scale` of ``human_key``.
-    transfer : {"direction", "keyframe"}, default "direction"
+    transfer : {"direction", "keyframe"}, optional
         Each bone takes the performer's stretch direction, or its change since the key
-        frame (module docstring, step 3).
+        frame (module docstring, step 3); default :func:`default_transfer` of the chains.
 
     Attributes
     ----------
@@ -330,12 +345,11 @@ class Retargeter:
 
     def __init__(self, character: Skeleton, pairs: list[tuple[str, str]], human_key: np.ndarray,
                  chains: CharacterChains | None = None, key_rotations: np.ndarray | None = None,
-                 scale: float | None = None, transfer: str = "direction"):
+                 scale: float | None = None, transfer: str | None = None):
         from animacy.retarget.mapping import validate_pairs
 
-        if transfer not in TRANSFERS:
+        if transfer is not None and transfer not in TRANSFERS:
             raise InputError("transfer", f"unknown transfer {transfer!r} (expected one of {', '.join(TRANSFERS)})")
-        self.transfer = transfer
 
         key = np.asarray(human_key, dtype=np.float64)
         if key.shape != (len(human.JOINTS), 3) or not np.all(np.isfinite(key)):
@@ -343,6 +357,7 @@ class Retargeter:
         self.pairs = validate_pairs(pairs, character, "map")
         self.character = character
         self.chains = detect_chains(character) if chains is None else chains
+        self.transfer = default_transfer(self.chains) if transfer is None else transfer
         self.twist = key_rotations is not None
         # Body frame: the performer turned to face the character's forward direction.
         self._phi = float(np.arctan2(self.chains.forward[0], self.chains.forward[2]))
@@ -463,7 +478,7 @@ def retarget(
     twist: bool = True,
     lock_feet: bool = True,
     foot_contacts: np.ndarray | None = None,
-    transfer: str = "direction",
+    transfer: str | None = None,
 ) -> Motion:
     """Transfer a human motion to a character skeleton.
 
@@ -502,8 +517,8 @@ def retarget(
         The performer's planted feet (left, right), e.g. the lifting stage's
         ``track.meta["foot_contacts"]``; found with
         :func:`animacy.capture.ground.foot_contacts` (ground at y = 0) if omitted.
-    transfer : {"direction", "keyframe"}, default "direction"
-        See :class:`Retargeter`.
+    transfer : {"direction", "keyframe"}, optional
+        See :class:`Retargeter` (default :func:`default_transfer`).
 
     Returns
     -------

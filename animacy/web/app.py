@@ -15,7 +15,7 @@ Endpoints (all JSON unless said otherwise; ``{id}`` is a job id from ``secrets``
 ``PUT  /api/jobs/{id}/skeleton``          skeleton JSON edited in the page (weights become stale)
 ``POST /api/jobs/{id}/reskin``            skin weights for the edited skeleton (background)
 ``GET  /api/jobs/{id}/map``               pairs, the automatic proposal, key frame, human joints
-``PUT  /api/jobs/{id}/map``               ``{"pairs": [[human, character], ...], "keyframe": N}``; re-transfers
+``PUT  /api/jobs/{id}/map``               ``{"pairs": [[human, character], ...], "keyframe": N, "transfer": MODE}``; re-transfers
 ``GET  /api/jobs/{id}/track``             per-frame 2D keypoints and 3D human joints for the page
 ``GET  /api/jobs/{id}/frames/{n}.jpg``    video frame ``n`` (downscaled JPEG)
 ``GET  /api/jobs/{id}/animated.glb``      the animated character (preview)
@@ -355,7 +355,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         job = job_of(job_id)
         with job.lock:
             return {"pairs": [list(p) for p in job.pairs], "proposed": [list(p) for p in job.proposed],
-                    "keyframe": job.keyframe, "human_joints": list(human.JOINTS),
+                    "keyframe": job.keyframe, "transfer": job.transfer, "human_joints": list(human.JOINTS),
                     "human_parents": [int(p) for p in human.PARENTS]}
 
     @app.put("/api/jobs/{job_id}/map")
@@ -367,7 +367,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if not isinstance(keyframe, int) or isinstance(keyframe, bool):
             raise HTTPException(400, "keyframe: must be a whole number")
         try:
-            jobs_module.set_map(job, pairs, keyframe)
+            jobs_module.set_map(job, pairs, keyframe, body.get("transfer"))
         except AnimacyError as err:
             raise _error(err) from None
         if job.rig is not None and job.human is not None:

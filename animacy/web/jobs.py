@@ -62,8 +62,9 @@ class Job:
     chains: object = None
     pairs: list = field(default_factory=list)
     proposed: list = field(default_factory=list)
-    keyframe: int = 0             # the video's most typical pose once tracked, unless the user set one
+    keyframe: int = 0             # the frame closest to the character's rest pose, unless the user set one
     keyframe_chosen: bool = False  # the user changed it (PUT map)
+    transfer: str | None = None   # "direction" or "keyframe"; None: the body type's default
     motion: object = None         # character Motion
 
     def set_task(self, name: str, **values) -> None:
@@ -92,6 +93,7 @@ class Job:
                 "skeleton_ready": self.skeleton is not None,
                 "motion_ready": self.motion is not None,
                 "keyframe": self.keyframe,
+                "transfer": self.transfer,
                 "fps": float(self.track.fps) if self.track is not None else None,
             }
 
@@ -184,8 +186,6 @@ class JobStore:
 # --------------------------------------------------------------------------- tasks
 def analyse_video(job: Job) -> None:
     """Track and lift the job's video; keep downscaled JPEG frames for the page."""
-    from animacy.retarget.transfer import typical_keyframe
-
     def progress(done: int, total: int) -> None:
         job.set_task("video", done=done, total=total, message="tracking")
 
@@ -202,9 +202,7 @@ def analyse_video(job: Job) -> None:
     count = _write_frames(job.video_path, job.folder / "frames")
     with job.lock:
         job.track, job.human, job.frame_count = track, human, min(count, track.num_frames)
-        # as ``animacy animate``: a tracked video is keyed on its most typical pose by default
-        job.keyframe = (min(job.keyframe, human.num_frames - 1) if job.keyframe_chosen
-                        else typical_keyframe(human.world_positions()))
+        job.keyframe = min(job.keyframe, human.num_frames - 1)  # the transfer picks it unless chosen
     job.set_task("video", state="done", message=f"{int(track.detected.sum())}/{track.num_frames} frames with a person")
     _transfer_if_ready(job)
 
@@ -265,9 +263,12 @@ def set_skeleton(job: Job, skeleton) -> None:
         job.version += 1
 
 
-def set_map(job: Job, pairs, keyframe: int) -> None:
-    """Validate and store the correspondences and key frame."""
+def set_map(job: Job, pairs, keyframe: int, transfer: str | None = None) -> None:
+    """Validate and store the correspondences, key frame and transfer mode (None keeps it)."""
     from animacy.retarget.mapping import validate_pairs
+    from animacy.retarget.transfer import TRANSFERS
+    if transfer is not None and transfer not in TRANSFERS:
+        raise InputError("transfer", f"must be one of {', '.join(TRANSFERS)}")
     with job.lock:
         if job.skeleton is None:
             raise InputError("map", "the character has no skeleton yet")
@@ -278,18 +279,28 @@ def set_map(job: Job, pairs, keyframe: int) -> None:
             raise InputError("keyframe", "must not be negative")
         job.keyframe_chosen = job.keyframe_chosen or int(keyframe) != job.keyframe
         job.pairs, job.keyframe = checked, int(keyframe)
+        job.transfer = job.transfer if transfer is None else transfer
         job.motion = None
         job.version += 1
 
 
 def transfer(job: Job) -> None:
     """Retarget the human motion to the character and write the animated glb."""
+    from animacy.pipeline import transfer_mode
+    from animacy.retarget.transfer import human_inputs, rest_keyframe
+
     with job.lock:
         human, rig, pairs, key, chains = job.human, job.rig, list(job.pairs), job.keyframe, job.chains
+        chosen, mode = job.keyframe_chosen, transfer_mode(None, job.transfer)
     if human is None or rig is None:
         raise InputError("transfer", "needs the tracked video and the skinned character first")
     job.set_task("transfer", message="transferring motion")
-    motion = _retarget(human, rig.skeleton, pairs, key, chains)
+    if not chosen:  # as ``animacy animate``: the frame closest to the character's rest pose
+        key = rest_keyframe(human_inputs(human)[0], rig.skeleton, pairs, chains)
+        with job.lock:
+            if not job.keyframe_chosen:
+                job.keyframe = key
+    motion = _retarget(human, rig.skeleton, pairs, key, chains, mode)
     job.set_task("transfer", message="writing glb")
     _write_glb(job.folder / "animated.glb", rig, motion)
     with job.lock:
@@ -553,9 +564,9 @@ def _propose(rig):
     return list(pairs), chains
 
 
-def _retarget(human, skeleton, pairs, keyframe, chains):
+def _retarget(human, skeleton, pairs, keyframe, chains, transfer):
     from animacy.retarget.transfer import retarget
-    return retarget(human, None, skeleton, pairs, keyframe, chains)
+    return retarget(human, None, skeleton, pairs, keyframe, chains, transfer=transfer)
 
 
 def _write_glb(path: Path, rig, motion) -> None:
