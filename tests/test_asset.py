@@ -168,3 +168,26 @@ def test_preview_of_a_centimetre_character_is_not_blank(data_dir):
         image = renderer.render([(asset.vertices.astype(np.float32), asset.faces, (0.5, 0.4, 0.3))], camera, background=background)
     covered = np.any(np.abs(image.astype(int) - 255) > 10, axis=-1).mean()
     assert covered > 0.05
+
+
+@pytest.mark.slow
+def test_asset_fidelity_bench_quick():
+    """bench/asset_fidelity.py --quick: counts kept (plus a skin and a clip), 0 validator
+    errors, the preview never blank."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("asset_fidelity", Path(__file__).parents[1] / "bench" / "asset_fidelity.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rows = bench.main(["--quick"])
+    assert len(rows) == 4 and not any("error" in row for row in rows)
+    for row in rows:
+        before, after = row["before"], row["after"]
+        added_clip = row["path"] == "animate"
+        assert after["clips"] == before["clips"] + added_clip
+        assert {k: v for k, v in after.items() if k not in ("bones", "clips")} == {k: v for k, v in before.items() if k not in ("bones", "clips")}
+        assert after["bones"] == before["bones"] or (before["bones"] == 0 and added_clip)
+        assert row["errors"] in ("0", "-")
+        if added_clip:
+            assert row["coverage"] >= 0.01
