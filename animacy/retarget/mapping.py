@@ -124,8 +124,9 @@ def chain_limb_joints(skeleton: Skeleton, chains) -> dict[str, int]:
     """Schema joint → character joint along a biped's detected arm and leg chains.
 
     An arm chain (attachment … shoulder, elbow, wrist) gives its last three joints; a
-    leg chain gives hip, knee, ankle and foot (toe) when its last bone runs more
-    forward than down, else hip, knee and ankle; zero-length links are skipped.
+    leg chain its first three below the attachment (hip, knee, ankle) and, where the
+    chain goes on, its end as the toe tip; zero-length links are skipped, and chains of
+    fewer than three joints give none.
 
     Parameters
     ----------
@@ -140,20 +141,20 @@ def chain_limb_joints(skeleton: Skeleton, chains) -> dict[str, int]:
     """
     from animacy.retarget.chains import is_link
 
-    rest = skeleton.rest_positions
     joints: dict[str, int] = {}
     for chain in chains.chains:
         if chain.kind not in ("arm", "leg") or chain.side not in ("left", "right"):
             continue
         path = [j for j in chain.joints[1:] if not is_link(skeleton, j)]
+        if len(path) < 3:
+            continue
         if chain.kind == "arm":
-            parts = ("shoulder", "elbow", "wrist")
+            found = dict(zip(("shoulder", "elbow", "wrist"), path[-3:]))
         else:
-            last = rest[path[-1]] - rest[path[-2]] if len(path) > 1 else np.zeros(3)
-            toe = np.hypot(last[0], last[2]) > abs(last[1])
-            parts = ("hip", "knee", "ankle", "foot") if toe else ("hip", "knee", "ankle")
-        found = path[-len(parts):]
-        joints.update({f"{chain.side}_{p}": j for p, j in zip(parts[len(parts) - len(found):], found)})
+            found = dict(zip(("hip", "knee", "ankle"), path))
+            if len(path) > 3:  # the chain's end is the toe tip
+                found["foot"] = path[-1]
+        joints.update({f"{chain.side}_{part}": j for part, j in found.items()})
     return joints
 
 
