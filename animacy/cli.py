@@ -107,18 +107,38 @@ def skin(
 @app.command()
 def track(
     source: Optional[Path] = typer.Argument(None, help="Video file or image."),
-    output: Path = typer.Option(..., "-o", "--output", help="Output .json (tracking schema) or .bvh."),
+    output: Optional[Path] = typer.Option(None, "-o", "--output", help="Output .json (tracking schema), .bvh or .fbx (optional with --vmc)."),
     camera: Optional[int] = typer.Option(None, "--camera", help="Track live from webcam N instead of a file."),
     person: Optional[str] = typer.Option(None, "--person", help="Follow the person nearest x,y (pixels) at the start."),
     two_d_only: bool = typer.Option(False, "--2d-only", help="Skip 3D lifting (JSON output only)."),
     height: float = typer.Option(1.70, "--height", help="Performer's height in metres (3D scale)."),
     max_frames: Optional[int] = typer.Option(None, "--frames", help="With --camera: stop after this many frames."),
+    vmc: Optional[str] = typer.Option(None, "--vmc", help="With --camera: stream each frame's pose to a VMC receiver HOST:PORT (VSeeFace, EVMC4U, VMC4B)."),
+    vmc_allow_remote: bool = typer.Option(False, "--vmc-allow-remote", help="Allow a --vmc host that is not loopback."),
+    names: Optional[str] = typer.Option(None, "--names", help="Bone names of a .bvh/.fbx: mixamo, unreal, unity or vrm (default: animacy's schema names)."),
+    root_motion: Optional[str] = typer.Option(None, "--root-motion", help="Translation of a .bvh/.fbx: in-place, root-bone (on an added root bone) or object (.fbx: on the armature object); default on the hips."),
 ) -> None:
     """Track one person's pose in a video, image or webcam stream."""
     from animacy.capture.cli_track import run_track
 
     run_track(source, output, camera=camera, person=person, two_d_only=two_d_only, height=height,
-              max_frames=max_frames, console=console)
+              max_frames=max_frames, console=console, vmc=vmc, vmc_allow_remote=vmc_allow_remote,
+              names=names, root_motion=root_motion)
+
+
+@app.command()
+def stream(
+    video: Path = typer.Argument(..., help="Video of a person, played at its own rate."),
+    vmc: str = typer.Option(..., "--vmc", help="VMC receiver HOST:PORT (VSeeFace, EVMC4U, VMC4B; port 39539 by default)."),
+    vmc_allow_remote: bool = typer.Option(False, "--vmc-allow-remote", help="Allow a host that is not loopback."),
+    person: Optional[str] = typer.Option(None, "--person", help="Follow the person nearest x,y (pixels) at the start."),
+    height: float = typer.Option(1.70, "--height", help="Performer's height in metres."),
+) -> None:
+    """Stream a video's tracked pose live over the VMC protocol (as a camera would)."""
+    from animacy.capture.cli_track import parse_point
+    from animacy.stream.live import run_stream
+
+    run_stream(video, vmc, vmc_allow_remote, parse_point(person), height, console=console)
 
 
 @app.command()

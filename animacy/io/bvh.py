@@ -400,14 +400,17 @@ def write_bvh_sections(
     path: str | os.PathLike,
     rotation_order: str | Mapping[str, str] = DEFAULT_ORDER,
     precision: int = 10,
+    moving: Iterable[str] = (),
+    position_channels: str = "add",
 ) -> None:
     """Write consecutive Motions of one skeleton as one BVH file, a section at a time.
 
     The file is what :func:`write_bvh` writes for the sections joined end to end, but
     only one section's frames are held in memory: the rows go to an anonymous temporary
     file and follow the header (whose ``Frames:`` count is known only at the end) into
-    the atomically written output. Only the root has position channels, so every
-    section's ``offsets`` must be None or the rest offsets. An exception raised while
+    the atomically written output. Only the root and the joints named in ``moving``
+    have position channels, so every section's ``offsets`` must be None or move only
+    those joints from their rest offsets. An exception raised while
     the sections are produced leaves no output (and a previous file intact).
 
     Parameters
@@ -417,13 +420,24 @@ def write_bvh_sections(
         positions) and frame rate.
     path, rotation_order, precision
         As :func:`write_bvh`.
+    moving : iterable of str, default ()
+        Names of the non-root joints written with position channels (e.g. the hips
+        below a root bone that carries the root motion).
+    position_channels : {"add", "replace"}, default "add"
+        How the position channels of the ``moving`` joints are written (see the module
+        notes; the root's read the same either way): ``"replace"`` writes their whole
+        local translation, which is how Blender and MotionBuilder read them.
     """
+    if position_channels not in ("add", "replace"):
+        raise InputError("position_channels", f"must be 'add' or 'replace', got {position_channels!r}")
     stream = iter(sections)
     first = next(stream, None)
     if first is None:
         raise ValueError("write_bvh_sections needs at least one section")
     translated = np.zeros(first.skeleton.num_joints, dtype=bool)
-    _write_sections(first.skeleton, itertools.chain([first], stream), path, rotation_order, precision, translated)
+    translated[[first.skeleton.index(name) for name in moving]] = True
+    _write_sections(first.skeleton, itertools.chain([first], stream), path, rotation_order, precision, translated,
+                    position_channels == "replace")
 
 
 def _translations(motion: Motion) -> np.ndarray:
@@ -438,9 +452,11 @@ def _translations(motion: Motion) -> np.ndarray:
 
 
 def _write_sections(skeleton: Skeleton, sections: Iterable[Motion], path: str | os.PathLike,
-                    rotation_order: str | Mapping[str, str], precision: int, translated: np.ndarray) -> None:
+                    rotation_order: str | Mapping[str, str], precision: int, translated: np.ndarray,
+                    replace_offsets: bool = False) -> None:
     """Write the BVH of ``sections`` (Motions of ``skeleton``) with position channels on
-    the root and on the joints where ``translated (J,)`` is True."""
+    the root and on the joints where ``translated (J,)`` is True (their whole local
+    translation with ``replace_offsets``, else relative to the OFFSET)."""
     translated = translated.copy()
     translated[skeleton.root] = True  # (a root that stays at the origin keeps its channels)
     bad = [n for n in skeleton.names if not n.strip() or n != n.strip() or any(c in n for c in "{}\n\r")]
@@ -499,6 +515,8 @@ def _write_sections(skeleton: Skeleton, sections: Iterable[Motion], path: str | 
             translation = _translations(motion)
             if np.any(np.abs(translation[:, ~translated]) > 1e-12):
                 raise ValueError("a BVH section moves a joint written without position channels")
+            if replace_offsets:
+                translation[:, skeleton.parents >= 0] += rest_offsets[skeleton.parents >= 0]
             fps = motion.fps
             columns = []
             with warnings.catch_warnings():
