@@ -29,9 +29,16 @@ parts and low-poly meshes:
    of the height above the ground, and the limb descends (more down than sideways, or a
    steep last bone and an end a quarter of the height below its attachment: a spider's
    splayed legs). Central leaves give the head (the highest end) and tails.
+   A one-sided subtree that forks into several long branches (a spider's legs joined on
+   one side, a winged humanoid's arm and wing on one shoulder) is split into its
+   branches, each paired on its own.
+3b. Legs are also tubes, not sheets (:func:`limb_flatness` below 4): a flapping bird's
+   lowered wing tip may be the lowest point of the mesh.
 4. **Body type**: ``multiped`` (three or more leg pairs), ``quadruped`` (two), ``biped``
-   (one, upright torso), ``bird`` (one leg pair, a torso more horizontal than vertical
-   and a side pair spanning wider than the legs: wings), ``legless`` (no leg pair).
+   (one, upright torso, or a horizontal one on legs longer than a quarter of the body),
+   ``bird`` (one leg pair, a torso more horizontal than vertical and a side pair
+   spanning wider than the legs: wings), ``legless`` (no leg pair, or a horizontal body
+   on one short pair: a seal's flippers).
    Leg pairs are ordered front to back. The character faces the head end (quadrupeds,
    multipeds, birds) or its toes (bipeds); otherwise the head when it lies well along
    the body axis; +z failing all. Left is ``up × forward``.
@@ -420,17 +427,19 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP)
         apart = np.linalg.norm(reflect(rest[a.chain[0]]) - rest[b.chain[0]])
         return np.inf if apart > 0.2 * size else sibling_cost(a, b) + apart / (0.2 * size)
 
-    reach = np.zeros(skeleton.num_joints)  # longest path length from each joint down to a leaf
+    # Longest path length from each joint down to a leaf: branches that share their
+    # first bone (a robot's palms, all starting at its elbow) fork only below it.
+    below = np.zeros(skeleton.num_joints)
     for j in skeleton.order[::-1]:
         if parents[j] >= 0:
-            reach[parents[j]] = max(reach[parents[j]], reach[j] + np.linalg.norm(rest[j] - rest[parents[j]]))
+            below[parents[j]] = max(below[parents[j]], below[j] + np.linalg.norm(rest[j] - rest[parents[j]]))
 
     def several_limbs(top: int, length: float) -> bool:
         """A one-sided subtree that forks into two or more long branches (limbs of one
         side joined on that side, not one limb with fingers)."""
         for m in subtree[top]:
             kids = skeleton.children(m)
-            long = [k for k in kids if reach[k] + np.linalg.norm(rest[k] - rest[m]) >= max(0.4 * length, 0.1 * size)]
+            long = [k for k in kids if below[k] >= max(0.4 * length, 0.1 * size)]
             if len(long) >= 2:
                 return True
         return False

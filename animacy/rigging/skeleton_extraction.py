@@ -28,7 +28,12 @@ Two methods share the mesh clean-up, the paper's node-merging cost and the final
        bones shorter than ``min_bone_length`` (junction clusters) are folded, cheapest
        first by the paper's merge cost (:func:`merge_cost`), and end joints are pulled
        back about one limb radius from the tip;
-    4. graph components of separate mesh parts are joined by their nearest nodes.
+    4. mesh parts (connected components) of at least ``part_size`` across that the
+       skeleton does not reach into (:func:`lost_parts`: thin separate parts such as a
+       low-poly spider's legs, which a grid sized for the whole character loses) get
+       curve skeletons of their own, from a grid of ``part_voxels`` over each part, and
+       every part is joined to the part it touches (:func:`join_parts`); other graph
+       components are joined by their nearest nodes.
 
 Meshes above ``max_faces`` are reduced first (:func:`reduce_mesh`: vertex clustering
 for very large ones, then quadric decimation); joints that end up outside the volume
@@ -816,16 +821,110 @@ _GRAPH_INPUTS = {"vertices", "faces"}
 _SIMPLIFY_INPUTS = {"positions", "edges", "radius", "pitch"}
 
 
-def _default_skeleton(vertices: np.ndarray, faces: np.ndarray, **params) -> tuple[np.ndarray, np.ndarray]:
+def _default_skeleton(vertices: np.ndarray, faces: np.ndarray, part_size: float = 0.3, part_voxels: int = 20_000,
+                      **params) -> tuple[np.ndarray, np.ndarray]:
     """Joint positions and edges of the volumetric method, in unit-box coordinates:
-    :func:`curve_skeleton_graph`, then :func:`simplify_curve_skeleton`. ``params`` go to
-    whichever of the two takes them (their signatures hold the defaults)."""
+    :func:`curve_skeleton_graph`, then :func:`simplify_curve_skeleton`, then the skeletons
+    of the mesh parts the grid lost (:func:`lost_parts`), each from a grid of its own
+    (``part_voxels``, no symmetry, no midline cut). ``params`` go to whichever of the
+    two stages takes them (their signatures hold the defaults)."""
+    positions, edges = _volume_skeleton(vertices, faces, **params)
+    lost = lost_parts(vertices, faces, positions, part_size)
+    if not lost:
+        return positions, edges
+    main = np.ones(len(vertices), dtype=bool)
+    pieces = []
+    for used, part_faces in lost:
+        main[used] = False
+        part = {**params, "voxels": part_voxels, "symmetry": 0, "midline_length": 0}
+        joints, bones = _volume_skeleton(vertices[used], part_faces, **part)
+        if len(joints) < 2:
+            joints, bones = _principal_bone(vertices[used], part_faces)
+        pieces.append((joints, bones, vertices[used]))
+    return join_parts([(positions, edges, vertices[main])] + pieces)
+
+
+def join_parts(pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """One skeleton from the skeletons of separate mesh parts, each joined to the part it
+    touches: a minimum spanning tree over the parts by the gap between their surfaces,
+    each tree edge a bone between the two parts' joints nearest to where they meet (a
+    spider's leg joins its body, not the neighbouring leg its hip lies next to).
+
+    Parameters
+    ----------
+    pieces : list of (joints (J_k, 3), bones (B_k, 2), surface points (V_k, 3))
+
+    Returns
+    -------
+    positions : (ΣJ_k, 3) float, edges : (ΣB_k + len(pieces) − 1, 2) int
+    """
+    trees = [cKDTree(points) for _, _, points in pieces]
+    count = len(pieces)
+    gap = np.zeros((count, count))
+    for a in range(count):
+        for b in range(a + 1, count):
+            gap[a, b] = gap[b, a] = trees[a].query(pieces[b][2])[0].min() + 1e-12
+    mst = minimum_spanning_tree(gap).tocoo()
+    offsets = np.cumsum([0] + [len(j) for j, _, _ in pieces])
+    edges = [bones.reshape(-1, 2) + offsets[k] for k, (_, bones, _) in enumerate(pieces)]
+    for a, b in zip(mst.row, mst.col):
+        dist, near = trees[a].query(pieces[b][2])
+        contact = pieces[b][2][int(np.argmin(dist))]
+        ends = [offsets[k] + int(cKDTree(pieces[k][0]).query(contact)[1]) for k in (a, b)]
+        edges.append(np.array([ends], dtype=np.int64))
+    return np.concatenate([j for j, _, _ in pieces]), np.concatenate(edges)
+
+
+def _volume_skeleton(vertices: np.ndarray, faces: np.ndarray, **params) -> tuple[np.ndarray, np.ndarray]:
     graph_params = _stage_parameters(curve_skeleton_graph, _GRAPH_INPUTS)
     positions, edges, radius, origin, pitch = curve_skeleton_graph(
         vertices, faces, **{k: v for k, v in params.items() if k in graph_params})
     positions, edges = simplify_curve_skeleton(
         positions, edges, radius, pitch, **{k: v for k, v in params.items() if k not in graph_params})
     return origin + pitch * positions, edges
+
+
+def mesh_parts(faces: np.ndarray, count: int) -> np.ndarray:
+    """Connected part ``(T,)`` of every face (faces sharing a vertex are connected);
+    ``count`` is the number of vertices."""
+    corners = np.asarray(faces, dtype=np.int64)
+    rows = np.repeat(corners[:, 0], 2)
+    cols = corners[:, 1:].ravel()
+    graph = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(count, count))
+    _, labels = connected_components(graph, directed=False)
+    return labels[corners[:, 0]]
+
+
+def lost_parts(
+    vertices: np.ndarray, faces: np.ndarray, joints: np.ndarray, min_size: float = 0.3
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each mesh part that a skeleton does not reach into, as ``(vertex indices (V_k,),
+    faces (T_k, 3) into them)``: parts (:func:`mesh_parts`) at least ``min_size`` across
+    (unit-box coordinates) whose farthest vertex lies more than half their size from every
+    joint. A voxel grid sized for the whole character loses thin separate parts (a
+    low-poly spider's legs); the paper's decomposition treats each part on its own.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, faces : (T, 3) int, joints : (J, 3) float
+    min_size : float, default 0.3
+        Bounding-box diagonal of a part. The RigNet characters' separate accessories that
+        the grid drops (≤ 0.2 across: wing feathers, buckles) are ones their artists
+        left unrigged; the spider's legs are 0.5–0.6.
+    """
+    labels = mesh_parts(faces, len(vertices))
+    tree = cKDTree(joints.reshape(-1, 3)) if len(joints) else None
+    lost = []
+    for label in np.unique(labels):
+        part = faces[labels == label]
+        points = vertices[np.unique(part)]
+        size = float(np.linalg.norm(np.ptp(points, axis=0)))
+        if size < min_size or len(part) < 4:
+            continue
+        if tree is None or tree.query(points)[0].max() > 0.5 * size:
+            used, local = np.unique(part, return_inverse=True)
+            lost.append((used, local.reshape(-1, 3)))
+    return lost
 
 
 # ---------------------------------------------------------------------------- paper method
@@ -1018,7 +1117,9 @@ def extract_skeleton(
         ``max_interior`` (3 joints a chain), ``trunk_bone_length`` (0.06) and
         ``trunk_max_interior`` (4) for chains between two junctions, ``spacing_weight`` (3),
         ``min_bone_length`` (0.04), ``tip_retraction`` (1.0 × limb radius),
-        ``min_part_fraction`` (0.01 of the largest part's voxels).
+        ``min_part_fraction`` (0.01 of the largest part's voxels), ``part_size`` (0.3:
+        lost mesh parts at least this across get skeletons of their own) and
+        ``part_voxels`` (20000, each such part's grid).
         Paper: ``n_regions`` (40), ``contact_distance`` (0.01). The defaults were tuned
         on the 12 RigNet test characters of ``bench/rig_accuracy.py``; ``bone_length``
         and ``midline_length`` on the mean over voxel budgets 90000–110000, as single
@@ -1033,6 +1134,7 @@ def extract_skeleton(
     if method == "default":
         build = _default_skeleton
         accepted = (_stage_parameters(curve_skeleton_graph, _GRAPH_INPUTS)
+                    | _stage_parameters(_default_skeleton, _GRAPH_INPUTS | {"params"})
                     | _stage_parameters(simplify_curve_skeleton, _SIMPLIFY_INPUTS))
     else:
         build = _paper_skeleton
