@@ -8,7 +8,7 @@ import pytest
 from PIL import Image
 
 from animacy.errors import InputError
-from animacy.io.interchange import UNIT_KEY, as_gltf, check_gltf_images
+from animacy.io.interchange import UNIT_KEY, as_gltf
 from animacy.io.vrm import vrm_humanoid
 
 
@@ -129,20 +129,6 @@ def test_vrm_0_humanoid_list_and_bad_node_index():
         vrm_humanoid(document, "avatar.vrm")
 
 
-def test_gltf_images_missing_or_not_images_are_reported_once(tmp_path):
-    Image.new("RGB", (2, 2), (200, 10, 10)).save(tmp_path / "good.png")
-    (tmp_path / "broken.png").write_text("not a picture")
-    document = pygltflib.GLTF2(images=[pygltflib.Image(uri="good.png"), pygltflib.Image(uri="gone.png"),
-                                       pygltflib.Image(uri="broken.png")])
-    document.save(str(tmp_path / "scene.gltf"))
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        problems = check_gltf_images(tmp_path / "scene.gltf")
-    assert sorted(problems) == [1, 2]
-    assert "gone.png: file not found" in problems[1] and "not an image" in problems[2]
-    assert len(caught) == 1 and "scene.gltf" in str(caught[0].message)
-
-
 # ----------------------------------------------------------------------------- through Blender
 @pytest.mark.blender
 def test_rigged_binary_fbx_keeps_skin_clip_and_centimetre_unit(data_dir, tmp_path):
@@ -187,6 +173,16 @@ def test_obj_missing_texture_warns_once_and_still_writes(tmp_path):
     assert len(messages) == 1 and "gone.jpg" in messages[0]
 
 
+def joint_height(path) -> float:
+    """Vertical extent (m) of a GLB's skin joints in the rest pose, node transforms applied."""
+    import trimesh
+
+    scene = trimesh.load(str(path), force="scene")
+    document = glb(path)
+    heights = [scene.graph.get(document.nodes[j].name)[0][1, 3] for s in document.skins for j in s.joints]
+    return max(heights) - min(heights)
+
+
 @pytest.mark.slow
 @pytest.mark.blender
 def test_mixamo_fbx_in_metres_with_its_65_bones_and_clip(data_dir, tmp_path):
@@ -196,7 +192,15 @@ def test_mixamo_fbx_in_metres_with_its_65_bones_and_clip(data_dir, tmp_path):
     assert [len(s.joints) for s in document.skins] == [65]
     assert len(document.animations) == 1
     assert document.asset.extras[UNIT_KEY] == pytest.approx(0.01)
-    assert 1.5 < world_extent(out)[1] < 2.0  # a person, in metres
+    assert 1.4 < joint_height(out) < 2.0  # a person (toe to head-top joint), in metres
+
+
+def texture_slots(document) -> dict[str, list[str]]:
+    """Material name -> the texture slots it fills (base colour, normal, metallic-roughness)."""
+    return {m.name: [slot for slot, texture in (("base", m.pbrMetallicRoughness.baseColorTexture),
+                                                ("normal", m.normalTexture),
+                                                ("metal-rough", m.pbrMetallicRoughness.metallicRoughnessTexture))
+                     if texture is not None] for m in document.materials}
 
 
 @pytest.mark.slow
@@ -208,7 +212,12 @@ def test_textured_rigged_glb_to_fbx_and_back_keeps_textures_and_bones(data_dir, 
     before = glb(source)
     report = glb_to_fbx(source, tmp_path / "avatar.fbx")
     assert (tmp_path / "avatar.fbx").read_bytes()[:18] == b"Kaydara FBX Binary"
+    assert report["images"] == len(before.images) == 19
     after = glb(as_gltf(tmp_path / "avatar.fbx", tmp_path / "back"))
-    assert len(after.images) == len(before.images) == report["images"]
+    # FBX has no packed metallic-roughness map: those 4 of the 19 are dropped, every
+    # material keeps its own base-colour and normal maps.
+    kept = {name: [s for s in slots if s != "metal-rough"] for name, slots in texture_slots(before).items()}
+    assert texture_slots(after) == kept
+    assert len(after.images) == 15
     assert {after.nodes[j].name for s in after.skins for j in s.joints} == \
         {before.nodes[j].name for s in before.skins for j in s.joints}

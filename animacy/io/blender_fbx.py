@@ -17,6 +17,12 @@ import bpy  # noqa: E402
 source, target = sys.argv[sys.argv.index("--") + 1:][:2]
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.import_scene.gltf(filepath=source, merge_vertices=False)
+# The glTF importer packs every image with an empty file path, and the FBX exporter embeds
+# one image per path: give each its own name, or all materials share the first texture.
+for number, image in enumerate(bpy.data.images):
+    if image.packed_file is not None:
+        extension = {"JPEG": "jpg", "PNG": "png"}.get(image.file_format, image.file_format.lower())
+        image.filepath = f"//textures/{number:03d}_{bpy.path.clean_name(image.name)}.{extension}"
 bpy.ops.export_scene.fbx(filepath=target, add_leaf_bones=False, bake_anim=True, bake_anim_use_all_actions=True,
                          bake_anim_use_nla_strips=False, path_mode="COPY", embed_textures=True)
 armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]

@@ -5,10 +5,10 @@ export it as GLB.
 
 Meshes, materials with their textures (embedded in the GLB), UVs, vertex colours, the
 skin and every action (one glTF animation each) are exported; Blender's FBX importer
-converts the file's unit and axes to metres, Y-up. Prints ``RESULT {json}`` with what
-Blender holds after the import (the counts a user sees in Blender), the file's own unit
-in metres and the texture files it could not find (``missing_images``), or
-``{"error": …}`` when the importer refuses the file.
+converts the file's unit and axes to metres, Y-up. Prints ``RESULT {json}`` with the
+file's own unit in metres (``unit_metres``), the texture files Blender could not find
+(``missing_images``) and the import and export seconds, or ``{"error": …}`` when the
+importer refuses the file.
 """
 import json
 import sys
@@ -19,7 +19,6 @@ import numpy
 numpy.bool = bool  # Blender 3.4's glTF add-on uses the alias removed in numpy 1.24
 
 import bpy  # noqa: E402
-from mathutils import Vector  # noqa: E402
 
 source, target = sys.argv[sys.argv.index("--") + 1:][:2]
 bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -71,18 +70,5 @@ bpy.ops.export_scene.gltf(filepath=target, export_format="GLB", export_image_for
                           export_def_bones=False, export_yup=True, export_apply=False,
                           export_force_sampling=False, export_optimize_animation_size=False)
 exported = time.perf_counter()
-meshes = [o for o in bpy.data.objects if o.type == "MESH"]
-heights = [(o.matrix_world @ Vector(corner)).z for o in meshes for corner in o.bound_box]
-print("RESULT " + json.dumps({
-    "meshes": len(meshes),
-    "materials": len([m for m in bpy.data.materials if m.users]),
-    "images": len([i for i in bpy.data.images if i.users and i.type == "IMAGE"]),
-    "bones": sum(len(a.data.bones) for a in armatures),
-    "actions": len(bpy.data.actions),
-    "vertices": sum(len(m.data.vertices) for m in meshes),
-    "height_m": max(heights) - min(heights) if heights else 0.0,
-    "unit_metres": unit_metres,
-    "missing_images": missing,
-    "import_s": imported - started,
-    "export_s": exported - imported,
-}))
+print("RESULT " + json.dumps({"unit_metres": unit_metres, "missing_images": missing,
+                              "import_s": imported - started, "export_s": exported - imported}))

@@ -29,8 +29,6 @@ colour, or a grey one).
 """
 from __future__ import annotations
 
-import base64
-import io
 import os
 import re
 import shutil
@@ -39,7 +37,6 @@ import subprocess
 import warnings
 from dataclasses import dataclass
 from pathlib import Path, PureWindowsPath
-from urllib.parse import unquote
 
 import numpy as np
 
@@ -323,57 +320,3 @@ def _warn_missing_images(source: Path, names: list[str]) -> None:
     shown = sorted(dict.fromkeys(names))
     warnings.warn(f"{source}: texture image{'s' if len(shown) > 1 else ''} not found: {', '.join(shown)}; "
                   "the character is written with those materials' colours instead")
-
-
-# ----------------------------------------------------------------------------- glTF images
-def check_gltf_images(gltf_file: str | os.PathLike) -> dict[int, str]:
-    """Images of a ``.gltf``/``.glb``/``.vrm`` that cannot be used, ``{image index: problem}``.
-
-    An image is unusable when its file (a ``uri`` relative to the glTF) is missing, or
-    when its bytes (file, data URI or buffer view) are not an image PIL can decode. When
-    there are any, one warning names them (the character can still be used without
-    them). Raises InputError when the glTF itself cannot be parsed.
-    """
-    import pygltflib
-    from PIL import Image
-
-    path = Path(gltf_file)
-    try:
-        document = pygltflib.GLTF2().load(str(path))
-    except Exception as err:  # pygltflib raises json, struct and key errors alike
-        raise InputError(path, f"cannot parse the glTF: {err}") from None
-    problems: dict[int, str] = {}
-    for index, image in enumerate(document.images or []):
-        label = image.uri if image.uri and not image.uri.startswith("data:") else f"image {index}"
-        try:
-            if image.uri and image.uri.startswith("data:"):
-                data = base64.b64decode(image.uri.split(",", 1)[1])
-            elif image.uri:
-                file = path.parent / unquote(image.uri)
-                if not file.is_file():
-                    problems[index] = f"{label}: file not found"
-                    continue
-                data = file.read_bytes()
-            else:
-                data = _buffer_view_bytes(document, path, image.bufferView)
-            Image.open(io.BytesIO(data)).verify()
-        except (OSError, ValueError, IndexError, TypeError) as err:
-            problems[index] = f"{label}: not an image ({type(err).__name__})"
-    if problems:
-        warnings.warn(f"{path}: {len(problems)} unusable texture image{'s' if len(problems) > 1 else ''} "
-                      f"({'; '.join(problems.values())}); those materials keep their colours")
-    return problems
-
-
-def _buffer_view_bytes(document, path: Path, view_index: int) -> bytes:
-    """The bytes of buffer view ``view_index`` (GLB chunk, data URI or ``.bin`` beside ``path``)."""
-    view = document.bufferViews[view_index]
-    buffer = document.buffers[view.buffer]
-    if buffer.uri is None:
-        data = document.binary_blob()
-    elif buffer.uri.startswith("data:"):
-        data = base64.b64decode(buffer.uri.split(",", 1)[1])
-    else:
-        data = (path.parent / unquote(buffer.uri)).read_bytes()
-    start = view.byteOffset or 0
-    return data[start:start + view.byteLength]
