@@ -2,6 +2,10 @@
 
     .venv/bin/python bench/transfer.py [accuracy] [speed] [pipeline] [clips] [outputs]
 
+The accuracy sections measure the key-frame transfer (``transfer="keyframe"``, the
+paper's), whose error is defined after the key frame's rest offset; the likeness of the
+default direction transfer is ``bench/likeness.py``'s.
+
 * ``accuracy`` — CMU mocap (``../shared/data/mocap``) on the 12 RigNet ground-truth rigs
   with the automatic map: mean/max angle between each mapped character bone and its
   performer stretch after the key frame's rest offset (:func:`bone_direction_errors`),
@@ -111,7 +115,7 @@ def accuracy() -> None:
             errs, cerrs, drift, nan, skate, loose, speed = [], [], 0.0, 0, [], [], []
             for name, human in motions.items():
                 t0 = time.perf_counter()
-                out = retarget(human, 30.0, skeleton, pairs, 0, chains, foot_contacts=contacts[name])
+                out = retarget(human, 30.0, skeleton, pairs, 0, chains, foot_contacts=contacts[name], transfer="keyframe")
                 speed.append(out.num_frames / (time.perf_counter() - t0))
                 links = plan_transfer(skeleton, pairs, human[0], chains)
                 errs.append(bone_direction_errors(out, links, human, chains.forward))
@@ -122,7 +126,7 @@ def accuracy() -> None:
                 lengths = np.linalg.norm(pos[:, child] - pos[:, skeleton.parents[child]], axis=-1)
                 drift = max(drift, float(np.abs(lengths - np.linalg.norm(skeleton.offsets()[child], axis=-1)).max()))
                 skate.append(foot_skate_ratio(out, pairs, contacts[name]))
-                unlocked = retarget(human, 30.0, skeleton, pairs, 0, chains, lock_feet=False)
+                unlocked = retarget(human, 30.0, skeleton, pairs, 0, chains, lock_feet=False, transfer="keyframe")
                 loose.append(foot_skate_ratio(unlocked, pairs, contacts[name]))
             e, c = np.concatenate(errs, axis=0), np.concatenate(cerrs, axis=0)
             totals[drop].append(e.mean())
@@ -271,8 +275,8 @@ def transfer_breakdown(truth: np.ndarray, lifted, fps: float, skeleton, pairs, c
     performer. Also returns the truth-driven and the lifted-driven character Motions.
     """
     lifted_pos = lifted.world_positions()
-    a = retarget(truth, fps, skeleton, pairs, keyframe, chains)
-    b = retarget(lifted, None, skeleton, pairs, keyframe, chains)
+    a = retarget(truth, fps, skeleton, pairs, keyframe, chains, transfer="keyframe")
+    b = retarget(lifted, None, skeleton, pairs, keyframe, chains, transfer="keyframe")
     used = plan_transfer(skeleton, pairs, lifted_pos[keyframe], chains)  # the lifted transfer's own links
     whole = bone_direction_errors(b, used, truth, chains.forward, keyframe)
     truth_alone = bone_direction_errors(a, plan_transfer(skeleton, pairs, truth[keyframe], chains), truth,

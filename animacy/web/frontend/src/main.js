@@ -17,7 +17,7 @@ const state = {
   root: null,
   selected: -1,
   reparenting: false,
-  map: null,          // {pairs, proposed, keyframe, human_joints}
+  map: null,          // {pairs, proposed, keyframe, transfer, human_joints}
   humanPick: null,    // human joint chosen in the map step
   frame: 0,
   playing: false,
@@ -415,11 +415,12 @@ function renderPairs() {
     ul.appendChild(li);
   }
   $("keyframe-label").textContent = String(state.map.keyframe);
+  $("transfer").value = state.map.transfer || "";
 }
 
 async function sendMap(pairs, keyframe = state.map.keyframe) {
   try {
-    await api("PUT", "/map", { pairs, keyframe });
+    await api("PUT", "/map", { pairs, keyframe, transfer: state.map.transfer || null });
     state.map.pairs = pairs;
     state.map.keyframe = keyframe;
     renderPairs();
@@ -749,6 +750,10 @@ async function init() {
   $("set-keyframe").onclick = async () => {
     const pairs = state.map.pairs;
     await sendMap(pairs, state.frame);
+  };
+  $("transfer").onchange = async () => {
+    state.map.transfer = $("transfer").value || null;
+    await sendMap(state.map.pairs);
   };
   $("live-start").onclick = async () => {
     state.liveJoints = (await api("GET", "/rig")).skeleton.joints.map((j) => j.name);
