@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import socket
 from pathlib import Path
 
@@ -133,6 +134,22 @@ def test_track_streams_from_the_camera_only(tmp_path, capsys):
     assert code == 2 and "animacy stream" in capsys.readouterr().err
     code = main(["track", str(tmp_path / "clip.mp4")])
     assert code == 2 and "give the output file" in capsys.readouterr().err
+
+
+def test_track_camera_streams_every_tracked_frame(monkeypatch, capsys, data_dir):
+    from animacy.capture import tracking
+    from animacy.io.video import read_frames
+
+    clip = data_dir / "video" / "mmhuman3d_single_person_demo.mp4"
+    monkeypatch.setattr(tracking, "camera_frames", lambda index, max_frames=None: itertools.islice(read_frames(clip), max_frames))
+    with VmcReceiver() as receiver:
+        code = main(["track", "--camera", "0", "--frames", "12", "--vmc", receiver.address])
+    out = capsys.readouterr().err
+    assert code == 0, out
+    frames = receiver.frames[1:]  # after the reachability probe
+    assert len(frames) == 12 and "sent 12 VMC frames" in out
+    posed = [f for f in frames if f.bones]
+    assert len(posed) >= 10 and all(set(f.bones) == set(SENT_BONES) for f in posed)
 
 
 def test_bench_quick_streams_every_frame():

@@ -223,8 +223,8 @@ class VmcSender:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.connect((self.host, self.port))
         self._start = time.monotonic()
-        self.sent = 0
-        self.send(None, None, None)
+        self.sent = 0  # frames sent, not counting the probe
+        self._send(encode_frame(None, None, None, 0.0))
         time.sleep(self.PROBE_SECONDS)
         pending = self._sock.getsockopt(socket.SOL_SOCKET, socket.SO_ERROR)
         if pending:
@@ -239,12 +239,14 @@ class VmcSender:
 
     def send(self, skeleton: Skeleton | None, local_rotations: np.ndarray | None, root_position: np.ndarray | None) -> None:
         """Send one frame (arguments as :func:`encode_frame`; the time is the sender's clock)."""
-        dgram = encode_frame(skeleton, local_rotations, root_position, time.monotonic() - self._start)
+        self._send(encode_frame(skeleton, local_rotations, root_position, time.monotonic() - self._start))
+        self.sent += 1
+
+    def _send(self, dgram: bytes) -> None:
         try:
             self._sock.send(dgram)
         except OSError as err:
             raise self._unreachable(err) from None
-        self.sent += 1
 
     def close(self) -> None:
         self._sock.close()
