@@ -221,3 +221,20 @@ def test_textured_rigged_glb_to_fbx_and_back_keeps_textures_and_bones(data_dir, 
     assert len(after.images) == 15
     assert {after.nodes[j].name for s in after.skins for j in s.joints} == \
         {before.nodes[j].name for s in before.skins for j in s.joints}
+
+
+@pytest.mark.slow
+@pytest.mark.blender
+def test_fbx_readers_bench_quick_counts_match_blender():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[1] / "bench" / "fbx_readers.py"
+    done = subprocess.run([sys.executable, str(bench), "--quick"], capture_output=True, text=True, check=True)
+    rows = [line.split() for line in done.stdout.splitlines() if line.startswith("fbx/")]
+    ours = {row[0]: row for row in rows if row[1] == "as_gltf"}
+    assert set(ours) == {"fbx/huesitos.fbx", "fbx/box_ascii_embedded_texture.fbx"}
+    assert all(row[9] == "0" for row in ours.values())  # validator errors
+    reference = next(row for row in rows if row[:2] == ["fbx/huesitos.fbx", "blender"])
+    assert ours["fbx/huesitos.fbx"][2:7] == reference[2:7]  # meshes, materials, images, bones, clips

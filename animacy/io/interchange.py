@@ -179,7 +179,7 @@ def _blender_to_glb(source: Path, target: Path, timeout: float) -> None:
             raise InputError(source, f"Blender could not convert it: {_last_error_line(str(err))}") from None
         if report.get("error"):
             raise InputError(source, f"Blender's importer could not read it: {report['error']}")
-        _stamp_unit(tmp, report["unit_metres"] or 0.01)
+        _stamp_unit(tmp, report["unit_metres"] or 0.01)  # no UnitScaleFactor: FBX's default, centimetres
     if report["missing_images"]:
         _warn_missing_images(source, report["missing_images"])
 
