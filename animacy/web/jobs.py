@@ -59,6 +59,7 @@ class Job:
     faces: np.ndarray | None = None
     skeleton: object = None       # Skeleton (possibly edited)
     rig: object = None            # Rig for the skinned skeleton (None while stale)
+    asset: object = None          # CharacterAsset of an uploaded file (written back with the skin and clip)
     chains: object = None
     pairs: list = field(default_factory=list)
     proposed: list = field(default_factory=list)
@@ -213,15 +214,25 @@ def analyse_character(job: Job) -> None:
     with job.lock:  # a new character: nothing of the previous one carries over
         job.skeleton = job.rig = job.chains = job.motion = None
         job.pairs, job.proposed = [], []
+    asset = None
     if job.example is not None:
         vertices, faces = _example_mesh(job.example)
     else:
-        vertices, faces = _load_mesh(job.mesh_path)
-    job.set_task("character", message="extracting skeleton")
-    skeleton = _extract_skeleton(vertices, faces)
+        asset = _read_asset(job.mesh_path)
+        vertices, faces = asset.vertices, asset.faces
     with job.lock:
-        job.vertices, job.faces, job.skeleton = vertices, faces, skeleton
-    _skin(job, "character")
+        job.asset = asset
+    if asset is not None and asset.rig is not None:  # the character's own skeleton and weights
+        skeleton = asset.rig.skeleton
+        with job.lock:
+            job.vertices, job.faces, job.skeleton = vertices, faces, skeleton
+        _use_rig(job, asset.rig, "character")
+    else:
+        job.set_task("character", message="extracting skeleton")
+        skeleton = _extract_skeleton(vertices, faces)
+        with job.lock:
+            job.vertices, job.faces, job.skeleton = vertices, faces, skeleton
+        _skin(job, "character")
     job.set_task("character", state="done", message=f"{skeleton.num_joints} joints, {len(vertices)} vertices")
     _transfer_if_ready(job)
 
@@ -240,10 +251,15 @@ def _skin(job: Job, task: str) -> None:
     with job.lock:
         vertices, faces, skeleton = job.vertices, job.faces, job.skeleton
     weights = _bone_heat(vertices, faces, skeleton)
-    rig = Rig(vertices, faces, skeleton, weights)
+    _use_rig(job, Rig(vertices, faces, skeleton, weights), task)
+
+
+def _use_rig(job: Job, rig, task: str) -> None:
+    """Propose correspondences for ``rig`` (on the job's current skeleton) and make it the job's."""
+    skeleton = rig.skeleton
     job.set_task(task, message="proposing correspondences")
     pairs, chains = _propose(rig)
-    _write_glb(job.folder / "character.glb", rig, None)
+    _write_glb(job.folder / "character.glb", rig, None, job.asset)
     with job.lock:
         if job.skeleton is not skeleton:  # edited meanwhile: this result is stale
             return
@@ -302,7 +318,7 @@ def transfer(job: Job) -> None:
                 job.keyframe = key
     motion = _retarget(human, rig.skeleton, pairs, key, chains, mode)
     job.set_task("transfer", message="writing glb")
-    _write_glb(job.folder / "animated.glb", rig, motion)
+    _write_glb(job.folder / "animated.glb", rig, motion, job.asset)
     with job.lock:
         if job.rig is rig and job.pairs == pairs and job.keyframe == key:
             job.motion = motion
@@ -542,9 +558,9 @@ def _write_frames(video: Path, folder: Path) -> int:
     return count
 
 
-def _load_mesh(path: Path):
-    from animacy.io.mesh import load_mesh
-    return load_mesh(path)
+def _read_asset(path: Path):
+    from animacy.io.asset_gltf import read_asset
+    return read_asset(path)
 
 
 def _extract_skeleton(vertices, faces):
@@ -569,6 +585,12 @@ def _retarget(human, skeleton, pairs, keyframe, chains, transfer):
     return retarget(human, None, skeleton, pairs, keyframe, chains, transfer=transfer)
 
 
-def _write_glb(path: Path, rig, motion) -> None:
-    from animacy.io.gltf import write_glb
-    write_glb(path, rig, {"animate": motion} if motion is not None else None)
+def _write_glb(path: Path, rig, motion, asset=None) -> None:
+    """The rig (and motion) as GLB: the uploaded character ``asset`` with them added, else the rig alone."""
+    animations = {"animate": motion} if motion is not None else None
+    if asset is not None:
+        from animacy.io.asset_gltf import write_asset_glb
+        write_asset_glb(path, asset, rig, animations)
+    else:
+        from animacy.io.gltf import write_glb
+        write_glb(path, rig, animations)
