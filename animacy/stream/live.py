@@ -6,7 +6,10 @@ MediaPipe's world landmarks (``FrameResult.detector3d``) on one T-pose skeleton,
 from the first frame with a person to the performer's height, and
 :func:`~animacy.capture.rotations_from_joints.motion_from_positions` turns the joints into
 local rotations. The landmarks are hip-centred, so the pelvis stays at its rest height
-above the origin (no travel); feet are not locked.
+above the origin (no travel); feet are not locked. They are also in the camera's axes, so
+a camera looking down on the performer would tilt them towards it: the camera's pitch is
+taken from the first frame with a person (the pelvis → neck line is made vertical in the
+camera's y-z plane; the performer is assumed upright then) and removed from every frame.
 
 :func:`stream_frames` tracks frames with no look-ahead (each pose leaves with its own
 frame) and sends every tracked frame (:class:`animacy.io.vmc.VmcSender`);
@@ -20,7 +23,9 @@ from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
+from animacy import human
 from animacy.capture.rotations_from_joints import bone_lengths_from_positions, human_skeleton, motion_from_positions, stature_of
 from animacy.capture.tracking import FrameResult
 from animacy.io.vmc import VmcSender
@@ -48,6 +53,7 @@ class LivePose:
         self.height, self.fps = height, fps
         self.skeleton: Skeleton | None = None
         self._scale = 1.0
+        self._level = Rotation.identity()  # removes the camera's pitch (set on the first frame)
 
     def __call__(self, result: FrameResult) -> Pose | None:
         """The pose of ``result``'s person; None when nobody was detected."""
@@ -58,8 +64,11 @@ class LivePose:
             lengths = bone_lengths_from_positions(joints[None])
             self._scale = self.height / stature_of(lengths)
             self.skeleton = human_skeleton(lengths * self._scale)
+            torso = joints[human.JOINTS.index("neck")] - joints[human.JOINTS.index("pelvis")]
+            pitch = np.arctan2(torso[2], torso[1])  # the torso's lean towards the camera
+            self._level = Rotation.from_rotvec([-pitch, 0.0, 0.0])
         root = self.skeleton.root
-        joints = joints * self._scale
+        joints = self._level.apply(joints) * self._scale
         joints = joints + (self.skeleton.rest_positions[root] - joints[root])
         motion = motion_from_positions(joints[None], self.fps, self.skeleton)
         return motion.rotations[0], motion.root_positions[0]
