@@ -179,13 +179,32 @@ def end_site(skeleton: Skeleton, joint: int) -> int:
 def named_joints(skeleton: Skeleton) -> dict[str, int] | None:
     """The joints a rigged humanoid's names give (``{"left_hip": j, …, "head": j}``, as
     :func:`scheme_joints`), from the first scheme that names both arms (shoulder,
-    elbow), both legs (knee) and the head; None when none does."""
+    elbow), both legs (knee) and the head; None when none does.
+
+    Along each limb (shoulder → elbow → wrist, hip → knee → ankle → toe) a joint that is
+    not below the one before it (an IK target parented elsewhere, as RobotExpressive's
+    feet) is dropped with the rest of that limb; a missing wrist is the elbow's child
+    that best continues the upper arm (a hand of palm bones with no hand joint).
+    """
     needed = [f"{s}_{p}" for s in ("left", "right") for p in ("shoulder", "elbow", "knee")] + ["head"]
-    for scheme in SCHEMES:
-        found = scheme_joints(skeleton, scheme)
-        if all(k in found for k in needed):
-            return found
-    return None
+    found = next((f for f in (scheme_joints(skeleton, scheme) for scheme in SCHEMES) if all(k in f for k in needed)),
+                 None)
+    if found is None:
+        return None
+    rest = skeleton.rest_positions
+    for side in ("left", "right"):
+        elbow, shoulder = found[f"{side}_elbow"], found[f"{side}_shoulder"]
+        children = skeleton.children(elbow)
+        if f"{side}_wrist" not in found and children:
+            upper = rest[elbow] - rest[shoulder]
+            found[f"{side}_wrist"] = max(children, key=lambda c: np.dot(rest[c] - rest[elbow], upper)
+                                         / max(np.linalg.norm(rest[c] - rest[elbow]), 1e-12))
+        for limb in (("shoulder", "elbow", "wrist"), ("hip", "knee", "ankle", "toe")):
+            keys = [f"{side}_{part}" for part in limb]
+            for before, key in zip(keys, keys[1:]):
+                if key in found and (before not in found or not _is_ancestor(skeleton, found[before], found[key])):
+                    del found[key]
+    return found
 
 
 def name_pairs(skeleton: Skeleton) -> list[tuple[str, str]] | None:
@@ -193,10 +212,9 @@ def name_pairs(skeleton: Skeleton) -> list[tuple[str, str]] | None:
     or None when its names follow no scheme.
 
     Pairs: per side the shoulder, elbow, wrist, knee, ankle and foot (the toe's end
-    site when it has one, as the schema's toe tip); the head; the chest, taken as the
-    joint where both shoulders' chains meet. A limb joint that is not below the one
-    before it (an IK target parented elsewhere, as RobotExpressive's feet) ends that
-    limb's pairs there.
+    site when it has one, as the schema's toe tip; the thigh is the knee chain's first
+    bone, from the root); the head; the chest, taken as the joint where both shoulders'
+    chains meet.
 
     Parameters
     ----------
@@ -212,17 +230,11 @@ def name_pairs(skeleton: Skeleton) -> list[tuple[str, str]] | None:
     names = skeleton.names
     pairs: list[tuple[str, str]] = []
     for side in ("left", "right"):
-        for limb in (("shoulder", "elbow", "wrist"), ("hip", "knee", "ankle", "toe")):
-            previous = None
-            for part in limb:
-                j = found.get(f"{side}_{part}")
-                if j is None or (previous is not None and not _is_ancestor(skeleton, previous, j)):
-                    break
-                previous = j
-                if part == "toe":
-                    pairs.append((f"{side}_foot", names[end_site(skeleton, j)]))
-                elif part != "hip":  # the thigh is the knee chain's first bone, from the root
-                    pairs.append((f"{side}_{part}", names[j]))
+        for part in ("shoulder", "elbow", "wrist", "knee", "ankle", "toe"):
+            j = found.get(f"{side}_{part}")
+            if j is not None:
+                pairs.append((f"{side}_foot", names[end_site(skeleton, j)]) if part == "toe"
+                             else (f"{side}_{part}", names[j]))
     chest = _common_ancestor(skeleton, found["left_shoulder"], found["right_shoulder"])
     if chest != skeleton.root and _is_ancestor(skeleton, chest, found["head"]):
         pairs.append(("chest", names[chest]))
