@@ -44,7 +44,7 @@ if [ ! -x .venv/bin/python ]; then
 fi
 echo "==> installing Python packages (pinned by constraints.txt)"
 .venv/bin/python -m pip install -q --upgrade pip setuptools wheel cython
-.venv/bin/python -m pip install -q -c constraints.txt -e ".[test,cholmod]"
+.venv/bin/python -m pip install -q -c constraints.txt -e ".[test,cholmod,batch]"
 
 echo "==> installing npm tools (glTF validator)"
 (cd tools && npm ci --silent --no-audit --no-fund)

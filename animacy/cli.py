@@ -239,6 +239,39 @@ def demo(output: Path = typer.Option(Path("demo_out"), "-o", "--output", help="O
 
 
 @app.command()
+def batch(
+    manifest: Optional[Path] = typer.Argument(None, help="CSV, JSON or YAML list of jobs: video, character, map, keyframe, transfer, name."),
+    output: Path = typer.Option(..., "-o", "--output", help="Output folder: the outputs, the cache, report.json and report.html."),
+    videos: Optional[Path] = typer.Option(None, "--videos", help="Instead of a manifest: every video in this folder ..."),
+    characters: Optional[Path] = typer.Option(None, "--characters", help="... onto every mesh in this folder."),
+    address: Optional[str] = typer.Option(None, "--address", help="Run on this Ray cluster (paths must be the same on every node); default: Ray on this machine."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="CPUs of the local Ray (default: all)."),
+    resume: bool = typer.Option(False, "--resume", help="Keep what an earlier run into OUTPUT made from unchanged inputs; redo only what changed."),
+    preview: bool = typer.Option(True, "--preview/--no-preview", help="Write each job's preview video and thumbnail."),
+    height: float = typer.Option(1.70, "--height", help="Performer height in metres."),
+) -> None:
+    """Animate many clips onto many characters on Ray: each clip tracked once, each character rigged once."""
+    from animacy.batch import pair_jobs, read_manifest, run_batch
+    from animacy.errors import InputError
+
+    if (manifest is None) == (videos is None or characters is None):
+        raise InputError("batch", "give a MANIFEST or both --videos DIR and --characters DIR")
+    if workers is not None and (workers < 1 or address is not None):
+        raise InputError("--workers", "must be at least 1, and is for the local Ray only (not with --address)")
+    jobs = read_manifest(manifest) if manifest is not None else pair_jobs(videos, characters)
+    report = run_batch(jobs, output, address=address, workers=workers, resume=resume, preview=preview,
+                       height=height, console=console)
+    for record in report.jobs:
+        if record.status == "failed":
+            console.print(f"[bold red]error:[/bold red] {record.name}: {record.error}", highlight=False, soft_wrap=True)
+    counts = ", ".join(f"{report.count(s)} {s}" for s in ("done", "cached", "failed") if report.count(s))
+    console.print(f"{len(report.jobs)} jobs ({counts}) in {report.seconds:.1f} s; report: {output / 'report.html'}",
+                  highlight=False, soft_wrap=True)
+    if report.count("failed"):
+        raise typer.Exit(2)
+
+
+@app.command()
 def serve(
     host: str = typer.Option("127.0.0.1", help="Address to bind (loopback only unless you change it)."),
     port: int = typer.Option(8000, help="Port to listen on."),

@@ -503,6 +503,16 @@ def rig_stage(log: StageLog, console, vertices: np.ndarray, faces: np.ndarray, m
     return rig
 
 
+def character_rig(log: StageLog, console, asset, vertices: np.ndarray, faces: np.ndarray, mesh=None,
+                  rerig: bool = False) -> Rig:
+    """The character's rig: the :class:`~animacy.asset.CharacterAsset` ``asset``'s own
+    skeleton and weights when it has a skin (and not ``rerig``), else :func:`rig_stage` on
+    ``vertices``, ``faces`` (``asset`` None: a mesh made in memory)."""
+    if asset is not None and asset.rig is not None and not rerig:
+        return asset.rig  # the character's own skeleton and weights
+    return rig_stage(log, console, vertices, faces, mesh)
+
+
 def transfer_mode(map_path=None, transfer: str | None = None) -> str | None:
     """The transfer mode: ``transfer`` (``--transfer``), else the map file's, else None
     (the body type's, :func:`~animacy.retarget.transfer.default_transfer`)."""
@@ -554,6 +564,19 @@ def output_stage(log: StageLog, console, rig: Rig, motion: Motion, output, bvh=N
             note[0] = f"{preview} ({n} frames)"
 
 
+def pair_stage(log: StageLog, console, video, track, human: Motion, rig: Rig, output, asset=None, map_path=None,
+               keyframe: int | None = None, write_map_path=None, bvh=None, preview=None, transfer: str | None = None,
+               replace_animations: bool = False):
+    """What ``animate`` does for one clip and one character once both are ready: the map,
+    the transfer and the outputs (parameters as :func:`animate`'s). Returns ``(pairs,
+    keyframe, chains, motion)``."""
+    mode = transfer_mode(map_path, transfer)
+    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, human=human)
+    motion = transfer_stage(log, console, track, human, rig, pairs, key, chains, mode)
+    output_stage(log, console, rig, motion, output, bvh, preview, video, track, chains.forward, asset, replace_animations)
+    return pairs, key, chains, motion
+
+
 def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe: int | None = None,
             write_map_path=None, height: float = 1.70, console=None, mesh_arrays=None, rerig: bool = False,
             replace_animations: bool = False, transfer: str | None = None) -> tuple[StageLog, dict]:
@@ -586,9 +609,9 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     -------
     (StageLog, dict) : timings, and the intermediate results (track, motion, rig, ...).
 
-    The stages are :func:`capture_stage`, :func:`rig_stage`, :func:`map_stage`,
-    :func:`transfer_stage` and :func:`output_stage`, which ``animacy batch``
-    (:mod:`animacy.batch`) runs apart so that a clip or a character is processed once.
+    The stages are :func:`capture_stage`, :func:`character_rig` and :func:`pair_stage`,
+    which ``animacy batch`` (:mod:`animacy.batch`) runs apart so that a clip or a
+    character is processed once for all its pairs.
     """
     log = StageLog()
     results: dict = {}
@@ -601,14 +624,9 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     else:
         vertices, faces = mesh_arrays
     track, human = capture_stage(log, console, video, height)
-    if asset is not None and asset.rig is not None and not rerig:
-        rig = asset.rig  # the character's own skeleton and weights
-    else:
-        rig = rig_stage(log, console, vertices, faces, mesh if mesh_arrays is None else None)
-    mode = transfer_mode(map_path, transfer)
-    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, human=human)
-    motion = transfer_stage(log, console, track, human, rig, pairs, key, chains, mode)
-    output_stage(log, console, rig, motion, output, bvh, preview, video, track, chains.forward, asset, replace_animations)
+    rig = character_rig(log, console, asset, vertices, faces, mesh if mesh_arrays is None else None, rerig)
+    pairs, key, chains, motion = pair_stage(log, console, video, track, human, rig, output, asset, map_path, keyframe,
+                                            write_map_path, bvh, preview, transfer, replace_animations)
     results.update(track=track, human=human, rig=rig, pairs=pairs, chains=chains, motion=motion, keyframe=key, asset=asset)
     return log, results
 
