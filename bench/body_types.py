@@ -99,7 +99,8 @@ def load_character(path: Path, workdir: Path) -> tuple[str, Skeleton, np.ndarray
 
 def detect(name: str, rig: str, skeleton: Skeleton, vertices: np.ndarray, started: float) -> Row:
     chains = detect_chains(skeleton, vertices)
-    pairs = validate_pairs(propose_map(skeleton, vertices, chains), skeleton, "proposed map")
+    proposed = propose_map(skeleton, vertices, chains)
+    pairs = validate_pairs(proposed, skeleton, "proposed map") if proposed else []
     return Row(name, rig, skeleton, chains, pairs, time.perf_counter() - started)
 
 

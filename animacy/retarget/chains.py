@@ -538,16 +538,26 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP)
         forward = axis * np.sign(head_lead)
     if forward is None:
         forward = axis * (np.sign(axis[2]) or 1.0)
-        notes.append("facing direction not evident from the skeleton; assumed +z")
+        notes.append(f"facing direction not evident from the skeleton; assumed {np.round(to_y.T @ forward, 2).tolist()}")
     left = np.cross(UP, forward)
 
     chains: list[Chain] = []
 
+    def from_body(chain: list[int]) -> list[int]:
+        """The chain extended up to the body through a shoulder it shares with another
+        limb (a winged humanoid's arm keeps its collar bone)."""
+        while not central[chain[0]]:
+            chain = [int(parents[chain[0]])] + chain
+        return chain
+
     def add(kind: str, pair: tuple[_SideSubtree, _SideSubtree], index: int = 0) -> None:
         a, b = pair
         lft, rgt = (a, b) if a.side * float(normal @ left) > 0 else (b, a)
-        chains.append(Chain(kind, "left", lft.chain, index))
-        chains.append(Chain(kind, "right", rgt.chain, index))
+        # The one limb pair of a biped or bird driven through a shared shoulder or hip
+        # owns it; a multiped's legs joined on one side stay apart.
+        extend = from_body if kind in ("arm", "wing", "leg") else list
+        chains.append(Chain(kind, "left", extend(lft.chain), index))
+        chains.append(Chain(kind, "right", extend(rgt.chain), index))
 
     if len(leg_pairs) >= 2:
         leg_pairs.sort(key=lambda p: -float((p[0].proximal + p[1].proximal) @ forward))
