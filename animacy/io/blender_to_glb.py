@@ -55,12 +55,23 @@ if len(armatures) == 1 and len(bone_actions) > 1:
     owner.animation_data.action = None
 
 # Sampling the clip evaluates the scene at every frame; with the armature modifiers off
-# the meshes are not deformed each time (samba_dancing: 41 s -> 11 s). The skin is still
+# the meshes are not deformed each time (samba_dancing's export: 41 s -> 11 s). The skin is still
 # exported: it comes from the vertex groups and the armature parent, not the modifier.
 for mesh in (o for o in bpy.data.objects if o.type == "MESH"):
     for modifier in mesh.modifiers:
         if modifier.type == "ARMATURE":
             modifier.show_viewport = False
+
+# A channel with one key (a bone whose scale never changes) makes the exporter sample the
+# whole armature frame by frame; a second, equal key at the clip's end lets it write the
+# keys as they are (samba_dancing's export 35 s -> 21 s on a loaded machine, same curves
+# to 2e-5).
+for action in bone_actions:
+    end = action.frame_range[1]
+    for curve in action.fcurves:
+        if len(curve.keyframe_points) == 1 and curve.keyframe_points[0].co[0] != end:
+            only = curve.keyframe_points[0]
+            curve.keyframe_points.insert(end, only.co[1], options={"FAST"}).interpolation = only.interpolation
 
 # An image Blender could not load has no pixels (size 0 x 0); asking for the size loads it.
 missing = sorted({image.filepath.replace("\\", "/").rsplit("/", 1)[-1] for image in bpy.data.images
