@@ -32,17 +32,20 @@ OUT = Path(__file__).resolve().parent / "out"
 
 
 class TimedStreamer(VmcStreamer):
-    """A VmcStreamer that keeps each frame's lift + send time and the pose it sent."""
+    """A VmcStreamer that keeps each frame's lift + send time (wall and this thread's CPU)
+    and the pose it sent."""
 
     def __init__(self, sender: VmcSender):
         super().__init__(sender)
         self.ms: list[float] = []
+        self.cpu_ms: list[float] = []
         self.poses: list = []
 
     def __call__(self, result):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.thread_time()
         pose = super().__call__(result)
         self.ms.append(1000 * (time.perf_counter() - start))
+        self.cpu_ms.append(1000 * (time.thread_time() - cpu))
         self.poses.append(pose)
         return pose
 
@@ -87,10 +90,12 @@ def angle_errors(streamer: TimedStreamer, frames) -> np.ndarray:
 def run(seconds: float, baseline: bool = True) -> dict:
     path = clip(seconds)
     base_fps = baseline_tracking(path) if baseline else float("nan")
+    cpu = time.process_time()
     with VmcReceiver() as receiver:
         with VmcSender(receiver.address) as sender:
             streamer = TimedStreamer(sender)
             stats = stream_video(path, streamer)
+    cpu = time.process_time() - cpu
     frames = receiver.frames[1:]  # the first is the sender's reachability probe (OK and T only)
     span = frames[-1].received - frames[0].received if len(frames) > 1 else float("nan")
     messages = sum(f.messages for f in frames)
@@ -105,6 +110,8 @@ def run(seconds: float, baseline: bool = True) -> dict:
         "bones_per_frame_min": int(bones.min()), "bones_per_frame_mean": float(bones.mean()),
         "latency_ms_median": float(np.median(stats.latencies_ms)), "latency_ms_p95": float(np.percentile(stats.latencies_ms, 95)),
         "lift_send_ms_median": float(np.median(streamer.ms)),
+        "lift_send_cpu_ms_median": float(np.median(streamer.cpu_ms)),
+        "process_cpu_ms_per_frame": 1000 * cpu / max(stats.frames, 1),
         "baseline_tracking_fps": base_fps,
         "max_angle_error_deg": float(errors.max()) if len(errors) else float("nan"),
         "load_average_1min": os.getloadavg()[0], "cpus": os.cpu_count(),
@@ -122,7 +129,8 @@ def table(r: dict) -> str:
         ("messages per second", f"{r['messages_per_s']:.0f}", ""),
         ("bones per frame (min / mean)", f"{r['bones_per_frame_min']} / {r['bones_per_frame_mean']:.1f}", mark(r["bones_per_frame_min"] == len(SENT_BONES))),
         ("frame → send latency median / p95 ms", f"{r['latency_ms_median']:.1f} / {r['latency_ms_p95']:.1f}", mark(r["latency_ms_median"] <= 30)),
-        ("  of which lift + send, median ms", f"{r['lift_send_ms_median']:.1f}", ""),
+        ("  of which lift + send, median ms (CPU ms)", f"{r['lift_send_ms_median']:.1f} ({r['lift_send_cpu_ms_median']:.1f})", ""),
+        ("process CPU ms per frame (all threads)", f"{r['process_cpu_ms_per_frame']:.1f}", ""),
         ("baseline: plain tracking loop fps", f"{r['baseline_tracking_fps']:.1f}", ""),
         ("max angle error, rebuilt pose °", f"{r['max_angle_error_deg']:.2g}", mark(r["max_angle_error_deg"] <= 0.5)),
         ("load average (1 min) / CPUs", f"{r['load_average_1min']:.1f} / {r['cpus']}", ""),
