@@ -16,22 +16,24 @@ from animacy.io.bvh import read_bvh
 from animacy.io.gltf import read_gltf
 from animacy.retarget.mapping import read_map_file, write_map
 from animacy.retarget.naming import motion_joints, name_pairs, named_joints
-from animacy.retarget.transfer import human_inputs, rest_keyframe, retarget
+from animacy.retarget.transfer import body_positions, human_inputs, rest_keyframe, retarget
 from animacy.skeleton import Skeleton
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def xbot(data_dir):
-    rig, _ = read_gltf(data_dir / "characters" / "gltf" / "Xbot.glb")
+def avatar(data_dir):
+    """Ready Player Me's avatar: Mixamo names without a prefix, arms out in its rest pose
+    (and, unlike Xbot, no clips to read)."""
+    rig, _ = read_gltf(data_dir / "characters" / "gltf" / "readyplayer.me.glb")
     return rig
 
 
 @pytest.fixture(scope="module")
 def take(data_dir):
-    """A Character Creator take (centimetres, 60 fps), 90 frames at 30 fps."""
-    return read_bvh(data_dir / "mocap" / "cmu_cc" / "001_01.bvh").resample(30.0).slice(0, 90)
+    """A short Character Creator take (centimetres, 60 fps, 86 frames)."""
+    return read_bvh(data_dir / "mocap" / "cmu_cc" / "002_03.bvh")
 
 
 def test_likeness_metric_is_zero_for_the_same_pose_and_sees_a_raised_arm():
@@ -73,68 +75,77 @@ def test_unknown_names_give_one_error_listing_the_schemes():
     assert "LeftUpLeg" in err.value.problem  # the names missing from the closest scheme
 
 
-def test_rigged_characters_pair_by_name(data_dir, xbot):
-    pairs = dict(name_pairs(xbot.skeleton))
-    assert pairs["left_elbow"] == "mixamorig:LeftForeArm" and pairs["left_foot"] == "mixamorig:LeftToe_End"
-    assert pairs["chest"] == "mixamorig:Spine2" and pairs["head"] == "mixamorig:Head"
+def test_rigged_characters_pair_by_name(avatar):
+    pairs = dict(name_pairs(avatar.skeleton))
+    assert pairs["left_elbow"] == "LeftForeArm" and pairs["left_foot"] == "LeftToe_End"
+    assert pairs["chest"] == "Spine2" and pairs["head"] == "Head"
+
+
+@pytest.mark.slow
+def test_names_of_an_ik_rig_and_of_an_unnamed_rig(data_dir):
     robot, _ = read_gltf(data_dir / "rigged" / "RobotExpressive.glb")
     robot_pairs = dict(name_pairs(robot.skeleton))
     assert robot_pairs["left_knee"] == "LowerLeg.L" and "left_ankle" not in robot_pairs  # Foot.L is an IK target
+    assert robot_pairs["left_wrist"] == "Palm2.L"  # no hand joint: the palm that continues the forearm
     cesium, _ = read_gltf(data_dir / "rigged" / "CesiumMan.glb")
     assert name_pairs(cesium.skeleton) is None  # no scheme: topology decides
 
 
 @pytest.mark.parametrize("mode, limit", [("direction", 1.0), ("keyframe", None)])
-def test_t_posed_character_shows_the_performer_pose_from_the_first_frame(xbot, take, mode, limit):
-    pairs = name_pairs(xbot.skeleton)
-    out = retarget(take, None, xbot.skeleton, pairs, transfer=mode)
-    errors = likeness_errors(human_inputs(take)[0], out.world_positions(), named_joints(xbot.skeleton))
+def test_arms_out_character_shows_the_performer_pose_from_the_first_frame(avatar, take, mode, limit):
+    pairs = name_pairs(avatar.skeleton)
+    out = retarget(take, None, avatar.skeleton, pairs, transfer=mode)
+    errors = likeness_errors(human_inputs(take)[0], out.world_positions(), named_joints(avatar.skeleton))
     if limit is not None:
         assert errors.max() < limit  # measured: 0.3° at most
-    else:  # the key-frame delta keeps the T-pose's arms out by tens of degrees
-        assert errors[:, :4].mean() > 20.0
+    else:  # the key-frame delta keeps the rest pose's raised arms by tens of degrees
+        assert errors[:, :4].mean() > 10.0
 
 
-def test_rest_keyframe_finds_the_pose_nearest_the_rest_pose(xbot, take):
+def test_rest_keyframe_is_the_frame_posed_as_the_rest_pose(take):
+    """A character whose rest pose is the performer's pose at frame 40 (turned to face
+    +z) is keyed on frame 40."""
+    from dataclasses import replace
+
+    from animacy.retarget.chains import detect_chains
+
     pos = human_inputs(take)[0]
-    pairs = name_pairs(xbot.skeleton)
-    key = rest_keyframe(pos, xbot.skeleton, pairs)
-    t_posed = pos.copy()
-    arms = [human.JOINTS.index(f"{s}_{p}") for s in ("left", "right") for p in ("elbow", "wrist")]
-    for j in arms:  # frame 40: arms straight out sideways, as the T-posed Xbot's
-        side = 1.0 if human.JOINTS[j].startswith("left") else -1.0
-        shoulder = pos[40, human.JOINTS.index(human.JOINTS[j].split("_")[0] + "_shoulder")]
-        t_posed[40, j] = shoulder + side * (0.28 if j % 3 == 0 else 0.52) * np.array([1.0, 0, 0])
-    assert rest_keyframe(t_posed, xbot.skeleton, pairs) == 40 != key
+    forward = np.array([0.0, 0.0, 1.0])
+    character = Skeleton(list(human.JOINTS), human.PARENTS.copy(), body_positions(pos, forward)[40])
+    chains = replace(detect_chains(character), forward=forward)
+    pairs = [(name, name) for name in human.JOINTS if name != "pelvis"]
+    assert rest_keyframe(pos, character, pairs, chains) == 40
+    assert rest_keyframe(pos[::-1], character, pairs, chains) == len(pos) - 41
 
 
-def test_feet_stand_on_the_ground(xbot, take):
+def test_feet_stand_on_the_ground(avatar, take):
     from animacy.capture.ground import foot_contacts
     from animacy.pipeline import mapped_feet
 
-    pairs = name_pairs(xbot.skeleton)
+    pairs = name_pairs(avatar.skeleton)
     pos = human_inputs(take)[0]
     contacts = foot_contacts(pos, take.fps)
-    out = retarget(take, None, xbot.skeleton, pairs, foot_contacts=contacts)
-    feet, columns = mapped_feet(pairs, xbot.skeleton)
+    out = retarget(take, None, avatar.skeleton, pairs, foot_contacts=contacts)
+    feet, columns = mapped_feet(pairs, avatar.skeleton)
     heights = out.world_positions()[:, feet, 1]
-    ground = xbot.skeleton.rest_positions[feet, 1].min()
-    stature = np.ptp(xbot.skeleton.rest_positions[:, 1])
-    standing = contacts[:, columns].all(axis=1)
-    assert standing.any()
-    assert np.all(np.abs(heights[standing].min(axis=1) - ground) < 0.01 * stature)
+    ground = avatar.skeleton.rest_positions[feet, 1].min()
+    stature = np.ptp(avatar.skeleton.rest_positions[:, 1])
+    planted = contacts[:, columns]
+    assert planted.any()
+    lowest_planted = np.where(planted, heights, np.inf).min(axis=1)[planted.any(axis=1)]
+    assert np.all(np.abs(lowest_planted - ground) < 0.01 * stature)
     assert np.all(heights.min(axis=1) > ground - 1e-9)  # never below the floor
 
 
-def test_map_file_keeps_the_transfer_mode(tmp_path, xbot):
-    pairs = name_pairs(xbot.skeleton)
+def test_map_file_keeps_the_transfer_mode(tmp_path, avatar):
+    pairs = name_pairs(avatar.skeleton)
     path = tmp_path / "map.json"
     write_map(path, pairs, 3, "keyframe")
-    found = read_map_file(path, xbot.skeleton)
+    found = read_map_file(path, avatar.skeleton)
     assert (found.pairs, found.keyframe, found.transfer) == (pairs, 3, "keyframe")
     path.write_text(json.dumps({"pairs": [list(p) for p in pairs], "transfer": "sideways"}))
     with pytest.raises(InputError, match="transfer"):
-        read_map_file(path, xbot.skeleton)
+        read_map_file(path, avatar.skeleton)
 
 
 @pytest.mark.slow
