@@ -1,6 +1,6 @@
 """Pose likeness of the transfer (issue 18).
 
-    .venv/bin/python bench/likeness.py [--quick]
+    .venv/bin/python bench/likeness.py [--quick] [--animate [N]] [--sheet] [--only NAME]
 
 Ground-truth human motion (``../shared/data/mocap/*.bvh`` and a few Character Creator
 takes of ``mocap/cmu_cc/``) retargeted onto every humanoid with a usable rig (the
@@ -16,6 +16,19 @@ The character's limb joints come from its names (:func:`animacy.retarget.naming.
 or, for a rig with meaningless names, from its detected arm and leg chains
 (:func:`animacy.retarget.mapping.chain_limb_joints`). Targets on humanoids, default mode:
 mean ≤ 8°, no bone's mean above 15°.
+
+``--animate [N]`` adds the likeness through ``animate``'s capture: the demo's performer
+clip and the first N (default all) of ``bench/pose3d.py``'s synthetic clips, tracked
+(cached by ``bench/transfer.py`` in ``bench/out/transfer/clips/``) and lifted, then
+retargeted onto Xbot and RigNet 17364, measured against the *true* performer: this
+mixes in the lifting error (reported, no target).
+
+``--sheet`` writes the contact sheet ``bench/out/likeness.png``: 3 frames of
+``video/openpose_video.avi``, the performer (with the tracked skeleton) beside a
+humanoid (Soldier), a quadruped (Horse), the spider and a bird (Parrot), each from
+``animate``'s preview video.
+
+``--only NAME`` keeps the characters whose label contains NAME (``--only Robot``).
 
 ``--quick`` runs one take (120 frames) on Xbot and RigNet 17364 and 2982 (the test's size).
 """
@@ -119,6 +132,78 @@ def non_humanoids(inputs, contacts, others) -> None:
               flush=True)
 
 
+def through_animate(count: int | None) -> None:
+    """Likeness of the lifted performances' transfer against the true performer."""
+    import tempfile
+
+    from pose3d import CLIPS, FPS as CLIP_FPS, SIZE
+    from transfer import tracked_clip
+
+    from animacy import human
+    from animacy.capture.lift import lift_track
+    from animacy.capture.tracking import track_video
+    from animacy.pipeline import demo_video
+    from animacy.posetrack import PoseTrack
+
+    performances = []
+    with tempfile.TemporaryDirectory() as folder:
+        truth = demo_video(Path(folder) / "performer.mp4")
+        _, lifted = lift_track(track_video(Path(folder) / "performer.mp4"))
+        performances.append(("demo walk", truth.world_positions(), lifted))
+    views = [(name, source, span, az) for name, source, span, azimuths in CLIPS for az in azimuths]
+    for name, source, span, az in views[:count]:
+        d = tracked_clip(name, source, span, az)
+        track = PoseTrack(fps=CLIP_FPS, width=SIZE[0], height=SIZE[1], joints=list(human.JOINTS),
+                          times=np.arange(len(d["truth"])) / CLIP_FPS, detected=d["detected"],
+                          keypoints2d=d["keypoints2d"], detector3d=d["detector3d"])
+        performances.append((f"{name} az {az:g}", d["truth"], lift_track(track, height=float(d["stature"]))[1]))
+    targets = [("Xbot.glb", load_character(DATA / GLTF[1])),
+               ("rignet 17364", load_character(DATA / "rignet" / "17364_ori.obj", DATA / "rignet" / "17364_ori_rig.txt"))]
+    print("\nThrough animate (lifted motion → character, against the true performer; mean over the 8 limb bones, °):")
+    print("| clip | frames | " + " | ".join(f"{label} {mode}" for label, _ in targets for mode in TRANSFERS) + " |")
+    print("|---|---|" + "---|" * (len(targets) * len(TRANSFERS)))
+    rows = []
+    for label, truth, lifted in performances:
+        row = []
+        for _, rig in targets:
+            pairs, _, chains = correspondence(rig)
+            for mode in TRANSFERS:
+                out = retarget(lifted, None, rig.skeleton, pairs, chains=chains, transfer=mode)
+                row.append(float(np.nanmean(likeness_errors(truth, out.world_positions(), limb_joints(rig, chains)))))
+        rows.append(row)
+        print(f"| {label} | {lifted.num_frames} | " + " | ".join(f"{e:.1f}" for e in row) + " |", flush=True)
+    print("| **mean** | | " + " | ".join(f"{e:.1f}" for e in np.mean(rows, axis=0)) + " |")
+
+
+SHEET_CHARACTERS = ["characters/gltf/Soldier.glb", "characters/gltf/Horse.glb", "characters/obj/spider/spider.obj",
+                    "characters/gltf/Parrot.glb"]
+
+
+def contact_sheet(frames=(40, 100, 160)) -> None:
+    """``animate`` the video onto each sheet character and tile the preview frames."""
+    from skimage.io import imsave
+
+    from animacy.io.video import read_frames
+    from animacy.pipeline import animate
+
+    out = ROOT / "bench" / "out" / "likeness_sheet"
+    out.mkdir(parents=True, exist_ok=True)
+    video = DATA / "video" / "openpose_video.avi"
+    columns = []
+    for k, path in enumerate(SHEET_CHARACTERS):
+        preview = out / f"{Path(path).stem}.mp4"
+        _, results = animate(video, DATA / path, out / f"{Path(path).stem}.glb", preview=preview)
+        print(f"{Path(path).name}: {results['chains'].body}, {len(results['pairs'])} pairs, key frame {results['keyframe']}",
+              flush=True)
+        images = [image for f, (_, image) in enumerate(read_frames(preview)) if f in frames]
+        half = images[0].shape[0]  # each preview is [video panel | character panel], the character square
+        if k == 0:
+            columns.append(np.concatenate([im[:, :-half] for im in images], axis=0))
+        columns.append(np.concatenate([im[:, -half:] for im in images], axis=0))
+    imsave(ROOT / "bench" / "out" / "likeness.png", np.concatenate(columns, axis=1))
+    print(f"wrote {ROOT / 'bench' / 'out' / 'likeness.png'} (frames {', '.join(map(str, frames))})")
+
+
 def characters(quick: bool):
     if quick:
         yield "Xbot.glb", load_character(DATA / GLTF[1]), True
@@ -135,7 +220,7 @@ def characters(quick: bool):
                                                 DATA / "rignet" / f"{ident}_ori_rig.txt"), None
 
 
-def main(quick: bool) -> dict:
+def main(quick: bool, only: str | None = None) -> dict:
     takes = load_takes(TAKES[2:3] if quick else TAKES, 120 if quick else MAX_FRAMES)
     print("takes (30 fps, first frames):", ", ".join(f"{n} ({m.num_frames})" for n, m in takes))
     inputs = [(human_inputs(m)[0], m) for _, m in takes]
@@ -146,6 +231,8 @@ def main(quick: bool) -> dict:
     results = {}
     others = []
     for label, rig, humanoid in characters(quick):
+        if only is not None and only not in label:
+            continue
         pairs, _, chains = correspondence(rig)
         joints = limb_joints(rig, chains)
         humanoid = chains.body == "biped" if humanoid is None else humanoid
@@ -184,4 +271,12 @@ def main(quick: bool) -> dict:
 
 
 if __name__ == "__main__":
-    main("--quick" in sys.argv[1:])
+    args = sys.argv[1:]
+    if "--sheet" in args:
+        contact_sheet()
+    elif "--animate" in args:
+        sys.path.insert(0, str(ROOT / "bench"))
+        after = args[args.index("--animate") + 1:]
+        through_animate(int(after[0]) if after and after[0].isdigit() else None)
+    else:
+        main("--quick" in args, args[args.index("--only") + 1] if "--only" in args else None)
