@@ -10,6 +10,7 @@ SYSTEM_PACKAGES=(
   libsuitesparse-dev                      # CHOLMOD for scikit-sparse (fast sparse solves in skinning)
   blender python3-numpy                   # headless Blender: glTF/BVH import checks, baseline weights, FBX/OBJ in and FBX out
   assimp-utils                            # ASCII FBX 7.x in (Blender 3.4 reads binary FBX only)
+  xvfb xauth                              # a virtual display (xvfb-run) for the Blender add-on's user-interface test
   chromium                                # browser end-to-end tests of the web app (Playwright)
 )
 

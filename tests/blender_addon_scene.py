@@ -6,7 +6,8 @@ Installs and enables the zip and points its preferences at the ANIMACY executabl
 by CHARACTER's suffix (background mode: ``animacy.animate`` waits for the subprocess):
 
 * ``.obj`` (an unrigged mesh): imports it twice (``first`` and ``second``) with a
-  material of its own, runs ``animacy.animate`` on ``first``, then
+  material of its own, asks the operators for what they refuse (no video, no animacy
+  command, a result that is not one), runs ``animacy.animate`` on ``first``, then
   ``animacy.import_result`` with that result onto ``second`` (an unrigged mesh) and onto
   ``first`` again (now rigged with the same bone names: the motion is baked onto its
   armature);
@@ -94,9 +95,29 @@ def animate(obj):
             "fps": scene.render.fps / scene.render.fps_base, "frame_range": [scene.frame_start, scene.frame_end]}
 
 
+def refusals(obj):
+    """The error each operator reports for bad input (Blender raises it as RuntimeError)."""
+    preferences = bpy.context.preferences.addons["animacy_blender"].preferences
+    cases = {"no video": ("", executable, lambda: bpy.ops.animacy.animate()),
+             "no animacy": (video, "/nonexistent/animacy", lambda: bpy.ops.animacy.animate()),
+             "not a result": (video, executable, lambda: bpy.ops.animacy.import_result(filepath=video))}
+    said = {}
+    select(obj)
+    for case, (clip, command, call) in cases.items():
+        scene.animacy.video, preferences.executable = clip, command
+        try:
+            said[case] = sorted(call())
+        except RuntimeError as err:
+            said[case] = str(err)
+    preferences.executable = executable
+    return said
+
+
 def mesh_scenario():
     first, second = import_mesh("first"), import_mesh("second")
     rest = {"first": describe(first), "second": describe(second)}
+    refused = refusals(first)
+    rest["after_refusals"] = {"objects": sorted(o.name for o in bpy.data.objects), "first": describe(first)}
     after_animate = animate(first)
     rig = bpy.data.objects[after_animate["meshes"]["first"]["armature"]]
     select(second)
@@ -105,7 +126,8 @@ def mesh_scenario():
     baked = bpy.ops.animacy.import_result(filepath=after_animate["output"])  # same bone names: baked onto ``rig``
     middle = (scene.frame_start + scene.frame_end) // 2
     return {
-        "rest": rest, "after_animate": after_animate, "imported": sorted(imported), "baked": sorted(baked),
+        "rest": rest, "refused": refused, "after_animate": after_animate, "imported": sorted(imported),
+        "baked": sorted(baked),
         "first": describe(first), "second": describe(second),
         "armatures": {o.name: len(o.data.bones) for o in bpy.data.objects if o.type == "ARMATURE"},
         "rig_action": rig.animation_data.action.name if rig.animation_data and rig.animation_data.action else None,

@@ -5,9 +5,16 @@ The Blender run (:file:`blender_addon_scene.py`) installs the zip, runs ``animac
 on a RigNet mesh and the shared 3.3 s clip through the installed ``animacy`` command, then
 ``animacy.import_result`` with that result onto a second, unrigged copy and onto the now
 rigged first mesh (the baking route). Without Blender these tests fail; they do not skip.
+
+``ANIMACY_BPY_PYTHON=/path/to/python`` runs the Blender scripts with a Python that has
+PyPI's ``bpy`` (Blender 4.5 as a module) instead of Debian's ``blender`` 3.4. The modal
+path (Run button, progress, Cancel) runs Blender's user interface under Xvfb (``xvfb-run``).
 """
 from __future__ import annotations
 
+import json
+import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -20,10 +27,11 @@ import pytest
 from scipy.spatial import cKDTree
 
 from animacy.blender_addon.job import STAGE_SHARES, RunProgress
-from animacy.eval.blender import BlenderUnavailable, run_blender_script
+from animacy.eval.blender import RESULT_PREFIX, BlenderUnavailable, blender_executable, run_blender_script
 from animacy.io.video import probe
 
 SCRIPT = Path(__file__).with_name("blender_addon_scene.py")
+UI_SCRIPT = Path(__file__).with_name("blender_addon_ui.py")
 ANIMACY = Path(sys.executable).with_name("animacy")
 VIDEO = "video/mmhuman3d_single_person_demo.mp4"
 MESH = "rignet/8184_ori.obj"
@@ -37,15 +45,32 @@ def write_addon(folder: Path) -> Path:
     return path
 
 
-def run_addon(data_dir: Path, tmp_path: Path, monkeypatch, character: str) -> dict:
-    """The report of :file:`blender_addon_scene.py` on ``character`` (its module docstring)."""
+def script_result(command: list, timeout: float) -> dict:
+    """Run a Blender script's ``command``; its ``RESULT`` JSON (see :mod:`animacy.eval.blender`)."""
+    done = subprocess.run([str(part) for part in command], capture_output=True, text=True, timeout=timeout)
+    lines = [line for line in done.stdout.splitlines() if line.startswith(RESULT_PREFIX)]
+    assert done.returncode == 0 and lines, f"exit {done.returncode}\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
+    return json.loads(lines[-1][len(RESULT_PREFIX):])
+
+
+def run_addon(data_dir: Path, tmp_path: Path, monkeypatch, character: str, script: Path = SCRIPT) -> dict:
+    """The report of ``script`` (:file:`blender_addon_scene.py`, or :file:`blender_addon_ui.py`
+    under Xvfb) on ``character`` (their module docstrings)."""
     addon = write_addon(tmp_path)
     # The add-on installs into Blender's user scripts folder and writes results to the
     # temporary folder: both inside tmp_path, not the user's.
     monkeypatch.setenv("BLENDER_USER_SCRIPTS", str(tmp_path / "blender_scripts"))
     monkeypatch.setenv("TMPDIR", str(tmp_path))
+    args = [addon, ANIMACY, data_dir / VIDEO, data_dir / character]
     try:
-        return run_blender_script(SCRIPT, addon, ANIMACY, data_dir / VIDEO, data_dir / character, timeout=300)
+        if script == UI_SCRIPT:
+            xvfb = shutil.which("xvfb-run")
+            assert xvfb is not None, "xvfb-run is not installed (Debian package xvfb; setup.sh installs it)"
+            return script_result([xvfb, "-a", blender_executable(), "--factory-startup", "--python-exit-code", "1",
+                                  "--python", script, "--", *args], timeout=600)
+        if "ANIMACY_BPY_PYTHON" in os.environ:
+            return script_result([os.environ["ANIMACY_BPY_PYTHON"], script, "--", *args], timeout=300)
+        return run_blender_script(script, *args, timeout=300)
     except BlenderUnavailable as err:
         pytest.fail(str(err))
 
@@ -78,6 +103,12 @@ def test_operator_animates_a_mesh_and_imports_results(data_dir, tmp_path, monkey
     report = run_addon(data_dir, tmp_path, monkeypatch, MESH)
     video = probe(data_dir / VIDEO)
     assert report["after_animate"]["outcome"] == report["imported"] == report["baked"] == ["FINISHED"]
+    # bad input: one error line each, the scene unchanged
+    refused = report["refused"]
+    assert "video not found: (none given)" in refused["no video"]
+    assert "animacy command not found: '/nonexistent/animacy'" in refused["no animacy"]
+    assert f"{data_dir / VIDEO}: not a readable glTF file" in refused["not a result"]
+    assert report["rest"]["after_refusals"] == {"objects": ["first", "second"], "first": report["rest"]["first"]}
 
     # animate: the mesh (its data, its material) is skinned to a new armature
     rest, animated = report["rest"]["first"], report["after_animate"]["meshes"]["first"]
@@ -147,3 +178,22 @@ def test_operator_bakes_the_motion_onto_a_rigged_character(data_dir, tmp_path, m
     assert cKDTree(result).query(posed)[0].max() < 1e-3 * size
     assert cKDTree(posed).query(result)[0].max() < 1e-3 * size
     assert np.abs(posed - unposed).max() > 0.05 * size
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_run_button_shows_progress_and_cancel_stops_it(data_dir, tmp_path, monkeypatch):
+    """The modal path, in Blender's user interface: Run returns at once and the event loop
+    goes on while animacy runs, the panel's progress climbs through the stages to "done";
+    Cancel ends the second run, its process and its modal operator, leaving no rig."""
+    finished, cancelled = run_addon(data_dir, tmp_path, monkeypatch, MESH, UI_SCRIPT)["runs"]
+    assert finished["invoked"] == cancelled["invoked"] == ["RUNNING_MODAL"]
+    progress = [sample[1] for sample in finished["samples"]]
+    stages = {sample[2] for sample in finished["samples"]}
+    assert progress == sorted(progress) and progress[-1] == 100.0
+    assert any(0.0 < value < 100.0 for value in progress)  # seen while animacy ran
+    assert {"track", "done"} <= stages and len(stages - {""}) >= 4
+    assert finished["status"] == "done" and finished["armature"] and finished["vertex_groups"] > 0
+    assert cancelled["cancelled"] == ["FINISHED"] and not cancelled["process_alive"]
+    assert cancelled["status"] == "cancelled" and cancelled["armature"] is None and cancelled["vertex_groups"] == 0
+    assert not cancelled["modal_handlers_left"]

@@ -72,7 +72,7 @@ def apply_result(obj, path: str) -> dict:
     """Put the animacy result ``path`` (``.glb``/``.gltf``, or ``.bvh``) on the character ``obj``.
 
     Returns a summary: ``armature`` (name), ``bones``, ``action``, ``frames``, ``fps``.
-    Raises ResultError when the file has no armature or no animation."""
+    Raises ResultError when the file cannot be read or has no animated armature."""
     if Path(path).suffix.lower() == ".bvh":
         imported = _import_bvh(path)
     else:
@@ -108,12 +108,19 @@ def apply_result(obj, path: str) -> dict:
 
 def _import_gltf(path: str) -> list:
     """Import a glTF file at its animation's frame rate; the new objects."""
-    rate = gltf_frame_rate(path)
+    try:
+        rate = gltf_frame_rate(path)
+    except (OSError, ValueError, LookupError, struct.error) as err:
+        raise ResultError(f"{path}: not a readable glTF file ({err})") from None
     if rate is not None:
         set_scene_rate(rate)
     _allow_numpy_bool()
     before = set(bpy.data.objects)
-    bpy.ops.import_scene.gltf(filepath=path)
+    try:
+        bpy.ops.import_scene.gltf(filepath=path)
+    except RuntimeError as err:
+        _delete([o for o in bpy.data.objects if o not in before])
+        raise ResultError(f"{path}: {err}") from None
     imported = [o for o in bpy.data.objects if o not in before]
     scene = bpy.context.scene
     if rate is not None and abs(scene.render.fps - rate) > 1e-6:
@@ -126,7 +133,11 @@ def _import_gltf(path: str) -> list:
 
 def _import_bvh(path: str) -> list:
     before = set(bpy.data.objects)
-    bpy.ops.import_anim.bvh(filepath=path, update_scene_fps=True, update_scene_duration=True)
+    try:
+        bpy.ops.import_anim.bvh(filepath=path, update_scene_fps=True, update_scene_duration=True)
+    except (RuntimeError, OSError, ValueError) as err:  # the importer's own parse errors are plain exceptions
+        _delete([o for o in bpy.data.objects if o not in before])
+        raise ResultError(f"{path}: not a readable BVH file ({err})") from None
     return [o for o in bpy.data.objects if o not in before]
 
 

@@ -9,6 +9,7 @@ subprocess.
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -53,13 +54,19 @@ class AnimacySettings(bpy.types.PropertyGroup):
     video: bpy.props.StringProperty(name="Video", subtype="FILE_PATH", description="Video of a person")
     transfer: bpy.props.EnumProperty(
         name="Transfer", default="DEFAULT", description="How the performer's motion drives the character",
-        items=[("DEFAULT", "Default", "animacy's default transfer mode"),
+        items=[("DEFAULT", "Default", "animacy's choice for the character's body type"),
+               ("direction", "Direction", "Bones point as the performer's (--transfer direction)"),
                ("keyframe", "Key frame", "The paper's change since a key frame (--transfer keyframe)")])
     rerig: bpy.props.BoolProperty(
         name="Re-rig", default=False, description="Extract a new skeleton even if the character is rigged (--rerig)")
+    output: bpy.props.StringProperty(name="Result", subtype="FILE_PATH", description="The last result file")
+
+
+class AnimacyRunState(bpy.types.PropertyGroup):
+    # On the window manager, not the scene: changing a scene property would re-evaluate
+    # the scene and redraw every viewport at each progress step.
     progress: bpy.props.FloatProperty(name="Progress", subtype="PERCENTAGE", min=0.0, max=100.0, precision=0)
     status: bpy.props.StringProperty(name="Status")
-    output: bpy.props.StringProperty(name="Result", subtype="FILE_PATH", description="The last result file")
 
 
 class ANIMACY_OT_animate(bpy.types.Operator):
@@ -100,11 +107,10 @@ class ANIMACY_OT_animate(bpy.types.Operator):
         if run is None:  # cancelled
             self._stop_timer(context)
             return {"CANCELLED"}
-        settings = context.scene.animacy
-        progress = run.job.progress
-        settings.progress = 100.0 * progress.fraction
-        settings.status = progress.stage
-        _redraw(context)
+        state, progress = context.window_manager.animacy_run, run.job.progress
+        if (state.progress, state.status) != (round(100.0 * progress.fraction), progress.stage):
+            state.progress, state.status = round(100.0 * progress.fraction), progress.stage
+            _redraw_sidebars(context)
         if run.job.poll() is None:
             return {"RUNNING_MODAL"}
         self._stop_timer(context)
@@ -127,28 +133,29 @@ class ANIMACY_OT_animate(bpy.types.Operator):
                 transfer="" if settings.transfer == "DEFAULT" else settings.transfer, rerig=settings.rerig)
             animacy_scene.export_character(obj, character)
         except (FileNotFoundError, animacy_scene.ResultError) as err:
+            shutil.rmtree(folder, ignore_errors=True)
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         _running["run"] = Run(animacy_job.AnimacyJob(command), obj.name, character, output)
-        settings.progress, settings.status = 0.0, "starting"
+        context.window_manager.animacy_run.progress, context.window_manager.animacy_run.status = 0.0, "starting"
         return None
 
     def _finish(self, context):
         run = _running.pop("run")
         seconds = time.perf_counter() - run.started
         os.remove(run.character)
-        settings = context.scene.animacy
+        state = context.window_manager.animacy_run
         if run.job.process.returncode != 0:
-            settings.status = "failed"
+            state.status = "failed"
             self.report({"ERROR"}, run.job.failure())
             return {"CANCELLED"}
         try:
             summary = animacy_scene.apply_result(bpy.data.objects.get(run.object_name), run.output)
         except animacy_scene.ResultError as err:
-            settings.status = "failed"
+            state.status = "failed"
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        settings.progress, settings.status, settings.output = 100.0, "done", run.output
+        state.progress, state.status, context.scene.animacy.output = 100.0, "done", run.output
         self.report({"INFO"}, f"animacy: {summary['frames']} frames at {summary['fps']:g} fps on "
                               f"{summary['armature']} ({summary['bones']} bones) in {seconds:.1f} s")
         return {"FINISHED"}
@@ -172,7 +179,7 @@ class ANIMACY_OT_cancel(bpy.types.Operator):
         run = _running.pop("run")
         run.job.cancel()
         os.remove(run.character)
-        context.scene.animacy.status = "cancelled"
+        context.window_manager.animacy_run.status = "cancelled"
         return {"FINISHED"}
 
 
@@ -193,7 +200,7 @@ class ANIMACY_OT_import_result(bpy.types.Operator):
     def execute(self, context):
         try:
             summary = animacy_scene.apply_result(context.active_object, bpy.path.abspath(self.filepath))
-        except (OSError, ValueError, animacy_scene.ResultError) as err:
+        except animacy_scene.ResultError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         self.report({"INFO"}, f"animacy: {summary['frames']} frames at {summary['fps']:g} fps on {summary['armature']}")
@@ -208,7 +215,7 @@ class ANIMACY_PT_panel(bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        settings = context.scene.animacy
+        settings, state = context.scene.animacy, context.window_manager.animacy_run
         obj = context.active_object
         layout.label(text=f"Character: {obj.name}" if obj is not None else "Character: select a mesh or armature")
         layout.prop(settings, "video")
@@ -217,22 +224,25 @@ class ANIMACY_PT_panel(bpy.types.Panel):
         if "run" in _running:
             row = layout.row()
             row.enabled = False  # a read-only bar, in 3.4 as in 4.x
-            row.prop(settings, "progress", text=settings.status or "running", slider=True)
+            row.prop(state, "progress", text=state.status or "running", slider=True)
             layout.operator(ANIMACY_OT_cancel.bl_idname, icon="CANCEL")
         else:
             layout.operator(ANIMACY_OT_animate.bl_idname, text="Run", icon="PLAY")
-            if settings.status:
-                layout.label(text=f"Last run: {settings.status}")
+            if state.status:
+                layout.label(text=f"Last run: {state.status}")
         layout.operator(ANIMACY_OT_import_result.bl_idname, icon="IMPORT")
 
 
-def _redraw(context):
+def _redraw_sidebars(context):
+    """Redraw the 3D views' sidebars (where the panel is), not their viewports."""
     for area in context.screen.areas if context.screen else ():
         if area.type == "VIEW_3D":
-            area.tag_redraw()
+            for region in area.regions:
+                if region.type == "UI":
+                    region.tag_redraw()
 
 
-CLASSES = (AnimacyPreferences, AnimacySettings, ANIMACY_OT_animate, ANIMACY_OT_cancel, ANIMACY_OT_import_result,
+CLASSES = (AnimacyPreferences, AnimacySettings, AnimacyRunState, ANIMACY_OT_animate, ANIMACY_OT_cancel, ANIMACY_OT_import_result,
            ANIMACY_PT_panel)
 
 
@@ -240,11 +250,13 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Scene.animacy = bpy.props.PointerProperty(type=AnimacySettings)
+    bpy.types.WindowManager.animacy_run = bpy.props.PointerProperty(type=AnimacyRunState)
 
 
 def unregister():
     if "run" in _running:
         _running.pop("run").job.cancel()
     del bpy.types.Scene.animacy
+    del bpy.types.WindowManager.animacy_run
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)
