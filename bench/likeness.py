@@ -204,18 +204,20 @@ def contact_sheet(frames=(40, 100, 160)) -> None:
     print(f"wrote {ROOT / 'bench' / 'out' / 'likeness.png'} (frames {', '.join(map(str, frames))})")
 
 
-def characters(quick: bool):
+def characters(quick: bool, only: str = ""):
+    """``(label, rig, humanoid)`` of the characters whose label contains ``only``
+    (humanoid None: decided by the detected body)."""
     if quick:
         yield "Xbot.glb", load_character(DATA / GLTF[1]), True
         for ident in ("17364", "2982"):  # a humanoid and a quadruped
             yield f"rignet {ident}", load_character(DATA / "rignet" / f"{ident}_ori.obj",
                                                     DATA / "rignet" / f"{ident}_ori_rig.txt"), None
         return
-    for path in GLTF:
+    for path in (p for p in GLTF if only in Path(p).name):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             yield Path(path).name, load_character(DATA / path), True
-    for ident in RIGNET:
+    for ident in (i for i in RIGNET if only in f"rignet {i}"):
         yield f"rignet {ident}", load_character(DATA / "rignet" / f"{ident}_ori.obj",
                                                 DATA / "rignet" / f"{ident}_ori_rig.txt"), None
 
@@ -230,9 +232,7 @@ def main(quick: bool, only: str | None = None) -> dict:
     print("|---" * (len(LIMB_BONES) + 7) + "|")
     results = {}
     others = []
-    for label, rig, humanoid in characters(quick):
-        if only is not None and only not in label:
-            continue
+    for label, rig, humanoid in characters(quick, only or ""):
         pairs, _, chains = correspondence(rig)
         joints = limb_joints(rig, chains)
         humanoid = chains.body == "biped" if humanoid is None else humanoid
