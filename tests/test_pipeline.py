@@ -8,7 +8,7 @@ from animacy.io.gltf_validate import validate_gltf
 from animacy.io.video import probe
 from animacy.pipeline import demo
 from animacy.retarget.mapping import read_map
-from animacy.retarget.transfer import typical_keyframe
+from animacy.retarget.transfer import human_inputs, rest_keyframe
 
 
 @pytest.fixture(scope="module")
@@ -55,8 +55,9 @@ def test_demo_bvh_and_map_agree_with_the_glb(demo_run):
     named = [bvh.skeleton.index(n) for n in motion.skeleton.names]
     np.testing.assert_allclose(bvh.world_positions()[:, named], motion.world_positions(), atol=1e-5)
     pairs, keyframe = read_map(folder / "map.json", motion.skeleton)
-    # No map given: the key frame is the lifted performer's most typical pose.
-    assert 2 <= len(pairs) < 7 and keyframe == results["keyframe"] == typical_keyframe(results["human"].world_positions())
+    # No map given: the key frame is the lifted performer's frame closest to the character's rest pose.
+    closest = rest_keyframe(human_inputs(results["human"])[0], motion.skeleton, pairs, results["chains"])
+    assert 2 <= len(pairs) < 7 and keyframe == results["keyframe"] == closest
 
 
 def test_demo_preview_has_one_frame_per_video_frame(demo_run):

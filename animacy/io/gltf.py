@@ -79,7 +79,7 @@ _COMPONENT_DTYPES = {
     5126: np.dtype("<f4"),
 }
 _TYPE_WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
-_ARRAY_BUFFER = 34962
+ARRAY_BUFFER = 34962
 _ELEMENT_ARRAY_BUFFER = 34963
 _TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN = 4, 5, 6
 #: Required extensions that store geometry in a form this reader cannot decode.
@@ -843,8 +843,8 @@ def skin_attributes(chunk: BinaryChunk, weights: sp.csr_matrix, max_influences: 
     joint_component = 5121 if joint_count <= 256 else 5123
     attributes = {}
     for s in range(joints.shape[1] // 4):
-        attributes[f"JOINTS_{s}"] = chunk.add(joints[:, 4 * s: 4 * s + 4], "VEC4", joint_component, _ARRAY_BUFFER)
-        attributes[f"WEIGHTS_{s}"] = chunk.add(values[:, 4 * s: 4 * s + 4], "VEC4", 5126, _ARRAY_BUFFER)
+        attributes[f"JOINTS_{s}"] = chunk.add(joints[:, 4 * s: 4 * s + 4], "VEC4", joint_component, ARRAY_BUFFER)
+        attributes[f"WEIGHTS_{s}"] = chunk.add(values[:, 4 * s: 4 * s + 4], "VEC4", 5126, ARRAY_BUFFER)
     return attributes
 
 
@@ -936,14 +936,14 @@ def write_glb(
 
     # -- mesh
     attributes = pygltflib.Attributes(
-        POSITION=chunk.add(rig.vertices, "VEC3", 5126, _ARRAY_BUFFER, with_bounds=True),
-        NORMAL=chunk.add(_vertex_normals(rig.vertices, rig.faces), "VEC3", 5126, _ARRAY_BUFFER),
+        POSITION=chunk.add(rig.vertices, "VEC3", 5126, ARRAY_BUFFER, with_bounds=True),
+        NORMAL=chunk.add(_vertex_normals(rig.vertices, rig.faces), "VEC3", 5126, ARRAY_BUFFER),
     )
     if vertex_colors is not None:
         colors = np.asarray(vertex_colors, dtype=np.float64)
         if colors.shape not in ((rig.num_vertices, 3), (rig.num_vertices, 4)) or not np.all((colors >= 0) & (colors <= 1)):
             raise InputError("vertex_colors", f"expected ({rig.num_vertices}, 3 or 4) values in [0, 1], got shape {colors.shape}")
-        attributes.COLOR_0 = chunk.add(colors, f"VEC{colors.shape[1]}", 5126, _ARRAY_BUFFER)
+        attributes.COLOR_0 = chunk.add(colors, f"VEC{colors.shape[1]}", 5126, ARRAY_BUFFER)
     for attribute, accessor in skin_attributes(chunk, rig.weights, max_influences, joint_count).items():
         setattr(attributes, attribute, accessor)
     index_component = 5123 if rig.num_vertices < 65535 else 5125
