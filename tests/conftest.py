@@ -24,3 +24,12 @@ def assert_refused(read, path: Path, problem: str) -> None:
         read(path)
     assert info.value.source == str(path)
     assert problem in info.value.problem
+
+
+def closed_udp_port() -> int:
+    """A loopback UDP port nobody listens on (bound once, then released)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import importlib.util
 import itertools
-import socket
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,8 @@ from animacy.errors import InputError
 from animacy.io.vmc import (BONE_ADDRESS, SENT_BONES, UNITY_BONES, VmcReceiver, VmcSender, decode_frame, encode_frame,
                             parse_address, pose_from_frame)
 
+from conftest import closed_udp_port
+
 SKELETON = human_skeleton(np.array([0.52, 0.21, 0.36, 0.25, 0.29, 0.25, 0.43, 0.42, 0.19]))
 
 
@@ -24,13 +25,6 @@ def random_pose(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     local = Rotation.from_rotvec(rng.normal(scale=0.6, size=(SKELETON.num_joints, 3))).as_quat()
     return rotations.normalize(local), SKELETON.rest_positions[0] + rng.normal(scale=0.2, size=3)
-
-
-def closed_udp_port() -> int:
-    """A loopback UDP port nobody listens on (bound once, then released)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
 
 
 def test_a_frame_is_one_bundle_of_the_spec_messages():

@@ -192,11 +192,13 @@ def test_full_run_upload_rig_map_preview_export(client, performer_clip, tmp_path
     # the proposal: six pairs for this two-armed, four-legged creature's ends, head and chest
     m = client.get(f"/api/jobs/{job}/map").json()
     assert m["pairs"] == m["proposed"] and len(m["pairs"]) == 6
-    # keyed, as `animacy animate` is, on the video's most typical pose
-    from animacy.retarget.transfer import typical_keyframe
+    # keyed, as `animacy animate` is, on the frame closest to the character's rest pose
+    from animacy.retarget.transfer import human_inputs, rest_keyframe
 
     job_state = client.app.state.store.get(job)
-    assert m["keyframe"] == typical_keyframe(job_state.human.world_positions()) > 0
+    assert m["keyframe"] == rest_keyframe(human_inputs(job_state.human)[0], job_state.rig.skeleton,
+                                          job_state.pairs, job_state.chains)
+    assert m["transfer"] is None  # the body type's default
     # swap the wrists (one correction = two clicks in the page) and move the key frame
     pairs = [[{"left_wrist": "right_wrist", "right_wrist": "left_wrist"}.get(h, h), c] for h, c in m["pairs"]]
     r = client.put(f"/api/jobs/{job}/map", json={"pairs": pairs, "keyframe": 5})
@@ -294,3 +296,60 @@ def test_failed_task_names_the_file_not_the_server_folder(client, performer_clip
     message = next(iter(failed.values()))["message"]
     assert "flat" in message
     assert str(client.app.state.store.root) not in message and "/" not in message.split(":")[0]
+
+
+def _live_pose(ws, frame_id: int, jpeg: bytes, replies: list) -> dict:
+    """Send one frame to the live websocket and read messages up to its pose (or drop);
+    other messages go to ``replies``."""
+    ws.send_bytes(frame_id.to_bytes(4, "little") + jpeg)
+    while True:
+        msg = ws.receive_json()
+        if msg["type"] in ("pose", "dropped") and msg["id"] == frame_id:
+            return msg
+        replies.append(msg)
+
+
+def test_live_vmc_switch_streams_every_tracked_frame(client, performer_clip):
+    """The live websocket's ``{"type": "vmc"}`` command: each tracked frame reaches a loopback
+    VMC receiver as one bundle of 19 Unity bones (before the page gets its pose); a remote
+    or unreachable receiver is refused with one line and tracking goes on; null stops it."""
+    import cv2
+
+    from conftest import closed_udp_port
+
+    from animacy.io.video import read_frames
+    from animacy.io.vmc import SENT_BONES, VmcReceiver
+
+    client.app.state.settings.max_upload_bytes = 50 * 1024 * 1024
+    job = new_job(client)
+    assert client.put(f"/api/jobs/{job}/video", content=performer_clip.read_bytes()).status_code == 200
+    assert client.post(f"/api/jobs/{job}/example", json={"mesh": "creature"}).status_code == 200
+    assert client.post(f"/api/jobs/{job}/start").status_code == 200
+    _wait(client, job, lambda s: s["rig_ready"])
+    jpegs = [cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))[1].tobytes() for _, rgb in read_frames(performer_clip)]
+
+    replies: list[dict] = []
+    with client.websocket_connect(f"/api/live?job={job}") as ws:
+        assert ws.receive_json()["type"] == "ready"
+        for bad, problem in (("203.0.113.5:39539", "not a loopback address"),
+                             (f"127.0.0.1:{closed_udp_port()}", "nothing is listening"), (39539, "expected HOST:PORT")):
+            ws.send_json({"type": "vmc", "address": bad})
+            reply = ws.receive_json()
+            assert reply["type"] == "vmc" and reply["address"] is None and problem in reply["error"], reply
+            assert "\n" not in reply["error"]
+        with VmcReceiver() as receiver:
+            ws.send_json({"type": "vmc", "address": receiver.address})
+            assert ws.receive_json() == {"type": "vmc", "address": receiver.address}
+            poses = [_live_pose(ws, k, jpegs[k], replies) for k in range(12)]
+            ws.send_json({"type": "vmc", "address": None})
+            assert ws.receive_json() == {"type": "vmc", "address": None}
+            poses += [_live_pose(ws, k, jpegs[k], replies) for k in range(12, 15)]  # tracked, not streamed
+    assert not replies, replies
+    assert [p["type"] for p in poses] == ["pose"] * 15
+    frames = receiver.frames[1:]  # after the sender's reachability probe
+    assert not receiver.errors and len(frames) == 12
+    assert [bool(f.bones) for f in frames] == [p["detected"] for p in poses[:12]]
+    posed = [f for f in frames if f.bones]
+    assert len(posed) >= 10 and all(set(f.bones) == set(SENT_BONES) for f in posed)
+    assert [f.time for f in frames] == sorted(f.time for f in frames)
+

@@ -241,15 +241,27 @@ def test_upload_rig_map_preview_export(page, inputs, tmp_path):
 
 
 def test_live_mode_with_fake_camera(page, inputs):
+    """Live mode moves the character; its VMC switch streams the pose to a loopback receiver."""
+    from animacy.io.vmc import SENT_BONES, VmcReceiver
+
     if page.evaluate("document.body.dataset.rigReady") != "true":  # run alone (or on another xdist worker)
         upload_and_analyse(page, inputs)
     page.click("#steps button[data-step=live]")
-    page.click("#live-start")
-    try:
-        page.wait_for_function("Number(document.getElementById('live-stats').dataset.poses) >= 10", timeout=120_000)
-    finally:
-        page.screenshot(path=str(SHOTS / "07_live.png"))
-        print("live:", page.inner_text("#live-stats"), "|", page.inner_text("#message"))
-    stats = page.evaluate("Object.assign({}, document.getElementById('live-stats').dataset)")
-    page.click("#live-stop")
+    with VmcReceiver() as receiver:
+        page.fill("#live-vmc-address", receiver.address)
+        page.check("#live-vmc")
+        page.click("#live-start")
+        try:
+            page.wait_for_function("Number(document.getElementById('live-stats').dataset.poses) >= 10", timeout=120_000)
+        finally:
+            page.screenshot(path=str(SHOTS / "07_live.png"))
+            print("live:", page.inner_text("#live-stats"), "|", page.inner_text("#live-vmc-state"), "|",
+                  page.inner_text("#message"))
+        stats = page.evaluate("Object.assign({}, document.getElementById('live-stats').dataset)")
+        streaming_to = page.get_attribute("#live-vmc-state", "data-address")
+        page.click("#live-stop")
     assert float(stats["moved"]) > 0.05, f"the character did not move: {stats}"
+    assert streaming_to == receiver.address
+    posed = [f for f in receiver.frames if f.bones]
+    assert not receiver.errors and len(posed) >= 10
+    assert all(set(f.bones) == set(SENT_BONES) for f in posed)

@@ -20,7 +20,9 @@ Endpoints (all JSON unless said otherwise; ``{id}`` is a job id from ``secrets``
 ``GET  /api/jobs/{id}/frames/{n}.jpg``    video frame ``n`` (downscaled JPEG)
 ``GET  /api/jobs/{id}/animated.glb``      the animated character (preview)
 ``GET  /api/jobs/{id}/export/{fmt}``      download: ``glb``, ``bvh`` or ``fbx``
-``WS   /api/live?job={id}``               webcam frames in (JPEG), joint rotations out
+``WS   /api/live?job={id}``               webcam frames in (JPEG), joint rotations out;
+                                          ``{"type": "vmc", "address": "HOST:PORT"|null}``
+                                          streams the pose to a loopback VMC receiver
 ========================================  ===============================================
 
 Uploads are streamed to the job folder with the size limit enforced as bytes arrive;
@@ -466,6 +468,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                         continue
                     if isinstance(command, dict) and command.get("type") == "keypose":
                         session.reset_key()
+                    elif isinstance(command, dict) and command.get("type") == "vmc":
+                        address = command.get("address") or None
+                        try:
+                            if not isinstance(address, (str, type(None))):
+                                raise InputError("VMC receiver", f"expected HOST:PORT, got {address!r}")
+                            # in a thread: the sender waits for an unreachable port's answer
+                            await asyncio.to_thread(session.set_vmc, address)
+                            reply = {"type": "vmc", "address": address}
+                        except InputError as err:
+                            reply = {"type": "vmc", "address": None, "error": err.problem}
+                        await websocket.send_json(reply)
         except WebSocketDisconnect:
             pass
         finally:

@@ -379,6 +379,8 @@ class LiveSession:
     The character's rest pose is matched to the performer's pose in the first frame with
     a person (or the next one after :meth:`reset_key`); the transfer is planned once for
     that key pose. Foot locking needs the whole clip, so live poses are not foot-locked.
+    With :meth:`set_vmc` the tracker also streams every tracked frame's human pose over
+    the VMC protocol (:class:`animacy.stream.live.VmcStreamer`, loopback receivers only).
 
     Parameters
     ----------
@@ -388,7 +390,8 @@ class LiveSession:
     send : callable(dict)
         Called from the worker threads with each message for the page:
         ``{"type": "pose", "id", "detected", "rotations" (J, 4) local xyzw, "root" (3,),
-        "keypoints" (19, 2) px, "server_ms"}``, ``{"type": "dropped", "id"}`` or
+        "keypoints" (19, 2) px, "server_ms"}``, ``{"type": "dropped", "id"}``,
+        ``{"type": "vmc", "address": None, "error"}`` (the VMC receiver went away) or
         ``{"type": "error", "message"}``.
     fps : float, default 30
     """
@@ -407,6 +410,8 @@ class LiveSession:
         self._poses: queue.Queue = queue.Queue()
         self._order: deque = deque()
         self._plan = None  # Retargeter for the current key pose; None until a person is seen
+        self._vmc = None  # VmcStreamer while the page streams to a VMC receiver
+        self._vmc_lock = threading.Lock()  # a sender is never closed while the tracker sends on it
         self._start = time.monotonic()
         self._closed = False
         self._threads = [threading.Thread(target=self._run_tracker, daemon=True, name="animacy-live-track"),
@@ -432,8 +437,33 @@ class LiveSession:
         """Match the rest pose to the next frame's pose."""
         self._plan = None
 
+    def set_vmc(self, address: str | None) -> None:
+        """Stream every tracked frame to the VMC receiver at ``address`` (``HOST:PORT``), or
+        stop with None. The stream so far stops first; InputError for a bad, unreachable
+        or non-loopback address (the server would otherwise send the performer's pose
+        wherever a page asks)."""
+        import ipaddress
+
+        from animacy.io.vmc import VmcSender, parse_address
+        from animacy.stream.live import VmcStreamer
+
+        with self._vmc_lock:
+            old, self._vmc = self._vmc, None
+        if old is not None:
+            old.sender.close()
+        if address is None:
+            return
+        host, _ = parse_address(address, allow_remote=True)
+        if not ipaddress.ip_address(host).is_loopback:
+            raise InputError("VMC receiver", f"{address} is not a loopback address: the live page streams only "
+                             "to a receiver on the server's machine")
+        streamer = VmcStreamer(VmcSender(address), fps=self.fps)
+        with self._vmc_lock:
+            self._vmc = streamer
+
     def close(self) -> None:
         self._closed = True
+        self.set_vmc(None)
         try:
             self._frames.put_nowait(None)
         except queue.Full:
@@ -460,6 +490,14 @@ class LiveSession:
         try:
             for result in self._track_frames(self._decoded(), fps=self.fps, window=5, context=4, lookahead=0):
                 frame_id, arrived = self._order.popleft()
+                with self._vmc_lock:  # sent before the page's pose: the VMC pose waits for no transfer
+                    if self._vmc is not None:
+                        try:
+                            self._vmc(result)
+                        except AnimacyError as err:  # the receiver went away: stop streaming, keep tracking
+                            self._vmc.sender.close()
+                            self._vmc = None
+                            self.send({"type": "vmc", "address": None, "error": err.problem})
                 self._poses.put((frame_id, arrived, result))
         except Exception as err:  # report to the page, keep the server up
             log.exception("live tracker failed")

@@ -493,7 +493,7 @@ async function startLive() {
   live.ws = new WebSocket(`${proto}://${location.host}/api/live?job=${encodeURIComponent(state.job.id)}`);
   live.ws.binaryType = "arraybuffer";
   live.ws.onmessage = (event) => onLiveMessage(JSON.parse(event.data));
-  live.ws.onclose = () => { $("live-stats").textContent += " (closed)"; };
+  live.ws.onclose = () => { $("live-stats").textContent += " (closed)"; onVmcMessage({ address: null }); };
   live.grab = document.createElement("canvas");
   live.grab.width = 640; live.grab.height = 480;
 }
@@ -523,9 +523,27 @@ function sendLiveFrame() {
   }, "image/jpeg", 0.8);
 }
 
+// The VMC switch: the server streams the tracked human pose to a loopback VMC receiver.
+function sendVmc() {
+  if (!live.ws || live.ws.readyState !== WebSocket.OPEN) return;
+  const address = $("live-vmc").checked ? $("live-vmc-address").value.trim() : null;
+  live.ws.send(JSON.stringify({ type: "vmc", address }));
+}
+
+function onVmcMessage(msg) {
+  const stateLine = $("live-vmc-state");
+  stateLine.dataset.address = msg.address || "";
+  if (msg.error) {
+    $("live-vmc").checked = false;
+    say(`VMC: ${msg.error}`, true);
+  }
+  stateLine.textContent = msg.address ? `streaming to VMC ${msg.address}` : `not streaming${msg.error ? `: ${msg.error}` : ""}`;
+}
+
 function onLiveMessage(msg) {
   if (msg.type === "error") { say(`live: ${msg.message}`, true); return; }
-  if (msg.type === "ready") { say("live: connected"); pumpLive(); return; }
+  if (msg.type === "ready") { say("live: connected"); if ($("live-vmc").checked) sendVmc(); pumpLive(); return; }
+  if (msg.type === "vmc") { onVmcMessage(msg); return; }
   if (msg.type === "dropped") { live.sent.delete(msg.id); return; }
   if (msg.type !== "pose") return;
   const start = live.sent.get(msg.id);
@@ -761,6 +779,8 @@ async function init() {
   };
   $("live-stop").onclick = stopLive;
   $("live-key").onclick = () => { if (live.ws) live.ws.send(JSON.stringify({ type: "keypose" })); };
+  $("live-vmc").onchange = sendVmc;
+  $("live-vmc-address").onchange = () => { if ($("live-vmc").checked) sendVmc(); };
   say("ready: choose the inputs");
 }
 
