@@ -203,6 +203,8 @@ def describe_map(pairs, chains, skeleton) -> str:
     """The map as printable lines: one pair a line with the chain kind."""
     kind = {skeleton.names[c.end]: f"{c.kind} ({c.side})" for c in chains.chains}
     lines = [f"character: {chains.body}, facing {np.round(chains.forward, 2).tolist()}"]
+    lines += ["  pairs (left/right): " + (", ".join(f"{left.kind} {skeleton.names[left.end]}/{skeleton.names[right.end]}"
+                                                    for left, right in chains.pairs) or "none")]
     lines += [f"  {h:>14} → {c:<16} {kind.get(c, '')}" for h, c in pairs]
     lines += [f"  note: {n}" for n in chains.notes]
     return "\n".join(lines)
