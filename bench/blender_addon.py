@@ -9,6 +9,8 @@ Blender 3.4 running :file:`tests/blender_addon_scene.py` (install the zip writte
 ``animacy blender-addon``, import the mesh, ``animacy.animate`` on it). The operator's time
 covers exporting the character, the same animacy run and putting the result on the mesh.
 Prints per character the median times, the overhead, and the scene's counts after the run.
+``ANIMACY_BPY_PYTHON=/path/to/python`` (a Python with PyPI's ``bpy``) runs the Blender side
+with Blender 4.x as a module instead.
 """
 from __future__ import annotations
 
@@ -51,7 +53,8 @@ def operator_report(addon: Path, mesh: Path, work: Path) -> dict:
     saved = {key: os.environ.get(key) for key in env}
     os.environ.update(env)
     try:
-        return run_blender_script(SCRIPT, addon, ANIMACY, VIDEO, mesh, timeout=600)
+        return run_blender_script(SCRIPT, addon, ANIMACY, VIDEO, mesh, timeout=600,
+                                  bpy_python=os.environ.get("ANIMACY_BPY_PYTHON"))
     finally:
         for key, value in saved.items():
             if value is None:
@@ -60,11 +63,13 @@ def operator_report(addon: Path, mesh: Path, work: Path) -> dict:
                 os.environ[key] = value
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[dict]:
+    """Print the table; per character ``{"character", "shell_s", "operator_s", "overhead",
+    "report"}`` (median seconds; the last run's scene report)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the smallest character, once")
     parser.add_argument("--repeats", type=int, default=3)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     characters, repeats = (CHARACTERS[:1], 1) if args.quick else (CHARACTERS, args.repeats)
     OUT.mkdir(parents=True, exist_ok=True)
     addon = OUT / "animacy_blender.zip"
@@ -72,6 +77,7 @@ def main() -> None:
     print(f"clip {VIDEO.name}; {repeats} run(s) each, shell and Blender alternating")
     print(f"{'character':<10} {'verts':>6} {'shell s':>8} {'operator s':>10} {'overhead':>8}  "
           f"{'bones':>5} {'groups':>6} {'weighted':>8} {'frames':>6} {'fps':>4}  materials")
+    results = []
     for name in characters:
         mesh = DATA / "rignet" / f"{name}.obj"
         shell, operator, report = [], [], {}
@@ -88,8 +94,11 @@ def main() -> None:
               f"{animated['weighted_vertices']:>8} {int(action_range[1] - action_range[0]) + 1:>6} "
               f"{report['after_animate']['fps']:>4g}  {', '.join(animated['materials'])}")
         print(f"{'':<10} runs: shell {', '.join(f'{s:.2f}' for s in shell)}; operator {', '.join(f'{s:.2f}' for s in operator)}")
-    print("target: overhead ≤ 10 %; load average: " + " ".join(f"{x:.2f}" for x in os.getloadavg())
-          + f" on {os.cpu_count()} cores")
+        results.append({"character": name, "shell_s": statistics.median(shell), "operator_s": statistics.median(operator),
+                        "overhead": overhead, "report": report})
+    print(f"Blender {'.'.join(map(str, results[-1]['report']['blender']))}; target: overhead ≤ 10 %; load average: "
+          + " ".join(f"{x:.2f}" for x in os.getloadavg()) + f" on {os.cpu_count()} cores")
+    return results
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ by CHARACTER's suffix (background mode: ``animacy.animate`` waits for the subpro
   armature, then ``animacy.import_result`` with no object selected (the result imported
   as it is, for comparison).
 
-Prints ``RESULT {json}``: the operator's seconds, each mesh's counts, vertex groups,
+Prints ``RESULT {json}``: Blender's version, the operator's seconds, each mesh's counts, vertex groups,
 weights, modifiers and materials before and after, the armatures and actions, the scene's
 fps and frame range, and evaluated vertices on a middle frame.
 """
@@ -161,4 +161,5 @@ def rigged_scenario():
 
 
 report = mesh_scenario() if character_path.lower().endswith(".obj") else rigged_scenario()
+report["blender"] = list(bpy.app.version)
 print("RESULT " + json.dumps(report))

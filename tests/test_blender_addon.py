@@ -68,11 +68,13 @@ def run_addon(data_dir: Path, tmp_path: Path, monkeypatch, character: str, scrip
             assert xvfb is not None, "xvfb-run is not installed (Debian package xvfb; setup.sh installs it)"
             return script_result([xvfb, "-a", blender_executable(), "--factory-startup", "--python-exit-code", "1",
                                   "--python", script, "--", *args], timeout=600)
-        if "ANIMACY_BPY_PYTHON" in os.environ:
-            return script_result([os.environ["ANIMACY_BPY_PYTHON"], script, "--", *args], timeout=300)
-        return run_blender_script(script, *args, timeout=300)
+        bpy_python = os.environ.get("ANIMACY_BPY_PYTHON")
+        report = run_blender_script(script, *args, timeout=300, bpy_python=bpy_python)
     except BlenderUnavailable as err:
         pytest.fail(str(err))
+    # the Blender asked for ran: PyPI's bpy is 4.x, Debian's blender 3.4
+    assert report["blender"][0] >= 4 if bpy_python else report["blender"][:2] == [3, 4], report["blender"]
+    return report
 
 
 def test_addon_zip_holds_the_package(tmp_path):
@@ -197,3 +199,22 @@ def test_run_button_shows_progress_and_cancel_stops_it(data_dir, tmp_path, monke
     assert cancelled["cancelled"] == ["FINISHED"] and not cancelled["process_alive"]
     assert cancelled["status"] == "cancelled" and cancelled["armature"] is None and cancelled["vertex_groups"] == 0
     assert not cancelled["modal_handlers_left"]
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_bench_quick_times_the_operator_and_the_shell(monkeypatch, tmp_path):
+    """bench/blender_addon.py --quick: one shell run and one operator run of the same
+    animate on the smallest character, and the scene's counts after it."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "blender_addon.py"
+    spec = importlib.util.spec_from_file_location("bench_blender_addon", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    monkeypatch.setattr(bench, "OUT", tmp_path)
+    (row,) = bench.main(["--quick"])
+    assert row["shell_s"] > 0 and row["operator_s"] > 0
+    assert row["overhead"] == pytest.approx(row["operator_s"] / row["shell_s"] - 1.0)
+    animated = row["report"]["after_animate"]["meshes"]["first"]
+    assert animated["weighted_vertices"] == animated["vertices"] and animated["vertex_groups"] >= 5

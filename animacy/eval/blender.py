@@ -28,7 +28,7 @@ def blender_executable() -> str:
     return found
 
 
-def run_blender_script(script: str | Path, *args: object, timeout: float = 600.0) -> dict:
+def run_blender_script(script: str | Path, *args: object, timeout: float = 600.0, bpy_python: str | None = None) -> dict:
     """Run ``script`` in a fresh background Blender and return its ``RESULT`` JSON.
 
     Parameters
@@ -40,6 +40,9 @@ def run_blender_script(script: str | Path, *args: object, timeout: float = 600.0
         Arguments passed after ``--`` (converted with ``str``).
     timeout : float
         Seconds before Blender is killed.
+    bpy_python : path, optional
+        A Python with PyPI's ``bpy`` module (Blender 4.x as a module) that runs the script
+        instead of the ``blender`` executable.
 
     Raises
     ------
@@ -48,11 +51,9 @@ def run_blender_script(script: str | Path, *args: object, timeout: float = 600.0
     RuntimeError
         The script failed or printed no RESULT line (the output's tail is in the message).
     """
-    done = subprocess.run(
-        [blender_executable(), "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(script),
-         "--", *map(str, args)],
-        capture_output=True, text=True, check=False, timeout=timeout,
-    )
+    command = ([bpy_python, str(script)] if bpy_python else
+               [blender_executable(), "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(script)])
+    done = subprocess.run([*command, "--", *map(str, args)], capture_output=True, text=True, check=False, timeout=timeout)
     lines = [line for line in done.stdout.splitlines() if line.startswith(RESULT_PREFIX)]
     if done.returncode != 0 or not lines:
         raise RuntimeError(f"Blender script {Path(script).name} failed (exit {done.returncode}):\n"
