@@ -104,6 +104,10 @@ def skin(
     console.print(f"wrote {output}: {weights.shape[0]} vertices, {weights.shape[1]} joints", highlight=False, soft_wrap=True)
 
 
+LIFTER_HELP = ("3D prior of the lifting: 'learned' (a network trained on CMU mocap, on the 2D keypoints) or "
+               "'mediapipe' (MediaPipe's world landmarks).")
+
+
 @app.command()
 def track(
     source: Optional[Path] = typer.Argument(None, help="Video file or image."),
@@ -117,13 +121,14 @@ def track(
     vmc_allow_remote: bool = typer.Option(False, "--vmc-allow-remote", help="Allow a --vmc host that is not loopback."),
     names: Optional[str] = typer.Option(None, "--names", help="Bone names of a .bvh/.fbx: mixamo, unreal, unity or vrm (default: animacy's schema names)."),
     root_motion: Optional[str] = typer.Option(None, "--root-motion", help="Translation of a .bvh/.fbx: in-place, root-bone (on an added root bone) or object (.fbx: on the armature object); default on the hips."),
+    lifter: str = typer.Option("mediapipe", "--lifter", help=LIFTER_HELP),
 ) -> None:
     """Track one person's pose in a video, image or webcam stream."""
     from animacy.capture.cli_track import run_track
 
     run_track(source, output, camera=camera, person=person, two_d_only=two_d_only, height=height,
               max_frames=max_frames, console=console, vmc=vmc, vmc_allow_remote=vmc_allow_remote,
-              names=names, root_motion=root_motion)
+              names=names, root_motion=root_motion, lifter=lifter)
 
 
 @app.command()
@@ -209,6 +214,7 @@ def animate(
     height: float = typer.Option(1.70, "--height", help="Performer height in metres."),
     rerig: bool = typer.Option(False, "--rerig", help="Extract a new skeleton even if the character has a skin."),
     replace_animations: bool = typer.Option(False, "--replace-animations", help="Drop the character's own clips from the output."),
+    lifter: str = typer.Option("mediapipe", "--lifter", help=LIFTER_HELP),
 ) -> None:
     """Video + mesh → animated character, end to end."""
     from animacy.errors import InputError
@@ -225,7 +231,7 @@ def animate(
     if video is None:
         raise InputError("video", "give a video file (or --camera N)")
     log, _ = run_animate(video, mesh, output, map_file, bvh, preview, keyframe, write_map_file, height, console=console,
-                         rerig=rerig, replace_animations=replace_animations, transfer=transfer)
+                         rerig=rerig, replace_animations=replace_animations, transfer=transfer, lifter=lifter)
     console.print(log.table())
 
 

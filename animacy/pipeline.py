@@ -459,10 +459,11 @@ def record_camera(index: int, path, seconds: float = 10.0, fps: float = 30.0, co
     return Path(path)
 
 
-def capture_stage(log: StageLog, console, video, height: float = 1.70):
+def capture_stage(log: StageLog, console, video, height: float = 1.70, lifter: str = "mediapipe"):
     """The "track" and "lift" stages of ``animate``: the performer's 2D track of the video
     ``video`` (a rich progress bar on ``console``), then lifted to 3D for a performer
-    ``height`` metres tall. Returns ``(track, human)``: the PoseTrack with its lifting
+    ``height`` metres tall with the ``lifter``'s 3D prior (:attr:`~animacy.capture.lift.LiftParams.lifter`).
+    Returns ``(track, human)``: the PoseTrack with its lifting
     extras and the human Motion. A video without a person is an InputError naming it."""
     from animacy.capture.lift import lift_track
     from animacy.capture.tracking import track_video
@@ -478,7 +479,7 @@ def capture_stage(log: StageLog, console, video, height: float = 1.70):
     if not track.detected.any():
         raise InputError(video, "no person was found in the video")
     with log.stage("lift", console) as note:
-        track, human = lift_track(track, height)
+        track, human = lift_track(track, height, lifter=lifter)
         note[0] = f"{human.num_frames} frames, 3D"
     return track, human
 
@@ -581,7 +582,8 @@ def pair_stage(log: StageLog, console, video, track, human: Motion, rig: Rig, ou
 
 def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe: int | None = None,
             write_map_path=None, height: float = 1.70, console=None, mesh_arrays=None, rerig: bool = False,
-            replace_animations: bool = False, transfer: str | None = None) -> tuple[StageLog, dict]:
+            replace_animations: bool = False, transfer: str | None = None,
+            lifter: str = "mediapipe") -> tuple[StageLog, dict]:
     """``animacy animate``: video + character → animated glTF (and BVH, preview).
 
     Parameters
@@ -606,6 +608,8 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         Drop the clips the character file had (the new clip is added beside them otherwise).
     transfer : {"direction", "keyframe"}, optional
         The transfer mode (:func:`transfer_mode`).
+    lifter : {"mediapipe", "learned"}, default "mediapipe"
+        The 3D prior of the lifting (:attr:`~animacy.capture.lift.LiftParams.lifter`).
 
     Returns
     -------
@@ -625,7 +629,7 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         vertices, faces = asset.vertices, asset.faces
     else:
         vertices, faces = mesh_arrays
-    track, human = capture_stage(log, console, video, height)
+    track, human = capture_stage(log, console, video, height, lifter)
     rig = character_rig(log, console, asset, vertices, faces, mesh if mesh_arrays is None else None, rerig)
     pairs, key, chains, motion = pair_stage(log, console, video, track, human, rig, output, asset, map_path, keyframe,
                                             write_map_path, bvh, preview, transfer, replace_animations)

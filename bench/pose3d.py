@@ -1,6 +1,7 @@
 """3D lifting quality: raw MediaPipe world landmarks vs animacy, side by side.
 
-    .venv/bin/python bench/pose3d.py [--synthetic-only | --h36m-only] [--fresh]
+    .venv/bin/python bench/pose3d.py [--synthetic-only | --h36m-only] [--fresh] [--lifter mediapipe|learned|both]
+        [--ablation WEIGHTS.npz ...]
 
 * Synthetic truth: motions (CMU 131 walks from ``../shared/data/mocap/`` and procedural
   ones from :mod:`animacy.synth.motions`) rendered by :func:`animacy.synth.clip.render_clip`
@@ -27,6 +28,11 @@
   and head top have no schema counterpart (the schema's neck is the shoulders'
   midpoint, its head the ears' midpoint) and are not compared.
 * Speed: lifting time per frame (wall and process CPU time) over all synthetic clips.
+* ``--lifter`` (default ``both``): the solver's 3D prior, MediaPipe's world landmarks
+  (rows ``animacy``) and/or the learned lifter (:mod:`animacy.capture.learned_lifter`,
+  rows ``animacy learned``; its raw network output is the ``learned net`` row).
+  ``--ablation`` instead scores the raw output of other learned-lifter weights (from
+  ``bench/train_prior.py`` with ablation flags) on the same clips, the shipped ones first.
 
 MediaPipe results are cached in ``bench/out/pose3d_cache/`` (``--fresh`` recomputes).
 """
@@ -57,6 +63,8 @@ SIZE = (640, 480)
 J = {n: k for k, n in enumerate(human.JOINTS)}
 BONES = np.array([(p, c) for c, p in enumerate(human.PARENTS) if p >= 0])
 TOES = (J["left_foot"], J["right_foot"])
+#: Row name of the solver's output with each lifter's prior.
+METHOD = {"mediapipe": "animacy", "learned": "animacy learned"}
 
 #: (name, motion source, source frames or seconds, camera azimuths)
 CLIPS = [
@@ -118,6 +126,15 @@ def _clip_data(name: str, source: str, span, azimuth: float, fresh: bool) -> dic
     return data
 
 
+def _learned_net(track: PoseTrack) -> np.ndarray:
+    """The learned lifter's raw output ``(F, 19, 3)`` (pelvis-relative; NaN where undetected)."""
+    from animacy.capture.learned_lifter import load_weights, predict
+
+    joints = predict(load_weights(), track.keypoints2d)
+    joints[~track.detected] = np.nan
+    return joints
+
+
 def _to_world(points_cam: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
     return (points_cam - trans) @ rot  # p_world = Rᵀ (p_cam - t)
 
@@ -132,14 +149,15 @@ def _filled(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def synthetic(fresh: bool) -> tuple[float, float, int]:
+def synthetic(fresh: bool, lifters: list[str]) -> dict[str, tuple[float, float, int]]:
     print("## Synthetic truth (MediaPipe on rendered mocap; 640x480, 30 fps)\n")
     print("| clip | azimuth | method | MPJPE mm | PA-MPJPE mm | accel err mm/f² | bone CV % | foot skate mm/f | focal err % |")
     print("|---|---:|---|---:|---:|---:|---:|---:|---:|")
-    rows: dict[str, list] = {"mediapipe": [], "animacy": []}
+    rows: dict[str, list] = {"mediapipe": []} | {f"{METHOD[lifter]}": [] for lifter in lifters}
+    if "learned" in lifters:
+        rows["learned net"] = []
     still_accel = []  # a motionless prediction's acceleration error = the truth's own mean acceleration
-    wall = cpu = 0.0
-    frames_total = 0
+    speed = {lifter: [0.0, 0.0, 0] for lifter in lifters}  # wall s, CPU s, frames
     for name, source, span, azimuths in CLIPS:
         for az in azimuths:
             d = _clip_data(name, source, span, az, fresh)
@@ -148,22 +166,28 @@ def synthetic(fresh: bool) -> tuple[float, float, int]:
             track = PoseTrack(fps=FPS, width=SIZE[0], height=SIZE[1], joints=list(human.JOINTS),
                               times=np.arange(count) / FPS, detected=np.isfinite(kp[..., 0]).all(1),
                               keypoints2d=kp, detector3d=raw)
-            t0, c0 = time.perf_counter(), time.process_time()
-            lifted, motion = lift_track(track, height=float(d["stature"]))
-            wall += time.perf_counter() - t0
-            cpu += time.process_time() - c0
-            frames_total += count
+            solved = {}
+            for lifter in lifters:
+                t0, c0 = time.perf_counter(), time.process_time()
+                solved[lifter] = lift_track(track, height=float(d["stature"]), lifter=lifter)
+                speed[lifter][0] += time.perf_counter() - t0
+                speed[lifter][1] += time.process_time() - c0
+                speed[lifter][2] += count
             still_accel.append(1000 * acceleration_error(np.repeat(truth[:1], count, axis=0), truth))
             truth_world = _to_world(truth, d["R"], d["t"])
             truth_world = truth_world - [0, np.percentile(truth_world[:, TOES, 1], 2), 0]
             contacts = ground.foot_contacts(truth_world, FPS)
             raw_f = _filled(raw)
             raw_world = _to_world(raw_f + truth[:, [J["pelvis"]]], d["R"], d["t"])
-            focal_err = 100 * (lifted.meta["camera"]["fx"] / float(d["fx"]) - 1)
-            for method, cam_joints, world_joints, fe in (
-                ("mediapipe", raw_f, raw_world, float("nan")),
-                ("animacy", lifted.joints3d, motion.world_positions(), focal_err),
-            ):
+            methods = [("mediapipe", raw_f, raw_world, float("nan"))]
+            for lifter, (lifted, motion) in solved.items():
+                focal_err = 100 * (lifted.meta["camera"]["fx"] / float(d["fx"]) - 1)
+                methods.append((METHOD[lifter], lifted.joints3d, motion.world_positions(), focal_err))
+            if "learned" in lifters:
+                net = _filled(_learned_net(track))
+                methods.append(("learned net", net, _to_world(net + truth[:, [J["pelvis"]]], d["R"], d["t"]),
+                                float("nan")))
+            for method, cam_joints, world_joints, fe in methods:
                 row = [1000 * mpjpe(cam_joints, truth), 1000 * pa_mpjpe(cam_joints, truth),
                        1000 * acceleration_error(cam_joints, truth), 100 * bone_length_cv(cam_joints, BONES),
                        1000 * foot_skate(world_joints, contacts, TOES), fe]
@@ -176,13 +200,32 @@ def synthetic(fresh: bool) -> tuple[float, float, int]:
     means = {m: np.nanmean(np.array(r), axis=0) for m, r in rows.items()}
     for method, m in means.items():
         print(f"| {method} | {m[0]:.1f} | {m[1]:.1f} | {m[2]:.2f} | {m[3]:.2f} | {m[4]:.2f} |")
-    a, b = means["animacy"], means["mediapipe"]
-    print(f"\nanimacy vs raw: PA-MPJPE {100 * (1 - a[1] / b[1]):+.0f} % lower, accel error {100 * (1 - a[2] / b[2]):+.0f} % "
+    a, b = means[METHOD[lifters[0]]], means["mediapipe"]
+    print(f"\n{METHOD[lifters[0]]} vs raw: PA-MPJPE {100 * (1 - a[1] / b[1]):+.0f} % lower, accel error {100 * (1 - a[2] / b[2]):+.0f} % "
           f"lower, foot skate {100 * (1 - a[4] / b[4]):+.0f} % lower (targets: 30, 80, 50); bone CV {a[3]:.3f} % "
           f"(target < 1 %). fps {FPS:g}: 1 mm/frame² = {FPS ** 2 / 1000:.2f} m/s².")
     print(f"Reference: a motionless pose (the first true frame held) scores accel error {np.mean(still_accel):.2f} "
           "mm/f² (the truth's own mean acceleration); below it a method tracks real motion, not just less jitter.")
-    return wall, cpu, frames_total
+    return {lifter: tuple(v) for lifter, v in speed.items()}
+
+
+def ablation(paths: list[Path]) -> None:
+    """The raw network of each weights file (shipped first) on the cached synthetic clips."""
+    from animacy.capture.learned_lifter import WEIGHTS, load_weights, predict
+
+    print("## Ablation: the learned network alone (no solver), mean over the synthetic clips\n")
+    print("| weights | window | MPJPE mm | PA-MPJPE mm | accel err mm/f² |\n|---|---:|---:|---:|---:|")
+    clips = [_clip_data(name, source, span, az, False) for name, source, span, azimuths in CLIPS for az in azimuths]
+    for path in [WEIGHTS, *paths]:
+        weights = load_weights(path)
+        rows = []
+        for d in clips:
+            net = predict(weights, d["kp"])
+            net[~np.isfinite(d["kp"][..., 0]).all(1)] = np.nan
+            net = _filled(net)
+            rows.append([1000 * f(net, d["truth"]) for f in (mpjpe, pa_mpjpe, acceleration_error)])
+        m = np.mean(rows, axis=0)
+        print(f"| {path.name} | {weights.window} | {m[0]:.1f} | {m[1]:.1f} | {m[2]:.2f} |", flush=True)
 
 
 H36M_TO_SCHEMA = {0: "pelvis", 4: "left_hip", 5: "left_knee", 6: "left_ankle", 1: "right_hip", 2: "right_knee",
@@ -193,7 +236,7 @@ SAME_DEFINITION = [k for k, name in enumerate(H36M_TO_SCHEMA.values())
                    if name != "pelvis" and not name.endswith("_hip")]
 
 
-def h36m() -> None:
+def h36m(lifters: list[str]) -> None:
     from PIL import Image
 
     folder = DATA / "pose3d" / "h36m"
@@ -203,7 +246,7 @@ def h36m() -> None:
     print("\n## Human3.6M frames (13 shared joints, pelvis-aligned)\n")
     print("| frame | method | MPJPE mm | PA-MPJPE mm | PA-MPJPE 10 joints mm | focal px |")
     print("|---|---|---:|---:|---:|---:|")
-    res: dict[str, list] = {"mediapipe": [], "animacy": []}
+    res: dict[str, list] = {"mediapipe": []} | {METHOD[lifter]: [] for lifter in lifters}
     for k, rel in enumerate(npz["imgname"]):
         image = np.array(Image.open(folder / Path(str(rel)).name).convert("RGB"))
         track = _mediapipe_track(image[None], 50.0, static=True)
@@ -211,13 +254,13 @@ def h36m() -> None:
         if not track.detected[0]:
             print(f"| {Path(str(rel)).stem} | mediapipe | not detected | | | |")
             continue
-        lifted, _ = lift_track(track)
-        for method, pred in (("mediapipe", track.detector3d), ("animacy", lifted.joints3d)):
+        solved = {METHOD[lifter]: lift_track(track, lifter=lifter)[0] for lifter in lifters}
+        for method, pred in [("mediapipe", track.detector3d)] + [(m, t.joints3d) for m, t in solved.items()]:
             p = pred[:, s_idx]
             row = [1000 * mpjpe(p, truth), 1000 * pa_mpjpe(p, truth),
                    1000 * pa_mpjpe(p[:, SAME_DEFINITION], truth[:, SAME_DEFINITION])]
             res[method].append(row)
-            focal = f"{lifted.meta['camera']['fx']:.0f}" if method == "animacy" else ""
+            focal = f"{solved[method].meta['camera']['fx']:.0f}" if method in solved else ""
             print(f"| {Path(str(rel)).stem} | {method} | {row[0]:.1f} | {row[1]:.1f} | {row[2]:.1f} | {focal} |")
     for method, r in res.items():
         if r:
@@ -230,13 +273,20 @@ def main() -> None:
     parser.add_argument("--synthetic-only", action="store_true")
     parser.add_argument("--h36m-only", action="store_true")
     parser.add_argument("--fresh", action="store_true", help="recompute cached MediaPipe results")
+    parser.add_argument("--lifter", choices=["mediapipe", "learned", "both"], default="both",
+                        help="the solver's 3D prior (default: both, in the same run)")
+    parser.add_argument("--ablation", type=Path, nargs="+", metavar="WEIGHTS", help="score these lifter weights only")
     args = parser.parse_args()
+    if args.ablation:
+        ablation(args.ablation)
+        return
+    lifters = ["mediapipe", "learned"] if args.lifter == "both" else [args.lifter]
     if not args.h36m_only:
-        wall, cpu, frames = synthetic(args.fresh)
-        print(f"\nLifting speed: {1000 * wall / frames:.2f} ms/frame wall, {1000 * cpu / frames:.2f} ms/frame "
-              f"process CPU, over {frames} frames (target ≤ 5 ms/frame on 2 cores).")
+        for lifter, (wall, cpu, frames) in synthetic(args.fresh, lifters).items():
+            print(f"\nLifting speed ({lifter}): {1000 * wall / frames:.2f} ms/frame wall, {1000 * cpu / frames:.2f} "
+                  f"ms/frame process CPU, over {frames} frames (target ≤ 5 ms/frame on 2 cores).")
     if not args.synthetic_only:
-        h36m()
+        h36m(lifters)
 
 
 if __name__ == "__main__":

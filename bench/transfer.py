@@ -1,6 +1,7 @@
 """Motion transfer benchmark (issue 8).
 
     .venv/bin/python bench/transfer.py [accuracy] [speed] [pipeline] [clips] [outputs]
+        [--lifter mediapipe|learned|both]
 
 The accuracy sections measure the key-frame transfer (``transfer="keyframe"``, the
 paper's), whose error is defined after the key frame's rest offset; the likeness of the
@@ -28,6 +29,10 @@ default direction transfer is ``bench/likeness.py``'s.
 * ``clips`` — the same breakdown per clip and camera view on ``bench/pose3d.py``'s clips,
   tracked by animacy (cached in ``bench/out/transfer/clips/``).
 * ``outputs`` — the demo's glb through the Khronos validator and Blender's importer.
+
+``--lifter`` (default ``mediapipe``) is the lifting's 3D prior in ``pipeline`` and
+``clips`` (:attr:`animacy.capture.lift.LiftParams.lifter`); ``both`` runs each section
+once per lifter in the same process, on the same video and tracks.
 """
 from __future__ import annotations
 
@@ -186,19 +191,29 @@ def speed() -> None:
 
 
 def pipeline() -> None:
-    from animacy.pipeline import animate, demo_video, write_preview
-    from animacy.retarget.creature import make_creature
+    from animacy.pipeline import demo_video
 
     OUT.mkdir(parents=True, exist_ok=True)
-    print("\n## animate: 10 s 640×480 synthetic clip, demo creature")
     video = OUT / "performer_10s.mp4"
     t0 = time.perf_counter()
     truth = demo_video(video, seconds=10.0)
     print(f"(rendering the clip: {time.perf_counter() - t0:.1f} s, not part of animate)")
+    for lifter in LIFTERS:
+        pipeline_lifted(video, truth, lifter)
+
+
+def pipeline_lifted(video: Path, truth, lifter: str) -> None:
+    """The ``pipeline`` section on the rendered ``video`` of the ``truth`` Motion, lifted
+    with ``lifter``'s prior (outputs of a non-default lifter get its name as a suffix)."""
+    from animacy.pipeline import animate, write_preview
+    from animacy.retarget.creature import make_creature
+
+    tag = "" if lifter == "mediapipe" else f"_{lifter}"
+    print(f"\n## animate: 10 s 640×480 synthetic clip, demo creature, --lifter {lifter}")
     vertices, faces = make_creature()
     t0 = time.perf_counter()
-    log, res = animate(video, None, OUT / "creature_10s.glb", bvh=OUT / "creature_10s.bvh",
-                       mesh_arrays=(vertices, faces))
+    log, res = animate(video, None, OUT / f"creature_10s{tag}.glb", bvh=OUT / f"creature_10s{tag}.bvh",
+                       mesh_arrays=(vertices, faces), lifter=lifter)
     wall = time.perf_counter() - t0
     print(f"{len(faces)} faces, {res['motion'].num_frames} frames")
     print("| stage | seconds | result |")
@@ -208,7 +223,7 @@ def pipeline() -> None:
     print(f"| **animate wall-clock** | {wall:.2f} | target ≤ 15 s on 2 cores |")
 
     gt_pos, lifted = truth.world_positions(), res["human"]
-    print("\n## Whole pipeline vs ground truth (synthetic clip → track → lift → retarget)")
+    print(f"\n## Whole pipeline vs ground truth (synthetic clip → track → lift ({lifter}) → retarget)")
     print("The issue's measure: each mapped character bone vs the TRUE performer's corresponding stretch after the "
           "key frame's rest offset (bone_direction_errors with the truth as the performer; heading changes are "
           "the truth's). Breakdown: (a) the lifted performer itself, (b) joints → rotations → FK, (c) the transfer "
@@ -252,13 +267,13 @@ def pipeline() -> None:
         if ident in previews:  # from the lifted motion, and from the truth for comparison
             rig = Rig(verts, tris, skeleton, weights)
             for motion, suffix in ((b, ""), (a, "_truth")):
-                path = OUT / f"preview_{previews[ident]}{suffix}.mp4"
+                path = OUT / f"preview_{previews[ident]}{suffix or tag}.mp4"
                 write_preview(path, rig, motion, video, res["track"], forward=chains.forward)
                 save_frames(path, OUT / f"preview_{previews[ident]}{suffix}", [60, 150, 240])
     ex = np.mean(extracted, axis=0)
     print(f"\nwhole pipeline, mean over the 12 rigs: {np.mean(wholes):.1f}° at key {key} (baseline key 0: "
           f"{np.mean(baselines):.1f}°) on the RigNet rigs, {ex[0]:.1f}° (key 0: {ex[1]:.1f}°) on extracted "
-          "skeletons; target ≤ 15°")
+          f"skeletons; target ≤ 15° (--lifter {lifter})")
     links, whole = humanoid_links
     print("\nhumanoid 17364, whole-pipeline error per mapped human stretch (°):",
           ", ".join(f"{h}: {whole[:, [k for k, l in enumerate(links) if l.pair[0] == h]].mean():.1f}"
@@ -307,6 +322,8 @@ def human_breakdown(truth: np.ndarray, lifted, fps: float, keyframe: int) -> Non
     print(f"| **all bones** | {absolute.mean():.1f} / {np.percentile(absolute, 90):.1f} | {relative.mean():.1f} / "
           f"{np.percentile(relative, 90):.1f} | {relative0.mean():.1f} / {np.percentile(relative0, 90):.1f} |")
     print(f"| heading change since frame 0 (lifted − truth) | {np.abs(turn).mean():.1f} / {np.percentile(np.abs(turn), 90):.1f} | | |")
+    yaw = foot_yaw_errors(truth, lifted_pos)
+    print(f"| foot yaw (ankle → toe about the vertical, both feet) | {yaw.mean():.1f} / {np.percentile(yaw, 90):.1f} | | |")
     seconds = 30
     print(f"per second (frames 30s … 30s+29): after-key-{keyframe} bone error "
           + ", ".join(f"{relative[s:s + seconds].mean():.0f}" for s in range(0, len(relative), seconds))
@@ -321,6 +338,21 @@ def angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angles (°) between direction arrays ``(..., 3)``."""
     cos = np.sum(a * b, -1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
     return np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+
+def foot_yaw_errors(truth: np.ndarray, lifted: np.ndarray) -> np.ndarray:
+    """Per-frame, per-foot angle (°) between the true and lifted feet (ankle → toe) about
+    the vertical, each pose in its own heading frame: a foot turned sideways ``(F, 2)``."""
+    from animacy import human
+
+    feet = [(human.JOINTS.index(f"{side}_ankle"), human.JOINTS.index(f"{side}_foot")) for side in ("left", "right")]
+    n = min(len(truth), len(lifted))
+    yaw = []
+    for positions in (truth[:n], lifted[:n]):
+        p = rotations.apply(yaw_rotation(-heading(positions))[:, None], positions)
+        toe = np.stack([p[:, toe] - p[:, ankle] for ankle, toe in feet], axis=1)
+        yaw.append(np.arctan2(toe[..., 0], toe[..., 2]))
+    return np.degrees(np.abs(np.angle(np.exp(1j * (yaw[1] - yaw[0])))))
 
 
 def schema_bones_facing(positions: np.ndarray) -> np.ndarray:
@@ -386,16 +418,11 @@ def tracked_clip(name: str, source: str, span, azimuth: float) -> dict:
 def clips() -> None:
     """The pipeline breakdown per clip and camera view: bench/pose3d.py's clips tracked by
     animacy, lifted, and transferred to a humanoid, a quadruped and a butterfly."""
-    from pose3d import CLIPS, FPS, SIZE
-
-    from animacy import human
-    from animacy.capture.lift import lift_track
-    from animacy.posetrack import PoseTrack
-
     print("\n## Whole pipeline per clip and view (bench/pose3d.py's clips, 640×480, tracked by animacy, "
           "cached in bench/out/transfer/clips/)")
     print("Each cell key 0 (baseline) / typical key frame (typical_keyframe, the truth measured at the same frame). "
-          "(a) performer = lifted vs truth, bone change since the key (°), and |heading change error| (°); "
+          "(a) performer = lifted vs truth, bone change since the key (°), |heading change error| (°) and foot yaw "
+          "error (°, not key-relative); "
           "(c) whole = the issue's measure on the character (°); alone = lifted → character vs the lifted "
           "performer, worst of all (°)")
     rigs = {"17364": "humanoid", "15446": "quadruped", "9000": "butterfly"}
@@ -404,9 +431,23 @@ def clips() -> None:
         skeleton, _, verts, _ = character(ident)
         chains = detect_chains(skeleton, verts)
         chars[ident] = (skeleton, chains, propose_map(skeleton, verts, chains))
-    print("| clip | azimuth | frames | typical key | (a) performer bones | (a) heading | " + " | ".join(
+    for lifter in LIFTERS:
+        clips_lifted(chars, rigs, lifter)
+
+
+def clips_lifted(chars: dict, rigs: dict, lifter: str) -> None:
+    """The ``clips`` table with ``lifter``'s prior: ``chars`` maps each of ``rigs``' ids to
+    its (skeleton, chains, map)."""
+    from pose3d import CLIPS, FPS, SIZE
+
+    from animacy import human
+    from animacy.capture.lift import lift_track
+    from animacy.posetrack import PoseTrack
+
+    print(f"\n--lifter {lifter}\n")
+    print("| clip | azimuth | frames | typical key | (a) performer bones | (a) heading | (a) foot yaw | " + " | ".join(
         f"(c) {n} whole" for n in rigs.values()) + " | (c) alone, max |")
-    print("|---|---|---|---|---|---|" + "---|" * (len(rigs) + 1))
+    print("|---|---|---|---|---|---|---|" + "---|" * (len(rigs) + 1))
     means = []
     for name, source, span, azimuths in CLIPS:
         for az in azimuths:
@@ -415,7 +456,7 @@ def clips() -> None:
             track = PoseTrack(fps=FPS, width=SIZE[0], height=SIZE[1], joints=list(human.JOINTS),
                               times=np.arange(count) / FPS, detected=d["detected"], keypoints2d=d["keypoints2d"],
                               detector3d=d["detector3d"])
-            _, lifted = lift_track(track, height=float(d["stature"]))
+            _, lifted = lift_track(track, height=float(d["stature"]), lifter=lifter)
             truth = d["truth"]
             key = typical_keyframe(lifted.world_positions())
             relative = [human_key_errors(truth, lifted.world_positions(), k).mean() for k in (0, key)]
@@ -426,13 +467,15 @@ def clips() -> None:
                     whole, _, lifted_alone, _, _ = transfer_breakdown(truth, lifted, FPS, skeleton, pairs, chains, k)
                     row.append(whole.mean())
                     alone = max(alone, lifted_alone.mean())
-            means.append([*relative, np.abs(turn).mean(), *row])
-            print(f"| {name} | {az:g} | {count} | {key} | {relative[0]:.1f} / {relative[1]:.1f} | {np.abs(turn).mean():.1f} | "
+            yaw = foot_yaw_errors(truth, lifted.world_positions()).mean()
+            means.append([*relative, np.abs(turn).mean(), yaw, *row])
+            print(f"| {name} | {az:g} | {count} | {key} | {relative[0]:.1f} / {relative[1]:.1f} | {np.abs(turn).mean():.1f} "
+                  f"| {yaw:.1f} | "
                   + " | ".join(f"{row[i]:.1f} / {row[i + 1]:.1f}" for i in range(0, len(row), 2)) + f" | {alone:.2f} |",
                   flush=True)
     m = np.mean(means, axis=0)
-    print(f"| **mean** | | | | {m[0]:.1f} / {m[1]:.1f} | {m[2]:.1f} | "
-          + " | ".join(f"{m[i]:.1f} / {m[i + 1]:.1f}" for i in range(3, len(m), 2)) + " | |")
+    print(f"| **mean** | | | | {m[0]:.1f} / {m[1]:.1f} | {m[2]:.1f} | {m[3]:.1f} | "
+          + " | ".join(f"{m[i]:.1f} / {m[i + 1]:.1f}" for i in range(4, len(m), 2)) + " | |")
 
 
 def save_frames(video: Path, stem: Path, indices: list[int]) -> None:
@@ -468,6 +511,15 @@ def outputs() -> None:
 
 
 if __name__ == "__main__":
-    wanted = sys.argv[1:] or ["accuracy", "speed", "pipeline", "clips", "outputs"]
+    args = sys.argv[1:]
+    LIFTERS = ["mediapipe"]
+    if "--lifter" in args:
+        at = args.index("--lifter")
+        choice = args[at + 1] if at + 1 < len(args) else ""
+        if choice not in ("mediapipe", "learned", "both"):
+            sys.exit(f"error: --lifter: {choice!r} is not one of mediapipe, learned, both")
+        LIFTERS = ["mediapipe", "learned"] if choice == "both" else [choice]
+        del args[at:at + 2]
+    wanted = args or ["accuracy", "speed", "pipeline", "clips", "outputs"]
     for name in wanted:
         globals()[name]()

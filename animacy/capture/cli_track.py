@@ -24,7 +24,7 @@ def parse_point(text: str | None, name: str = "--person") -> tuple[float, float]
 def run_track(source: Path | None, output: Path | None, camera: int | None = None, person: str | None = None,
               two_d_only: bool = False, height: float = 1.70, max_frames: int | None = None, console=None,
               vmc: str | None = None, vmc_allow_remote: bool = False, names: str | None = None,
-              root_motion: str | None = None) -> None:
+              root_motion: str | None = None, lifter: str = "mediapipe") -> None:
     """Track, optionally lift to 3D, and write ``output`` (.json, .bvh or .fbx).
 
     A video is decoded, tracked, lifted (:class:`~animacy.capture.lift_stream.LiftStream`)
@@ -162,7 +162,7 @@ def write_track(stream, output: Path, name, two_d_only: bool = False, height: fl
     if two_d_only:
         write_posetrack_sections(sections(), output, meta=lambda: meta({}))
         return
-    lifted = LiftStream(sections(), height=height)
+    lifted = LiftStream(sections(), height=height, lifter=lifter)
     if output.suffix.lower() == ".json":
         write_posetrack_sections((section for section, _ in lifted), output, meta=lambda: meta(lifted.meta))
         return

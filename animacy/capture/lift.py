@@ -162,6 +162,10 @@ class LiftParams:
         calibration pass, whose focal length converges slowly, always uses 0.001.
     foot_lock_time : float, default 3.0
         Recovery time (s) of foot locking (:func:`animacy.capture.ground.lock_feet`).
+    lifter : {"mediapipe", "learned"}, default "mediapipe"
+        Where the 3D prior comes from: MediaPipe's world landmarks (``track.detector3d``)
+        or the temporal network of :mod:`animacy.capture.learned_lifter` run on the 2D
+        keypoints (trained on CMU mocap; the track needs no ``detector3d``).
     """
 
     sigma_px: float = 0.012
@@ -184,6 +188,11 @@ class LiftParams:
     max_nfev: int = 30
     tolerance: float = 0.01
     foot_lock_time: float = 3.0
+    lifter: str = "mediapipe"
+
+
+#: Sources of the solver's 3D prior (:attr:`LiftParams.lifter`).
+LIFTERS = ("mediapipe", "learned")
 
 
 @dataclass
@@ -756,6 +765,17 @@ def _person_height_px(kp: np.ndarray) -> float:
     return float(np.median(span)) if len(span) else 100.0
 
 
+def _learned_prior(kp: np.ndarray, good: np.ndarray) -> np.ndarray:
+    """The learned lifter's pelvis-relative joints ``(F, 19, 3)`` (viewing-ray frame, as
+    MediaPipe's world landmarks) from keypoints ``kp (F, 19, 3)``; NaN in the frames
+    that are not ``good (F,)``, which the caller interpolates."""
+    from animacy.capture import learned_lifter
+
+    joints = learned_lifter.predict(learned_lifter.load_weights(), kp)
+    joints[~good] = np.nan
+    return joints
+
+
 # ---------------------------------------------------------------------- driver
 def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = LiftParams(),
                 calibration: tuple[float, np.ndarray] | None = None) -> dict:
@@ -794,8 +814,9 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     cx = float(cam_meta.get("cx", track.width / 2))
     cy = float(cam_meta.get("cy", track.height / 2))
     known_focal = cam_meta.get("fx") if calibration is None else calibration[0]
-    if track.detector3d is not None and np.isfinite(track.detector3d).all(-1).any():
-        shape = _fill_gaps(track.detector3d - track.detector3d[:, [_J["pelvis"]]])
+    prior3d = _learned_prior(kp, good) if params.lifter == "learned" else track.detector3d
+    if prior3d is not None and np.isfinite(prior3d).all(-1).any():
+        shape = _fill_gaps(prior3d - prior3d[:, [_J["pelvis"]]])
         has_prior = True
     else:
         shape = _fill_gaps(_flat_prior(kp))
@@ -879,6 +900,8 @@ def lift_settings(params: dict) -> tuple[bool, LiftParams]:
     unknown = set(fields) - set(LiftParams.__dataclass_fields__)
     if unknown:
         raise InputError("lift_track", f"unknown parameter(s): {', '.join(sorted(unknown))}")
+    if fields.get("lifter", LIFTERS[0]) not in LIFTERS:
+        raise InputError("--lifter", f"{fields['lifter']!r} is not one of {', '.join(LIFTERS)}")
     return lock, LiftParams(**fields)
 
 
