@@ -115,48 +115,77 @@ def _blender_axes(p: np.ndarray) -> np.ndarray:
     return np.stack([p[..., 0], -p[..., 2], p[..., 1]], axis=-1)
 
 
-@pytest.mark.blender
-def test_blender_imports_every_naming_and_root_motion(tmp_path):
+def import_checks(got: dict, export: ExportOptions, human: Motion, frame: int) -> dict[str, bool]:
+    """What Blender's import of ``human`` written with ``export`` must show
+    (:file:`blender_export_inspect.py`'s report ``got`` of that file, frames 0 and ``frame``):
+    check → passed (None: not applicable to this file)."""
+    naming = NAMINGS[export.names]
+    rest = got["rest"]
+    arm = np.array([rest[naming.bones[j]] for j in ("left_shoulder", "left_elbow", "left_wrist")])
+    want_world = _blender_axes(human.world_positions())
+    placed, grounded = True, None if export.root_bone is None else True
+    for f in (0, frame):
+        heads = got["poses"][str(f)]["heads"]
+        want = want_world[f, [0, human.skeleton.index("left_wrist")]]
+        if export.root_motion == "in-place":
+            travel = _blender_axes(human.root_positions[f] - human.skeleton.rest_positions[0])
+            travel[2] = 0.0
+            want = want - travel
+        placed &= bool(np.allclose([heads[naming.bones["pelvis"]], heads[naming.bones["left_wrist"]]], want, atol=2e-3))
+        if grounded is not None:
+            grounded &= abs(heads["root"][2]) < 1e-4
+    obj = np.array([got["poses"][str(f)]["object"] for f in (0, frame)])
+    travels = np.linalg.norm(obj[1] - obj[0]) > 0.1
+    return {
+        "every reference bone": set(REFERENCE[export.names]) <= set(got["bones"]),
+        "arms in a T": bool(np.allclose(arm[:, 2], arm[0, 2], atol=1e-4) and np.all(np.diff(arm[:, 0]) > 0)),
+        "hips and wrist placed (2 mm)": placed,
+        "root bone on the ground": grounded,
+        "object travels only for object": travels if export.root_motion == "object" else bool(np.allclose(obj, 0.0, atol=1e-6)),
+    }
+
+
+def export_files(folder, human: Motion, fbx: list[tuple[str, str | None]]) -> dict[str, ExportOptions]:
+    """``human`` written as a BVH for every naming in place, with its travel on the hips and
+    on a root bone, and as an FBX for each ``(naming, root motion)`` of ``fbx``: path → options."""
     from animacy.io.motion_fbx import write_motion_fbx
 
-    human = walking_motion()
-    frame = 9
     files = {}
     for names in NAMINGS:
         for root_motion in (None, "in-place", "root-bone"):
             export = ExportOptions(names, root_motion)
-            path = tmp_path / f"{names}_{root_motion}.bvh"
+            path = folder / f"{names}_{root_motion}.bvh"
             write_bvh_sections([export.apply(human)], path, moving=export.moving_joints(human.skeleton),
                                position_channels="replace")
             files[str(path)] = export
-    for names, root_motion in (("unreal", "root-bone"), ("mixamo", "object")):
+    for names, root_motion in fbx:
         export = ExportOptions(names, root_motion)
-        path = tmp_path / f"{names}_{root_motion}.fbx"
+        path = folder / f"{names}_{root_motion}.fbx"
         write_motion_fbx([human], path, export)
         files[str(path)] = export
+    return files
+
+
+#: The FBX files of the Blender import test: a root bone and the armature object's travel.
+TEST_FBX = [("unreal", "root-bone"), ("mixamo", "object")]
+
+
+@pytest.mark.blender
+def test_blender_imports_every_naming_and_root_motion(tmp_path):
+    human, frame = walking_motion(), 9
+    files = export_files(tmp_path, human, TEST_FBX)
     report = run_blender_script("tests/blender_export_inspect.py", frame, *files, timeout=300)
-    want_world = _blender_axes(human.world_positions())
     for path, export in files.items():
-        got = report[path]
-        naming = NAMINGS[export.names]
-        assert set(REFERENCE[export.names]) <= set(got["bones"]), path
-        rest = got["rest"]
-        arm = np.array([rest[naming.bones[j]] for j in ("left_shoulder", "left_elbow", "left_wrist")])
-        assert np.allclose(arm[:, 2], arm[0, 2], atol=1e-4) and np.all(np.diff(arm[:, 0]) > 0), f"{path}: arms not in a T"
-        for f in (0, frame):
-            heads = got["poses"][str(f)]["heads"]
-            hips = np.array(heads[naming.bones["pelvis"]])
-            wrist = np.array(heads[naming.bones["left_wrist"]])
-            want = want_world[f, [0, human.skeleton.index("left_wrist")]]
-            if export.root_motion == "in-place":
-                travel = _blender_axes(human.root_positions[f] - human.skeleton.rest_positions[0])
-                travel[2] = 0.0
-                want = want - travel
-            assert np.allclose([hips, wrist], want, atol=2e-3), f"{path} frame {f}: {hips}, {wrist} != {want}"
-            if export.root_bone is not None:
-                assert abs(heads["root"][2]) < 1e-4, f"{path}: the root bone leaves the ground"
-        obj = np.array([got["poses"][str(f)]["object"] for f in (0, frame)])
-        if export.root_motion == "object":
-            assert np.linalg.norm(obj[1] - obj[0]) > 0.1  # the armature object travels
-        else:
-            assert np.allclose(obj, 0.0, atol=1e-6)
+        failed = [check for check, ok in import_checks(report[path], export, human, frame).items() if ok is False]
+        assert not failed, f"{path}: {failed}"
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_bench_quick_every_naming_and_import_passes():
+    from conftest import load_bench
+
+    result = load_bench("export_names").main(["--quick"])
+    assert all(not row["missing"] for row in result["names"].values())
+    assert len(result["imports"]) == 3 * len(NAMINGS) + len(TEST_FBX)
+    assert all(ok is not False for checks in result["imports"].values() for ok in checks.values())

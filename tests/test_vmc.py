@@ -1,9 +1,7 @@
 """VMC protocol streaming (animacy.io.vmc, animacy.stream.live): messages, frames, loopback, bad addresses."""
 from __future__ import annotations
 
-import importlib.util
 import itertools
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +14,7 @@ from animacy.errors import InputError
 from animacy.io.vmc import (BONE_ADDRESS, SENT_BONES, UNITY_BONES, VmcReceiver, VmcSender, decode_frame, encode_frame,
                             parse_address, pose_from_frame)
 
-from conftest import closed_udp_port
+from conftest import closed_udp_port, load_bench
 
 SKELETON = human_skeleton(np.array([0.52, 0.21, 0.36, 0.25, 0.29, 0.25, 0.43, 0.42, 0.19]))
 
@@ -147,11 +145,7 @@ def test_track_camera_streams_every_tracked_frame(monkeypatch, capsys, data_dir)
 
 
 def test_bench_quick_streams_every_frame():
-    path = Path(__file__).resolve().parents[1] / "bench" / "vmc.py"
-    spec = importlib.util.spec_from_file_location("bench_vmc", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    result = bench.main(["--quick"])
+    result = load_bench("vmc").main(["--quick"])
     assert result["frames_tracked"] == result["frames_received"] == result["frames_with_person"] == 30
     assert result["well_formed"] and result["receive_errors"] == 0
     assert result["bones_per_frame_min"] == 19

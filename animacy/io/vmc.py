@@ -86,7 +86,8 @@ def parse_address(text: str, allow_remote: bool = False) -> tuple[str, int]:
     except (socket.gaierror, UnicodeError) as err:
         raise InputError("--vmc", f"cannot resolve host {host!r}: {err}") from None
     if not ipaddress.ip_address(ip).is_loopback and not allow_remote:
-        raise InputError("--vmc", f"{host} ({ip}) is not a loopback address: the tracked pose would leave this "
+        named = host if host == ip else f"{host} ({ip})"
+        raise InputError("--vmc", f"{named} is not a loopback address: the tracked pose would leave this "
                          "machine; add --vmc-allow-remote to send it there")
     return ip, port
 
