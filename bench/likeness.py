@@ -4,7 +4,7 @@
 
 Ground-truth human motion (``../shared/data/mocap/*.bvh`` and a few Character Creator
 takes of ``mocap/cmu_cc/``) retargeted onto every humanoid with a usable rig (the
-glTF characters with their own rigs, the 12 RigNet rigs), in both transfer modes
+glTF characters and the Mixamo FBX with their own rigs, the 12 RigNet rigs), in both transfer modes
 (``direction``, the default, and ``keyframe``, each with its default key frame). For
 each character: the body-frame angle between the performer's and the character's 8 limb
 bones (:mod:`animacy.eval.likeness`), per bone and mean over frames and takes, and
@@ -54,8 +54,8 @@ from animacy.retarget.transfer import (  # noqa: E402
     TRANSFERS, body_positions, bone_direction_errors, heading, human_inputs, plan_transfer, retarget, rest_keyframe,
     yaw_rotation)
 
-GLTF = ["characters/gltf/Soldier.glb", "characters/gltf/Xbot.glb", "characters/gltf/readyplayer.me.glb",
-        "rigged/RobotExpressive.glb", "rigged/CesiumMan.glb"]
+RIGGED = ["characters/gltf/Soldier.glb", "characters/gltf/Xbot.glb", "characters/gltf/readyplayer.me.glb",
+          "rigged/RobotExpressive.glb", "rigged/CesiumMan.glb", "characters/fbx/samba_dancing.fbx"]
 RIGNET = ["17364", "8210", "8330", "15446", "2982", "3318", "8338", "1347", "17872", "8184", "9000", "11814"]
 TAKES = ["cmu_131_01_scaled.bvh", "cmu_131_02_scaled.bvh", "cmu_cc/001_01.bvh", "cmu_cc/002_01.bvh",
          "cmu_cc/005_01.bvh"]
@@ -157,7 +157,7 @@ def through_animate(count: int | None) -> None:
                           times=np.arange(len(d["truth"])) / CLIP_FPS, detected=d["detected"],
                           keypoints2d=d["keypoints2d"], detector3d=d["detector3d"])
         performances.append((f"{name} az {az:g}", d["truth"], lift_track(track, height=float(d["stature"]))[1]))
-    targets = [("Xbot.glb", load_character(DATA / GLTF[1])),
+    targets = [("Xbot.glb", load_character(DATA / RIGGED[1])),
                ("rignet 17364", load_character(DATA / "rignet" / "17364_ori.obj", DATA / "rignet" / "17364_ori_rig.txt"))]
     print("\nThrough animate (lifted motion → character, against the true performer; mean over the 8 limb bones, °):")
     print("| clip | frames | " + " | ".join(f"{label} {mode}" for label, _ in targets for mode in TRANSFERS) + " |")
@@ -208,12 +208,12 @@ def characters(quick: bool, only: str = ""):
     """``(label, rig, humanoid)`` of the characters whose label contains ``only``
     (humanoid None: decided by the detected body)."""
     if quick:
-        yield "Xbot.glb", load_character(DATA / GLTF[1]), True
+        yield "Xbot.glb", load_character(DATA / RIGGED[1]), True
         for ident in ("17364", "2982"):  # a humanoid and a quadruped
             yield f"rignet {ident}", load_character(DATA / "rignet" / f"{ident}_ori.obj",
                                                     DATA / "rignet" / f"{ident}_ori_rig.txt"), None
         return
-    for path in (p for p in GLTF if only in Path(p).name):
+    for path in (p for p in RIGGED if only in Path(p).name):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             yield Path(path).name, load_character(DATA / path), True
@@ -235,7 +235,10 @@ def main(quick: bool, only: str | None = None) -> dict:
     for label, rig, humanoid in characters(quick, only or ""):
         pairs, _, chains = correspondence(rig)
         joints = limb_joints(rig, chains)
-        humanoid = chains.body == "biped" if humanoid is None else humanoid
+        # A biped without a hip line (RigNet 1347: two-bone legs off the body's centre)
+        # has no body frame for the likeness metric: it is measured as the non-humanoids.
+        if humanoid is None:
+            humanoid = chains.body == "biped" and {"left_hip", "right_hip"} <= joints.keys()
         if not humanoid:
             others.append((label, rig, pairs, chains))
             continue

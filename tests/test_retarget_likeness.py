@@ -85,7 +85,9 @@ def test_rigged_characters_pair_by_name(avatar):
 def test_names_of_an_ik_rig_and_of_an_unnamed_rig(data_dir):
     robot, _ = read_gltf(data_dir / "rigged" / "RobotExpressive.glb")
     robot_pairs = dict(name_pairs(robot.skeleton))
-    assert robot_pairs["left_knee"] == "LowerLeg.L" and "left_ankle" not in robot_pairs  # Foot.L is an IK target
+    # Foot.L is an IK target under the root, at the end of the leaf shin LowerLeg.L
+    assert robot_pairs["left_knee"] == "LowerLeg.L" and robot_pairs["left_ankle"] == "Foot.L"
+    assert "PoleTarget.L" not in robot_pairs.values()
     assert robot_pairs["left_wrist"] == "Palm2.L"  # no hand joint: the palm that continues the forearm
     cesium, _ = read_gltf(data_dir / "rigged" / "CesiumMan.glb")
     assert name_pairs(cesium.skeleton) is None  # no scheme: topology decides
@@ -100,6 +102,35 @@ def test_arms_out_character_shows_the_performer_pose_from_the_first_frame(avatar
         assert errors.max() < limit  # measured: 0.3° at most
     else:  # the key-frame delta keeps the rest pose's raised arms by tens of degrees
         assert errors[:, :4].mean() > 10.0
+
+
+def test_ik_target_feet_stay_at_the_end_of_leaf_shins(take):
+    """A rig whose knees are leaves and whose ankles are IK targets under the root (as
+    RobotExpressive's): the shins point as the performer's, the ankles ride at the shins'
+    ends (the rest length away) and the toes follow them."""
+    parents = human.PARENTS.copy()
+    names = list(human.JOINTS)
+    for side in ("left", "right"):
+        parents[names.index(f"{side}_ankle")] = 0
+    pos = human_inputs(take)[0]
+    character = Skeleton(names, parents, body_positions(pos, np.array([0.0, 0.0, 1.0]))[0] + [0.0, 1.0, 0.0])
+    pairs = [(name, name) for name in names if name != "pelvis"]
+    out = retarget(take, None, character, pairs, transfer="direction")
+    world = out.world_positions()
+    rest = character.rest_positions
+    joints = {name: j for j, name in enumerate(names)}
+    for side in ("left", "right"):
+        knee, ankle, toe = joints[f"{side}_knee"], joints[f"{side}_ankle"], joints[f"{side}_foot"]
+        np.testing.assert_allclose(np.linalg.norm(world[:, ankle] - world[:, knee], axis=1),
+                                   np.linalg.norm(rest[ankle] - rest[knee]), rtol=1e-6)
+        np.testing.assert_allclose(np.linalg.norm(world[:, toe] - world[:, ankle], axis=1),
+                                   np.linalg.norm(rest[toe] - rest[ankle]), rtol=1e-6)
+    errors = likeness_errors(pos, world, joints)
+    assert errors.max() < 1.0  # shins included (the last two bones)
+    # without the IK step the ankles would stay where the root carries them
+    shin = [name for name, _, _ in LIMB_BONES].index("shin L")
+    still = likeness_errors(pos, out.skeleton.forward_kinematics(out.rotations, out.root_positions)[1], joints)
+    assert still[:, shin].mean() > 5.0
 
 
 def test_rest_keyframe_is_the_frame_posed_as_the_rest_pose(take):

@@ -164,6 +164,15 @@ def _is_ancestor(skeleton: Skeleton, ancestor: int, joint: int) -> bool:
     return False
 
 
+def ik_target(skeleton: Skeleton, leaf: int, joint: int) -> bool:
+    """True when ``joint`` is an IK target at the end of the leaf bone ``leaf``: ``leaf``
+    has no child to point its bone at and ``joint`` is not below it (RobotExpressive's
+    feet hang off its root while its shins end nowhere; the shin's bone runs from the
+    knee to the foot target, which moves with it)."""
+    return not skeleton.children(leaf) and not _is_ancestor(skeleton, leaf, joint) \
+        and not _is_ancestor(skeleton, joint, leaf)
+
+
 def _common_ancestor(skeleton: Skeleton, a: int, b: int) -> int:
     while not _is_ancestor(skeleton, a, b):
         a = int(skeleton.parents[a])
@@ -182,9 +191,10 @@ def named_joints(skeleton: Skeleton) -> dict[str, int] | None:
     elbow), both legs (knee) and the head; None when none does.
 
     Along each limb (shoulder → elbow → wrist, hip → knee → ankle → toe) a joint that is
-    not below the one before it (an IK target parented elsewhere, as RobotExpressive's
-    feet) is dropped with the rest of that limb; a missing wrist is the elbow's child
-    that best continues the upper arm (a hand of palm bones with no hand joint).
+    not below the one before it (a pole or IK target parented elsewhere) is dropped with
+    the rest of that limb, unless the joint before it is a leaf (:func:`ik_target`:
+    RobotExpressive's feet, at the end of its leaf shins); a missing wrist is the elbow's
+    child that best continues the upper arm (a hand of palm bones with no hand joint).
     """
     needed = [f"{s}_{p}" for s in ("left", "right") for p in ("shoulder", "elbow", "knee")] + ["head"]
     found = next((f for f in (scheme_joints(skeleton, scheme) for scheme in SCHEMES) if all(k in f for k in needed)),
@@ -202,7 +212,8 @@ def named_joints(skeleton: Skeleton) -> dict[str, int] | None:
         for limb in (("shoulder", "elbow", "wrist"), ("hip", "knee", "ankle", "toe")):
             keys = [f"{side}_{part}" for part in limb]
             for before, key in zip(keys, keys[1:]):
-                if key in found and (before not in found or not _is_ancestor(skeleton, found[before], found[key])):
+                if key in found and (before not in found or not (_is_ancestor(skeleton, found[before], found[key])
+                                                                 or ik_target(skeleton, found[before], found[key]))):
                     del found[key]
     return found
 

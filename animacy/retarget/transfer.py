@@ -37,7 +37,9 @@ mapped or branching ancestor to the paired joint). Then, for every frame:
    (:func:`lock_feet_root`) and its lowest planted foot stands on the rest pose's
    ground (:func:`ground_feet`).
 
-Only rotations change, so the character's bone lengths are exactly its rest lengths.
+Only rotations change, so the character's bone lengths are exactly its rest lengths; an
+IK target at the end of a leaf bone (a foot parented to the root) is carried where that
+bone ends (:func:`place_ik_targets`).
 """
 from __future__ import annotations
 
@@ -49,6 +51,7 @@ from animacy import human, rotations
 from animacy.errors import InputError
 from animacy.motion import Motion
 from animacy.retarget.chains import UP, CharacterChains, detect_chains, is_link, joint_clusters
+from animacy.retarget.naming import ik_target
 from animacy.skeleton import Skeleton
 
 _J = {name: i for i, name in enumerate(human.JOINTS)}
@@ -153,13 +156,18 @@ def plan_transfer(skeleton: Skeleton, pairs: list[tuple[str, str]], human_key: n
     """
     human_stop = {_J[h] for h, _ in pairs} | {_J["pelvis"]}
     char_stop = {skeleton.index(c) for _, c in pairs} | {skeleton.root}
+    mapped = {_J[h]: skeleton.index(c) for h, c in pairs}
     rest = skeleton.rest_positions
     links: list[BoneLink] = []
     eye = np.eye(len(human.JOINTS))
     for h, c in pairs:
         hchain = _human_chain(_J[h], human_stop - {_J[h]})
-        cchain = _character_chain(skeleton, skeleton.index(c), char_stop - {skeleton.index(c)}, chains)
-        bones = [(cchain[i - 1], cchain[i]) for i in range(1, len(cchain)) if not is_link(skeleton, cchain[i])]
+        leaf = mapped.get(hchain[0])
+        if leaf is not None and ik_target(skeleton, leaf, skeleton.index(c)):
+            bones = [(leaf, skeleton.index(c))]  # the leaf's bone ends at its IK target (place_ik_targets)
+        else:
+            cchain = _character_chain(skeleton, skeleton.index(c), char_stop - {skeleton.index(c)}, chains)
+            bones = [(cchain[i - 1], cchain[i]) for i in range(1, len(cchain)) if not is_link(skeleton, cchain[i])]
         if not bones:
             raise InputError("map", f"character joint {c!r} ends a chain with no bones (it sits on its parent)")
         n, m = len(hchain) - 1, len(bones)
@@ -544,7 +552,7 @@ def retarget(
     plan = Retargeter(character, pairs, pos[keyframe], chains,
                       None if world_rot is None else world_rot[keyframe], scale, transfer)
     local, root = plan.pose(pos, world_rot)
-    motion = Motion(character, local, root, fps)
+    motion = place_ik_targets(Motion(character, local, root, fps), plan.links)
     feet, columns = foot_joints(plan.pairs, character)
     if lock_feet and feet:
         if foot_contacts is None:
@@ -557,6 +565,44 @@ def retarget(
         planted = contacts[:, columns]
         motion = ground_feet(lock_feet_root(motion, feet, planted), feet, planted)
     return motion
+
+
+def place_ik_targets(motion: Motion, links: list[BoneLink]) -> Motion:
+    """IK targets carried at the end of their leaf bones.
+
+    A link from a leaf joint to an IK target elsewhere in the hierarchy
+    (:func:`animacy.retarget.naming.ik_target`: RobotExpressive's feet, children of its
+    root) turns the leaf; the target, which the leaf's rotation does not move, is put
+    where the leaf's bone ends (per-frame offsets from its parent) and turns with the
+    leaf, so the foot it skins stays on the shin.
+
+    Parameters
+    ----------
+    motion : Motion
+        The transfer's motion (the targets at their rest offsets).
+    links : list of BoneLink
+        :attr:`Retargeter.links`.
+
+    Returns
+    -------
+    Motion
+        ``motion`` itself when no link ends at an IK target.
+    """
+    skeleton = motion.skeleton
+    targets = [(l.owner, l.child) for l in links if ik_target(skeleton, l.owner, l.child)]
+    if not targets:
+        return motion
+    world_rot, world_pos = motion.world()
+    rest = skeleton.rest_positions
+    offsets = np.broadcast_to(skeleton.offsets(), world_pos.shape).copy() if motion.offsets is None else motion.offsets.copy()
+    local = motion.rotations.copy()
+    for leaf, target in targets:
+        parent = int(skeleton.parents[target])
+        to_parent = rotations.inverse(world_rot[:, parent])  # (F, 4)
+        end = world_pos[:, leaf] + rotations.apply(world_rot[:, leaf], rest[target] - rest[leaf])
+        offsets[:, target] = rotations.apply(to_parent, end - world_pos[:, parent])
+        local[:, target] = rotations.multiply(to_parent, world_rot[:, leaf])
+    return Motion(skeleton, rotations.normalize(local), motion.root_positions, motion.fps, offsets)
 
 
 def foot_joints(pairs: list[tuple[str, str]], character: Skeleton) -> tuple[list[int], list[int]]:
