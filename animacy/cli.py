@@ -138,12 +138,13 @@ def stream(
     vmc_allow_remote: bool = typer.Option(False, "--vmc-allow-remote", help="Allow a host that is not loopback."),
     person: Optional[str] = typer.Option(None, "--person", help="Follow the person nearest x,y (pixels) at the start."),
     height: float = typer.Option(1.70, "--height", help="Performer's height in metres."),
+    lifter: str = typer.Option("mediapipe", "--lifter", help=LIFTER_HELP + " Live: the causal network."),
 ) -> None:
     """Stream a video's tracked pose live over the VMC protocol (as a camera would)."""
     from animacy.capture.cli_track import parse_point
     from animacy.stream.live import run_stream
 
-    run_stream(video, vmc, vmc_allow_remote, parse_point(person), height, console=console)
+    run_stream(video, vmc, vmc_allow_remote, parse_point(person), height, console=console, lifter=lifter)
 
 
 @app.command()

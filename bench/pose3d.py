@@ -27,7 +27,8 @@
   agree (knees, ankles, shoulders, elbows, wrists). H36M's spine, thorax, neck/nose
   and head top have no schema counterpart (the schema's neck is the shoulders'
   midpoint, its head the ears' midpoint) and are not compared.
-* Speed: lifting time per frame (wall and process CPU time) over all synthetic clips.
+* Speed: lifting time per frame (wall and process CPU time) over all synthetic clips, per
+  lifter, and of the learned network alone (``learned net``).
 * ``--lifter`` (default ``both``): the solver's 3D prior, MediaPipe's world landmarks
   (rows ``animacy``) and/or the learned lifter (:mod:`animacy.capture.learned_lifter`,
   rows ``animacy learned``; its raw network output is the ``learned net`` row).
@@ -157,7 +158,7 @@ def synthetic(fresh: bool, lifters: list[str]) -> dict[str, tuple[float, float, 
     if "learned" in lifters:
         rows["learned net"] = []
     still_accel = []  # a motionless prediction's acceleration error = the truth's own mean acceleration
-    speed = {lifter: [0.0, 0.0, 0] for lifter in lifters}  # wall s, CPU s, frames
+    speed = {lifter: [0.0, 0.0, 0] for lifter in lifters}  # wall s, CPU s, frames (and the network alone)
     for name, source, span, azimuths in CLIPS:
         for az in azimuths:
             d = _clip_data(name, source, span, az, fresh)
@@ -184,7 +185,11 @@ def synthetic(fresh: bool, lifters: list[str]) -> dict[str, tuple[float, float, 
                 focal_err = 100 * (lifted.meta["camera"]["fx"] / float(d["fx"]) - 1)
                 methods.append((METHOD[lifter], lifted.joints3d, motion.world_positions(), focal_err))
             if "learned" in lifters:
-                net = _filled(_learned_net(track))
+                t0, c0 = time.perf_counter(), time.process_time()
+                net = _learned_net(track)
+                speed["learned net"] = [a + b for a, b in zip(speed.get("learned net", [0.0, 0.0, 0]),
+                                                              (time.perf_counter() - t0, time.process_time() - c0, count))]
+                net = _filled(net)
                 methods.append(("learned net", net, _to_world(net + truth[:, [J["pelvis"]]], d["R"], d["t"]),
                                 float("nan")))
             for method, cam_joints, world_joints, fe in methods:

@@ -33,10 +33,14 @@ def run_track(source: Path | None, output: Path | None, camera: int | None = Non
     each frame's pose is also streamed as it is tracked
     (:class:`animacy.stream.live.VmcStreamer`); ``output`` is then optional. ``names``
     and ``root_motion`` shape a .bvh/.fbx skeleton (:mod:`animacy.io.bone_names`).
+    ``lifter`` is the lifting's 3D prior (:attr:`~animacy.capture.lift.LiftParams.lifter`);
+    with ``vmc`` and ``"learned"`` the live poses come from the causal network
+    (:class:`~animacy.capture.learned_lifter.LiveLifter`).
     """
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+    from animacy.capture.lift import LIFTERS
     from animacy.capture.tracking import (
         IMAGE_SUFFIXES, FrameResult, TrackStream, camera_frames, image_stream, track_frames, video_stream)
 
@@ -57,6 +61,8 @@ def run_track(source: Path | None, output: Path | None, camera: int | None = Non
         raise InputError("--vmc", "streams live from --camera N; for a video file use `animacy stream VIDEO --vmc HOST:PORT`")
     if not height > 0:
         raise InputError("--height", "must be positive")
+    if lifter not in LIFTERS:
+        raise InputError("--lifter", f"{lifter!r} is not one of {', '.join(LIFTERS)}")
     point = parse_point(person)
     name = source if camera is None else f"--camera {camera}"
 
@@ -70,12 +76,14 @@ def run_track(source: Path | None, output: Path | None, camera: int | None = Non
                 info["h"], info["w"] = rgb.shape[:2]
                 yield t, rgb
 
-        streamer = None
+        streamer = prior = None
         if vmc is not None:
+            from animacy.capture.learned_lifter import LiveLifter
             from animacy.io.vmc import VmcSender
             from animacy.stream.live import VmcStreamer
 
             streamer = VmcStreamer(VmcSender(vmc, vmc_allow_remote), height)
+            prior = LiveLifter() if lifter == "learned" else None
             console.print(f"streaming to VMC {streamer.sender.host}:{streamer.sender.port}", highlight=False)
         console.print("tracking from the camera; press Ctrl-C to stop")
         try:
@@ -86,7 +94,7 @@ def run_track(source: Path | None, output: Path | None, camera: int | None = Non
                 # 33-landmark arrays are not (the track is made of the schema joints).
                 results.append(FrameResult(r.index, r.time, r.detected, r.keypoints2d, r.detector3d))
                 if streamer is not None:
-                    streamer(r)
+                    streamer(r if prior is None else prior(r))
                 if len(results) % 30 == 0:
                     rate = len(results) / max(time.monotonic() - started, 1e-9)
                     console.print(f"{len(results)} frames, {rate:.1f} fps", highlight=False)
@@ -103,10 +111,10 @@ def run_track(source: Path | None, output: Path | None, camera: int | None = Non
         stream = TrackStream(results, fps, info["w"], info["h"],
                              meta={"source": f"camera {camera}", "tracker": "animacy"})
         if output is not None:
-            write_track(stream, output, name, two_d_only, height, export=export)
+            write_track(stream, output, name, two_d_only, height, export=export, lifter=lifter)
     elif source.suffix.lower() in IMAGE_SUFFIXES:
         stream = image_stream(source, person=point)
-        write_track(stream, output, name, two_d_only, height, export=export)
+        write_track(stream, output, name, two_d_only, height, export=export, lifter=lifter)
     else:
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total} frames"),
                       TimeRemainingColumn(), console=console, transient=True) as bar:
@@ -116,7 +124,7 @@ def run_track(source: Path | None, output: Path | None, camera: int | None = Non
                 bar.update(task, completed=done, total=total or None)
 
             stream = video_stream(source, person=point, progress=progress)
-            write_track(stream, output, name, two_d_only, height, export=export,
+            write_track(stream, output, name, two_d_only, height, export=export, lifter=lifter,
                         tracked=lambda: bar.update(task, description="lifting to 3D" if not two_d_only else "writing"))
     for warning in stream.warnings:
         console.print(f"[yellow]warning:[/yellow] {warning}", highlight=False)
@@ -126,7 +134,8 @@ def run_track(source: Path | None, output: Path | None, camera: int | None = Non
 
 
 def write_track(stream, output: Path, name, two_d_only: bool = False, height: float = 1.70,
-                tracked: Callable[[], None] | None = None, export: ExportOptions = ExportOptions()) -> None:
+                tracked: Callable[[], None] | None = None, export: ExportOptions = ExportOptions(),
+                lifter: str = "mediapipe") -> None:
     """Lift (unless ``two_d_only``) and write a tracked clip, section by section.
 
     Parameters
@@ -144,6 +153,8 @@ def write_track(stream, output: Path, name, two_d_only: bool = False, height: fl
         Called once the last frame is tracked (a clip up to 30 s long is lifted then).
     export : ExportOptions, optional
         Bone names and root motion of a .bvh/.fbx skeleton.
+    lifter : {"mediapipe", "learned"}, default "mediapipe"
+        The lifting's 3D prior (:attr:`~animacy.capture.lift.LiftParams.lifter`).
 
     A JSON of a clip in which nobody is detected has no 3D; a BVH of it is an error
     (raised after tracking; no file is written).

@@ -12,11 +12,13 @@ the bone directions and rescales to its own bone lengths.
 
 It is trained by ``bench/train_prior.py`` on virtual-camera projections of the CMU
 takes in ``shared/data/mocap/cmu_cc`` (see ``animacy/data/LEARNED_LIFTER.md``); the
-weights ship as ``animacy/data/learned_lifter.npz``.
+weights ship as ``animacy/data/learned_lifter.npz`` (centred, for clips) and
+``learned_lifter_causal.npz`` (causal, for live streams: :class:`LiveLifter`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -25,8 +27,9 @@ import numpy as np
 from animacy import human
 from animacy.errors import InputError
 
-#: Shipped weights.
+#: Shipped weights: centred windows (whole clips) and causal ones (live streams).
 WEIGHTS = Path(__file__).resolve().parents[1] / "data" / "learned_lifter.npz"
+CAUSAL_WEIGHTS = WEIGHTS.with_name("learned_lifter_causal.npz")
 #: Features per frame: 19 × (x, y, seen) of the centred, scale-normalised keypoints, then
 #: the centre's image velocity (x, y) and the log scale change, both per frame.
 FEATURES = 3 * len(human.JOINTS) + 3
@@ -134,6 +137,43 @@ def predict(weights: LifterWeights, keypoints2d: np.ndarray) -> np.ndarray:
     before, after = (2 * half, 0) if weights.causal else (half, half)
     padded = np.concatenate([np.repeat(features[:1], before, 0), features, np.repeat(features[-1:], after, 0)])
     return network(weights, padded)
+
+
+def predict_latest(weights: LifterWeights, keypoints2d: np.ndarray) -> np.ndarray:
+    """The last frame's pelvis-relative joints ``(19, 3)`` from causal ``weights``.
+
+    ``keypoints2d (F, 19, 3)`` are the frames up to it (as for :func:`frame_features`);
+    only the last ``window + 1`` are used (one before the window gives its first frame a
+    velocity), and fewer are padded by repeating the first.
+    """
+    features = frame_features(keypoints2d[-weights.window - 1:])
+    features = features[1:] if len(features) > weights.window else features
+    padded = np.concatenate([np.repeat(features[:1], weights.window - len(features), 0), features])
+    return network(weights, padded)[-1]
+
+
+class LiveLifter:
+    """Causal lifting of a live stream's tracked frames, one at a time.
+
+    Called with each :class:`~animacy.capture.tracking.FrameResult` in order, it returns
+    the result with ``detector3d`` replaced by the causal network's pose of that frame
+    (MediaPipe's axes: x right, y down, z along the ray; normalised size), computed
+    from the frames up to it. Frames without a person come back unchanged and count as
+    unseen frames of the window.
+    """
+
+    def __init__(self, weights: LifterWeights | None = None):
+        self.weights = weights or load_weights(CAUSAL_WEIGHTS)
+        if not self.weights.causal:
+            raise ValueError("LiveLifter needs causal weights (bench/train_prior.py --causal)")
+        self._recent: deque = deque(maxlen=self.weights.window + 1)
+
+    def __call__(self, result):
+        seen = result.detected and result.keypoints2d is not None
+        self._recent.append(result.keypoints2d if seen else np.full((len(human.JOINTS), 3), np.nan))
+        if not seen:
+            return result
+        return replace(result, detector3d=predict_latest(self.weights, np.stack(self._recent)))
 
 
 def save_weights(path: Path, weights: LifterWeights) -> None:

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from animacy import human
+from animacy.capture.lift import LIFTERS
 from animacy.capture.rotations_from_joints import bone_lengths_from_positions, human_skeleton, motion_from_positions, stature_of
 from animacy.capture.tracking import FrameResult
 from animacy.io.vmc import VmcSender
@@ -136,7 +137,8 @@ def paced(frames: Iterable[tuple[float, np.ndarray]]) -> Iterator[tuple[float, n
 
 def stream_frames(frames: Iterable[tuple[float, np.ndarray]], streamer: VmcStreamer, fps: float = 30.0,
                   person: tuple[float, float] | None = None,
-                  on_sent: Callable[[FrameResult, Pose | None], None] | None = None) -> StreamStats:
+                  on_sent: Callable[[FrameResult, Pose | None], None] | None = None,
+                  lifter: str = "mediapipe") -> StreamStats:
     """Track ``frames`` with no look-ahead and stream every one through ``streamer``.
 
     Parameters
@@ -149,7 +151,11 @@ def stream_frames(frames: Iterable[tuple[float, np.ndarray]], streamer: VmcStrea
         Follow the person nearest this point.
     on_sent : callable(FrameResult, pose or None), optional
         Called after each frame is sent.
+    lifter : {"mediapipe", "learned"}, default "mediapipe"
+        Each frame's 3D pose: MediaPipe's world landmarks, or the causal learned lifter
+        on the 2D keypoints up to it (:class:`~animacy.capture.learned_lifter.LiveLifter`).
     """
+    from animacy.capture.learned_lifter import LiveLifter
     from animacy.capture.tracking import track_frames
 
     arrivals: dict[int, float] = {}
@@ -160,8 +166,9 @@ def stream_frames(frames: Iterable[tuple[float, np.ndarray]], streamer: VmcStrea
             yield item
 
     stats, latencies, first = StreamStats(), [], None
+    prior = LiveLifter() if lifter == "learned" else None
     for result in track_frames(arriving(), fps=fps, person=person, window=5, context=4, lookahead=0):
-        pose = streamer(result)
+        pose = streamer(result if prior is None else prior(result))
         sent = time.monotonic()
         arrived = arrivals.pop(result.index)
         first = arrived if first is None else first
@@ -176,27 +183,30 @@ def stream_frames(frames: Iterable[tuple[float, np.ndarray]], streamer: VmcStrea
 
 
 def stream_video(path: str | Path, streamer: VmcStreamer, person: tuple[float, float] | None = None,
-                 on_sent: Callable[[FrameResult, Pose | None], None] | None = None) -> StreamStats:
+                 on_sent: Callable[[FrameResult, Pose | None], None] | None = None,
+                 lifter: str = "mediapipe") -> StreamStats:
     """Play the video ``path`` at its own rate and stream every frame (see :func:`stream_frames`)."""
     from animacy.io.video import probe, read_frames
 
     info = probe(path)
     streamer.lift.fps = info.fps
-    return stream_frames(paced(read_frames(path)), streamer, info.fps, person, on_sent)
+    return stream_frames(paced(read_frames(path)), streamer, info.fps, person, on_sent, lifter)
 
 
 def run_stream(video: Path, address: str, allow_remote: bool = False, person: tuple[float, float] | None = None,
-               height: float = 1.70, console=None) -> StreamStats:
+               height: float = 1.70, console=None, lifter: str = "mediapipe") -> StreamStats:
     """The ``animacy stream`` command: play ``video`` at its rate, stream it to ``address``
     (``HOST:PORT``), print what was sent."""
     from animacy.errors import InputError
 
     if not height > 0:
         raise InputError("--height", "must be positive")
+    if lifter not in LIFTERS:
+        raise InputError("--lifter", f"{lifter!r} is not one of {', '.join(LIFTERS)}")
     with VmcSender(address, allow_remote) as sender:
         if console is not None:
             console.print(f"streaming {video} to VMC {sender.host}:{sender.port}", highlight=False)
-        stats = stream_video(video, VmcStreamer(sender, height), person)
+        stats = stream_video(video, VmcStreamer(sender, height), person, lifter=lifter)
     if console is not None:
         median = float(np.median(stats.latencies_ms)) if stats.frames else float("nan")
         console.print(f"sent {stats.frames} frames ({stats.detected} with a person) at {stats.rate:.1f} frames/s; "
