@@ -29,7 +29,8 @@ from animacy.retarget.mapping import validate_pairs
 from animacy.skeleton import Skeleton
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-HUMANOIDS = ("Soldier.glb", "Xbot.glb", "readyplayer.me.glb", "CesiumMan.glb", "RobotExpressive.glb")
+HUMANOIDS = ("Soldier.glb", "Xbot.glb", "readyplayer.me.glb", "CesiumMan.glb", "RobotExpressive.glb",
+             "samba_dancing.fbx")
 QUICK = ("Horse.glb", "spider.obj", "CesiumMan.glb", "creature")
 MESH_SUFFIXES = (".glb", ".gltf", ".vrm", ".obj", ".off", ".fbx")
 

@@ -594,7 +594,7 @@ def place_ik_targets(motion: Motion, links: list[BoneLink]) -> Motion:
         return motion
     world_rot, world_pos = motion.world()
     rest = skeleton.rest_positions
-    offsets = np.broadcast_to(skeleton.offsets(), world_pos.shape).copy() if motion.offsets is None else motion.offsets.copy()
+    offsets = (np.broadcast_to(skeleton.offsets(), world_pos.shape) if motion.offsets is None else motion.offsets).copy()
     local = motion.rotations.copy()
     for leaf, target in targets:
         parent = int(skeleton.parents[target])
