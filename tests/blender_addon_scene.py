@@ -15,11 +15,13 @@ by CHARACTER's suffix (background mode: ``animacy.animate`` waits for the subpro
   armature, then ``animacy.import_result`` with no object selected (the result imported
   as it is, for comparison).
 
-Prints ``RESULT {json}``: Blender's version, the operator's seconds, each mesh's counts, vertex groups,
-weights, modifiers and materials before and after, the armatures and actions, the scene's
-fps and frame range, and evaluated vertices on a middle frame.
+Prints ``RESULT {json}``: Blender's version, the operator's wall and CPU seconds, each
+mesh's counts, vertex groups, weights, modifiers and materials before and after, the
+armatures and actions, the scene's fps and frame range, and evaluated vertices on a
+middle frame.
 """
 import json
+import resource
 import sys
 import time
 
@@ -81,13 +83,17 @@ def evaluated(obj, frame):
 
 
 def animate(obj):
-    """Run the operator on ``obj``: its outcome and seconds, and the scene right after."""
+    """Run the operator on ``obj``: its outcome, wall seconds and CPU seconds (Blender's own,
+    and its animacy subprocess's), and the scene right after."""
     select(obj)
     scene.animacy.video = video
-    start = time.perf_counter()
+    start, cpu, children = time.perf_counter(), time.process_time(), resource.getrusage(resource.RUSAGE_CHILDREN)
     outcome = bpy.ops.animacy.animate()
     seconds = time.perf_counter() - start
-    return {"outcome": sorted(outcome), "seconds": seconds, "output": scene.animacy.output,
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return {"outcome": sorted(outcome), "seconds": seconds, "blender_cpu_seconds": time.process_time() - cpu,
+            "animacy_cpu_seconds": after.ru_utime + after.ru_stime - children.ru_utime - children.ru_stime,
+            "output": scene.animacy.output,
             "meshes": {o.name: describe(o) for o in bpy.data.objects if o.type == "MESH"},
             "armatures": {o.name: len(o.data.bones) for o in bpy.data.objects if o.type == "ARMATURE"},
             "actions": {a.name: list(a.frame_range) for a in bpy.data.actions},

@@ -206,15 +206,13 @@ def test_run_button_shows_progress_and_cancel_stops_it(data_dir, tmp_path, monke
 def test_bench_quick_times_the_operator_and_the_shell(monkeypatch, tmp_path):
     """bench/blender_addon.py --quick: one shell run and one operator run of the same
     animate on the smallest character, and the scene's counts after it."""
-    import importlib.util
+    from conftest import load_bench
 
-    path = Path(__file__).resolve().parents[1] / "bench" / "blender_addon.py"
-    spec = importlib.util.spec_from_file_location("bench_blender_addon", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_bench("blender_addon")
     monkeypatch.setattr(bench, "OUT", tmp_path)
     (row,) = bench.main(["--quick"])
     assert row["shell_s"] > 0 and row["operator_s"] > 0
     assert row["overhead"] == pytest.approx(row["operator_s"] / row["shell_s"] - 1.0)
+    assert row["shell_cpu_s"] > 0 and row["operator_cpu_s"] > row["report"]["after_animate"]["animacy_cpu_seconds"] > 0
     animated = row["report"]["after_animate"]["meshes"]["first"]
     assert animated["weighted_vertices"] == animated["vertices"] and animated["vertex_groups"] >= 5

@@ -62,9 +62,13 @@ def export_character(obj, path: str) -> None:
         part.select_set(True)
     _allow_numpy_bool()
     # Modifiers are not applied: the exported vertices are the mesh's own, which is what
-    # the weights are matched against on the way back.
+    # the weights are matched against on the way back. Only positions (and a rig's skin)
+    # go out: normals, UVs and materials would split a vertex per face corner where they
+    # differ (a flat-shaded RigNet mesh: 1944 vertices for its 334), which animacy would
+    # rig and skin, and the result's mesh and materials are not kept anyway.
     bpy.ops.export_scene.gltf(filepath=path, export_format="GLB", use_selection=True, export_apply=False,
-                              export_animations=False, export_skins=armature is not None)
+                              export_animations=False, export_skins=armature is not None, export_normals=False,
+                              export_texcoords=False, export_materials="NONE")
 
 
 # --------------------------------------------------------------------------- the result
