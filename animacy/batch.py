@@ -32,7 +32,9 @@ place, run without ``resume``.
 (``PATH: problem``) that ``animacy animate`` would print; a worker process that dies is
 replaced and its task run again (Ray's task retries, :data:`MAX_RETRIES`); an interrupt
 (Ctrl-C, SIGTERM) cancels what is still running, keeps what is finished (outputs are
-written atomically, so none is half-written) and writes the report.
+written atomically, so none is half-written; a cancelled job may have some of its files,
+and ``resume`` redoes it) and writes the report. Ray not starting, or no cluster at
+``address``, is one error line.
 
 **Cluster.** With ``address`` the same batch runs on an existing Ray cluster. Files are
 passed by path, not uploaded: the inputs and ``OUTDIR`` must be reachable under the same
@@ -49,7 +51,10 @@ import logging
 import os
 import pickle
 import shutil
+import signal
+import socket
 import tempfile
+import threading
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
@@ -64,9 +69,10 @@ CHARACTER_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 #: Columns (CSV) or keys (JSON, YAML) of a manifest's jobs.
 MANIFEST_FIELDS = ("video", "character", "map", "keyframe", "transfer", "name")
 
-#: Memory each task declares to Ray, in bytes: a little over the peak resident size
-#: measured for the stage on the bench's inputs (bench/batch.py), so that Ray queues a
-#: task rather than start one the machine cannot hold.
+#: Memory each task declares to Ray, in bytes, so that Ray queues a task rather than start
+#: one the machine cannot hold: a margin over the largest process bench/batch.py measured
+#: (680 MB in a run tracking a 1280×720 clip, 600 MB in one only transferring and writing
+#: previews), as a task's memory grows with the video's size and the mesh's.
 CAPTURE_MEMORY = 1_200 * 2**20
 RIG_MEMORY = 1_000 * 2**20
 JOB_MEMORY = 1_000 * 2**20
@@ -409,11 +415,14 @@ def run_batch(jobs: list[Job], outdir: str | os.PathLike, *, address: str | None
             todo.append(job)
             (cache / "attempts" / job.name).unlink(missing_ok=True)
     report = BatchReport(list(records.values()), 0.0, address or "local")
-    interrupted = True
+    interrupted, by_user = True, False
     try:
         if todo:
             _run_on_ray(todo, out, records, report, keys, address, workers, resume, preview, height, console)
         interrupted = False
+    except (KeyboardInterrupt, SystemExit):
+        by_user = True
+        raise
     finally:
         for record in records.values():
             if record.status == "pending":
@@ -422,6 +431,10 @@ def run_batch(jobs: list[Job], outdir: str | os.PathLike, *, address: str | None
         report.seconds = time.perf_counter() - start
         report.interrupted = interrupted
         write_report(out, report)
+        if by_user and console is not None:
+            finished = len(jobs) - report.count("cancelled")
+            console.print(f"interrupted: {finished} of {len(jobs)} jobs finished and kept, {report.count('cancelled')} "
+                          f"cancelled (--resume finishes them); report: {out / 'report.html'}", highlight=False, soft_wrap=True)
     return report
 
 
@@ -481,6 +494,7 @@ def _run_on_ray(todo: list[Job], out: Path, records: dict[str, JobRecord], repor
         raise InputError("batch", "needs Ray: pip install 'animacy[batch]'") from None
 
     temp_dir = None
+    sigterm = signal.getsignal(signal.SIGTERM)
     try:
         if address is None:
             # A short private folder: Ray's socket paths must fit in 107 bytes, and its
@@ -488,10 +502,12 @@ def _run_on_ray(todo: list[Job], out: Path, records: dict[str, JobRecord], repor
             temp_dir = tempfile.mkdtemp(prefix="animacy-ray-")
             # A local Ray turns token authentication on and says so on every start.
             logging.getLogger("ray._private.authentication.authentication_token_setup").setLevel(logging.ERROR)
-            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False,
-                     configure_logging=False, _temp_dir=temp_dir)
-        else:
-            ray.init(address=address, log_to_driver=False, configure_logging=False)
+        _start_ray(ray, address, workers, temp_dir)
+        # ray.init replaces the SIGTERM handler with its own (and its core worker with
+        # one that aborts the process, leaving no report): put the caller's back, so that
+        # SIGTERM unwinds through the cancelling below as Ctrl-C does.
+        if sigterm is not None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, sigterm)
         run = _RayRun(ray, out, records, report, keys, resume, preview, height)
         try:
             with _job_progress(console, len(records), len(records) - len(todo)) as advance:
@@ -503,6 +519,37 @@ def _run_on_ray(todo: list[Job], out: Path, records: dict[str, JobRecord], repor
         ray.shutdown()
         if temp_dir is not None:
             shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def _start_ray(ray, address: str | None, workers: int | None, temp_dir: str | None) -> None:
+    """``ray.init``: a local Ray with ``workers`` CPUs and its files in ``temp_dir``, or
+    the cluster at ``address``; one error line when it cannot start or be reached."""
+    try:
+        if address is None:
+            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False,
+                     configure_logging=False, _temp_dir=temp_dir)
+        else:
+            _check_reachable(address)
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+    except AnimacyError:
+        raise
+    except Exception as err:  # Ray raises plain Exception, ConnectionError, RuntimeError, ...
+        reason = (str(err).strip().splitlines() or [type(err).__name__])[0]
+        if address is not None:
+            raise InputError("--address", f"cannot join the Ray cluster at {address}: {reason}") from None
+        raise AnimacyError(f"batch: Ray did not start on this machine: {reason}") from None
+
+
+def _check_reachable(address: str) -> None:
+    """An InputError at once when nothing listens at a ``HOST:PORT`` address (Ray itself
+    retries for minutes); other forms (``auto``) are left to Ray."""
+    host, colon, port = address.removeprefix("ray://").rpartition(":")
+    if not colon or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=10).close()
+    except OSError as err:
+        raise InputError("--address", f"no Ray cluster answers at {address}: {err.strerror or err}") from None
 
 
 class _RayRun:
@@ -643,6 +690,8 @@ class _job_progress:
 # --------------------------------------------------------------------------- report
 #: The report's stage columns, in pipeline order.
 STAGES = ("track", "lift", "skeleton", "skin", "map", "transfer", "write", "preview", "thumbnail")
+#: The report's headings over :data:`STAGES`: (label, number of stages).
+STAGE_GROUPS = (("clip (shared)", 2), ("character (shared)", 2), ("job", 5))
 
 
 def write_report(outdir: Path, report: BatchReport) -> None:
@@ -660,33 +709,38 @@ def report_html(report: BatchReport) -> str:
     """The report as a self-contained HTML page (thumbnails and outputs linked by
     relative paths in the output folder)."""
     e = html.escape
+    groups = "".join(f"<th colspan={n} class=group>{label}</th>" for label, n in STAGE_GROUPS)
     head = "".join(f"<th>{s}</th>" for s in STAGES)
     rows = []
     for r in report.jobs:
         seconds = "".join(f"<td class=n>{r.seconds[s]:.2f}</td>" if s in r.seconds else "<td></td>" for s in STAGES)
-        outputs = " ".join(f'<a href="{e(name)}">{e(name.removeprefix(r.name + "."))}</a>' for name in r.outputs)
+        outputs = " · ".join(f'<a href="{e(name)}">{e(name.removeprefix(r.name + "."))}</a>' for name in r.outputs)
         thumb = f'<img src="{e(r.thumbnail)}" alt="{e(r.name)}">' if r.thumbnail else ""
-        note = f"<div class=err>{e(r.error)}</div>" if r.error else ""
+        note = f"<div class=out>{outputs}</div>" if outputs else ""
+        note += f"<div class=err>{e(r.error)}</div>" if r.error else ""
         note += "".join(f"<div class=warn>warning: {e(w)}</div>" for w in dict.fromkeys(r.warnings))
-        rows.append(f"<tr class={e(r.status)}><td><b>{e(r.name)}</b><div class=src>{e(Path(r.video).name)} → "
+        rows.append(f"<tr class={e(r.status)}><td class=job><b>{e(r.name)}</b><div class=src>{e(Path(r.video).name)} → "
                     f"{e(Path(r.character).name)}</div>{note}</td><td>{thumb}</td><td>{e(r.status)}</td>"
-                    f"<td class=n>{r.attempts}</td>{seconds}<td>{outputs}</td></tr>")
+                    f"<td class=n>{r.attempts}</td>{seconds}</tr>")
     counts = ", ".join(f"{report.count(s)} {s}" for s in ("done", "cached", "failed", "cancelled") if report.count(s))
     title = f"animacy batch: {len(report.jobs)} jobs"
+    stopped = " · <b>interrupted</b> (cancelled jobs: run again with --resume)" if report.interrupted else ""
     return f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>{e(title)}</title><style>
-body {{ font: 14px system-ui, sans-serif; margin: 1.5em; color: #222; }}
-table {{ border-collapse: collapse; }} th, td {{ border-bottom: 1px solid #ddd; padding: 4px 8px; vertical-align: top; text-align: left; }}
-th {{ background: #f3f4f6; }} td.n {{ text-align: right; font-variant-numeric: tabular-nums; }}
+body {{ font: 13px system-ui, sans-serif; margin: 1.5em; color: #222; }}
+table {{ border-collapse: collapse; }} th, td {{ border-bottom: 1px solid #ddd; padding: 4px 6px; vertical-align: top; text-align: left; }}
+th {{ background: #f3f4f6; }} th.group {{ text-align: center; border-left: 2px solid #fff; }}
+td.n {{ text-align: right; font-variant-numeric: tabular-nums; }}
 tr.failed {{ background: #fff1f0; }} tr.cancelled {{ background: #fffbe6; }} tr.cached td {{ color: #555; }}
-.err {{ color: #b00020; }} .warn {{ color: #8a6d00; }} .src {{ color: #666; font-size: 12px; }}
-td b {{ word-break: break-all; }} img {{ width: 200px; display: block; }}
+td.job {{ max-width: 24em; overflow-wrap: anywhere; }} .src, .out {{ font-size: 12px; }} .src {{ color: #666; }}
+.err {{ color: #b00020; }} .warn {{ color: #8a6d00; }} img {{ width: 160px; display: block; }}
 </style></head><body>
 <h1>{e(title)}</h1>
-<p>{e(counts)} · {report.seconds:.1f} s wall on {e(report.cluster)}{" · <b>interrupted</b>" if report.interrupted else ""}.
+<p>{e(counts)} · {report.seconds:.1f} s wall on {e(report.cluster)}{stopped}.
 Seconds per stage: track and lift are shared by every job of a clip, skeleton and skin by every job of a character;
 a cached job or stage shows what it took when it was made.</p>
-<table><tr><th>job</th><th>preview</th><th>status</th><th>attempts</th>{head}<th>outputs</th></tr>
+<table><tr><th rowspan=2>job</th><th rowspan=2>preview</th><th rowspan=2>status</th><th rowspan=2>attempts</th>{groups}</tr>
+<tr>{head}</tr>
 {chr(10).join(rows)}
 </table></body></html>
 """

@@ -1,26 +1,28 @@
 """animacy batch against one `animacy animate` process per pair, on this machine.
 
-    .venv/bin/python bench/batch.py            # 4 clips × 3 characters + a broken mesh
-    .venv/bin/python bench/batch.py --quick    # 2 short clips × (1 character + the broken mesh)
+    .venv/bin/python bench/batch.py            # 4 clips (one broken) × 3 characters = 12 jobs
+    .venv/bin/python bench/batch.py --quick    # (the 1 s built-in performer + the broken clip) × 2 characters
 
 Inputs: the two real clips of ../shared/data/video, a 3 s render of CMU 131_01
-(``animacy synth``) and the built-in performer (``pipeline.demo_video``); characters a
-RigNet mesh, libigl's knight and the built-in creature, plus a mesh file that is not a
-mesh (its jobs must fail with their one-line reason and nothing else). Every run writes
-the same outputs: glb, bvh, map, preview video.
+(``animacy synth``) and a broken clip (the first 64 KB of one of the real ones: its jobs
+must fail with their one-line reason and nothing else); characters a copy of the RigNet
+mesh 8184 (the one the bench changes), libigl's knight and the built-in creature. Every
+run writes the same outputs: glb, bvh, map, preview video.
 
 Prints, each run timed from the command's start to its exit (Ray's start included) and
-with the peak memory (PSS, so pages shared by Ray's processes count once) of its whole
-process tree:
+with the peak memory of its whole process tree, as the sum of the processes' RSS and as
+their PSS (pages shared between Ray's processes, its object store among them, counted once):
 
 1. the pairs as sequential ``animacy animate`` processes, then ``animacy batch`` on them;
 2. the batch's breakdown: N clips tracked and lifted, M characters rigged and skinned,
-   N × M jobs (map, transfer, outputs), as the CPU seconds the stages took in the tasks;
-3. ``--resume`` with nothing changed, then after one character file changed;
+   N × M jobs (map, transfer, outputs), as the seconds the stages took in the tasks;
+3. ``--resume`` with nothing changed, then after one character file changed (the jobs
+   redone are those whose record in ``.cache/jobs`` was rewritten);
 4. a fault run: one Ray worker killed (SIGKILL, by the pid its job logged) in the middle
    of a job; every good job must finish and the killed one be retried;
-5. peak memory with the jobs ×4 (each pair at 4 key frames), clips and characters read
-   from the cache in both runs compared.
+5. peak memory of 12 jobs and of 48 (each pair at 4 key frames), both with the clips and
+   characters read from the cache and without previews, so that the runs differ only in
+   the number of jobs.
 """
 from __future__ import annotations
 
@@ -33,6 +35,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import psutil
@@ -42,28 +45,42 @@ DATA = ROOT.parent / "shared" / "data"
 ANIMACY = [sys.executable, "-m", "animacy.cli"]
 
 
-def tree_pss(process: psutil.Process) -> int:
-    """Proportional set size of ``process`` and all its descendants, in bytes."""
-    total = 0
+@dataclass
+class Run:
+    """One timed command: wall seconds, the peaks over its run of its process tree's
+    summed RSS and PSS and of its largest process's RSS, in bytes, and its exit code."""
+
+    wall: float
+    peak_rss: int
+    peak_pss: int
+    peak_process: int
+    code: int
+
+
+def tree_memory(process: psutil.Process) -> tuple[int, int, int]:
+    """``(RSS, PSS, largest RSS)`` of ``process`` and all its descendants: the first two
+    summed, the last the largest one process has; in bytes."""
+    rss = pss = largest = 0
     for p in [process, *process.children(recursive=True)]:
         try:
-            total += p.memory_full_info().pss
+            info = p.memory_full_info()
         except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
-            pass
-    return total
+            continue
+        rss, pss, largest = rss + info.rss, pss + info.pss, max(largest, info.rss)
+    return rss, pss, largest
 
 
-def timed(command: list[str], during=None) -> tuple[float, int, int]:
-    """Run ``command``; returns ``(wall seconds, peak tree PSS bytes, exit code)``.
-    ``during(process)`` runs in a thread while it does."""
+def timed(command: list[str], during=None) -> Run:
+    """Run ``command`` (exit code 0, or 2 when some of its jobs failed); ``during(process)``
+    runs in a thread while it does."""
     start = time.perf_counter()
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     watched = psutil.Process(process.pid)
-    peak = [0]
+    peak = [0, 0, 0]
 
     def sample():
         while process.poll() is None:
-            peak[0] = max(peak[0], tree_pss(watched))
+            peak[:] = map(max, peak, tree_memory(watched))
             time.sleep(0.5)
 
     threads = [threading.Thread(target=sample, daemon=True)]
@@ -77,7 +94,7 @@ def timed(command: list[str], during=None) -> tuple[float, int, int]:
     wall = time.perf_counter() - start
     if process.returncode not in (0, 2):
         raise SystemExit(f"{' '.join(command)} failed ({process.returncode}):\n{err[-3000:]}")
-    return wall, peak[0], process.returncode
+    return Run(wall, *peak, process.returncode)
 
 
 def make_inputs(folder: Path, quick: bool) -> tuple[list[Path], list[Path]]:
@@ -86,23 +103,25 @@ def make_inputs(folder: Path, quick: bool) -> tuple[list[Path], list[Path]]:
     from animacy.retarget.creature import make_creature
 
     folder.mkdir(parents=True, exist_ok=True)
-    demo = folder / "performer.mp4"
-    if not demo.exists():
-        demo_video(demo, seconds=1.0 if quick else 3.0, fps=15.0 if quick else 30.0, size=(320, 240) if quick else (640, 480))
-    synth = folder / "cmu_131_01" / "video.mp4"
-    if not synth.exists():
-        frames = "0:120" if quick else "0:360"  # 1 s or 3 s of the 120 fps capture
-        subprocess.run([*ANIMACY, "synth", str(DATA / "mocap" / "cmu_131_01_scaled.bvh"), "-o", str(synth.parent),
-                        "--frames", frames, "--size", "320x240" if quick else "640x480"],
-                       cwd=ROOT, check=True, capture_output=True)
+    broken = folder / "broken.mp4"  # a download cut short: the container cannot be opened
+    broken.write_bytes((DATA / "video" / "mmhuman3d_single_person_demo.mp4").read_bytes()[:65536])
+    # Fresh copies each run: the resume case changes the first character.
+    rignet = folder / "8184_ori.obj"
+    shutil.copyfile(DATA / "rignet" / "8184_ori.obj", rignet)
     creature = folder / "creature.obj"
     save_mesh(creature, *make_creature(resolution=40 if quick else 96))
-    broken = folder / "broken.obj"
-    broken.write_text("v 0 0 0\nnot a mesh\n")
     if quick:
-        return [demo, synth], [creature, broken]
-    clips = [DATA / "video" / "openpose_video.avi", DATA / "video" / "mmhuman3d_single_person_demo.mp4", synth, demo]
-    return clips, [DATA / "rignet" / "8184_ori.obj", DATA / "meshes" / "libigl_decimated-knight.off", creature, broken]
+        demo = folder / "performer.mp4"
+        if not demo.exists():
+            demo_video(demo, seconds=1.0, fps=15.0, size=(320, 240))
+        return [demo, broken], [rignet, creature]
+    synth = folder / "cmu_131_01" / "video.mp4"
+    if not synth.exists():
+        subprocess.run([*ANIMACY, "synth", str(DATA / "mocap" / "cmu_131_01_scaled.bvh"), "-o", str(synth.parent),
+                        "--frames", "0:360", "--size", "640x480"],  # 3 s of the 120 fps capture
+                       cwd=ROOT, check=True, capture_output=True)
+    clips = [DATA / "video" / "openpose_video.avi", DATA / "video" / "mmhuman3d_single_person_demo.mp4", synth, broken]
+    return clips, [rignet, DATA / "meshes" / "libigl_decimated-knight.off", creature]
 
 
 def write_manifest(path: Path, clips, characters, keyframes=(None,)) -> list[str]:
@@ -162,6 +181,23 @@ def breakdown(data: dict) -> dict[str, tuple[int, float]]:
             "jobs (map, transfer, outputs)": (len(jobs), sum(sum(j["seconds"].get(s, 0) for s in own) for j in jobs))}
 
 
+def record_times(out: Path) -> dict[str, int]:
+    """``{job name: mtime}`` of the job records a batch into ``out`` wrote (finished or failed jobs)."""
+    return {p.stem: p.stat().st_mtime_ns for p in (out / ".cache" / "jobs").glob("*.json")}
+
+
+def memory_fields(prefix: str, run: Run) -> dict:
+    return {f"{prefix}_s": run.wall, f"{prefix}_rss": run.peak_rss, f"{prefix}_pss": run.peak_pss,
+            f"{prefix}_process": run.peak_process}
+
+
+def with_cached_inputs(source: Path, target: Path) -> Path:
+    """``target`` holding a copy of the clips' and characters' cache of the batch in ``source``."""
+    for part in ("clips", "characters"):
+        shutil.copytree(source / ".cache" / part, target / ".cache" / part)
+    return target
+
+
 def main(quick: bool = False, out: Path | None = None) -> dict:
     out = out or ROOT / "bench" / "out" / ("batch_quick" if quick else "batch")
     shutil.rmtree(out / "runs", ignore_errors=True)
@@ -174,52 +210,55 @@ def main(quick: bool = False, out: Path | None = None) -> dict:
     results: dict = {"jobs": len(names), "clips": len(clips), "characters": len(characters)}
 
     # 1. sequential animate processes, then the batch
-    seq_wall, seq_peak, seq_failed = 0.0, 0, 0
+    seq_wall, seq_rss, seq_pss, seq_process, seq_failed = 0.0, 0, 0, 0, 0
     for name, (clip, mesh) in zip(names, pairs):
         target = runs / "sequential" / name
-        wall, peak, code = timed([*ANIMACY, "animate", str(clip), str(mesh), "-o", f"{target}.glb", "--bvh", f"{target}.bvh",
-                                  "--preview", f"{target}.mp4", "--write-map", f"{target}.map.json"])
-        seq_wall += wall
-        seq_peak = max(seq_peak, peak)
-        seq_failed += code != 0
+        run = timed([*ANIMACY, "animate", str(clip), str(mesh), "-o", f"{target}.glb", "--bvh", f"{target}.bvh",
+                     "--preview", f"{target}.mp4", "--write-map", f"{target}.map.json"])
+        seq_wall += run.wall
+        seq_rss, seq_pss, seq_process = max(seq_rss, run.peak_rss), max(seq_pss, run.peak_pss), max(seq_process, run.peak_process)
+        seq_failed += run.code != 0
+    results.update(sequential_s=seq_wall, sequential_rss=seq_rss, sequential_pss=seq_pss, sequential_process=seq_process,
+                   sequential_failed=seq_failed)
     first = runs / "batch"
-    wall, peak, _ = timed(batch_command(manifest, first))
+    results.update(memory_fields("batch", timed(batch_command(manifest, first))))
     data = report(first)
-    results.update(sequential_s=seq_wall, sequential_peak=seq_peak, sequential_failed=seq_failed, batch_s=wall,
-                   batch_peak=peak, batch_status=statuses(data), breakdown=breakdown(data))
+    results.update(batch_status=statuses(data), breakdown=breakdown(data),
+                   batch_errors=sorted({j["error"] for j in data["jobs"] if j["error"]}))
 
     # 3. resume: nothing changed, then one character file changed
-    wall, _, _ = timed(batch_command(manifest, first, "--resume"))
-    results.update(resume_s=wall, resume_status=statuses(report(first)))
-    changed = characters[-2]  # the creature (an input this bench made)
+    before = record_times(first)
+    results.update(resume_s=timed(batch_command(manifest, first, "--resume")).wall, resume_status=statuses(report(first)),
+                   resume_redone=sorted(n for n, t in record_times(first).items() if before.get(n) != t))
+    changed = characters[0]  # the copy of the RigNet mesh
     with open(changed, "a") as file:
         file.write("# changed\n")
-    wall, _, _ = timed(batch_command(manifest, first, "--resume"))
-    data = report(first)
-    redone = sorted(j["name"] for j in data["jobs"] if j["status"] == "done")
-    results.update(changed_s=wall, changed_status=statuses(data), changed_redone=redone,
+    before = record_times(first)
+    results.update(changed_s=timed(batch_command(manifest, first, "--resume")).wall, changed_status=statuses(report(first)),
+                   changed_redone=sorted(n for n, t in record_times(first).items() if before.get(n) != t),
                    changed_expected=sorted(n for n, (_, m) in zip(names, pairs) if m == changed))
 
     if not quick:
         # 4. fault run, clips and characters from the first run's cache
-        fault = runs / "fault"
-        for part in ("clips", "characters"):
-            shutil.copytree(first / ".cache" / part, fault / ".cache" / part)
+        fault = with_cached_inputs(first, runs / "fault")
         killed: dict = {}
-        wall, peak, _ = timed(batch_command(manifest, fault, "--resume"), kill_a_worker(fault, killed))
+        run = timed(batch_command(manifest, fault, "--resume"), kill_a_worker(fault, killed))
         data = report(fault)
         jobs = {j["name"]: j for j in data["jobs"]}
-        results.update(fault_s=wall, fault_peak=peak, fault_status=statuses(data), fault_killed=killed,
+        good = [j for j in data["jobs"] if Path(j["video"]) != clips[-1]]  # all but the broken clip's
+        results.update(memory_fields("fault", run), fault_status=statuses(data), fault_killed=killed,
                        fault_attempts=jobs[killed["job"]]["attempts"] if killed else None,
-                       fault_killed_status=jobs[killed["job"]]["status"] if killed else None)
+                       fault_killed_status=jobs[killed["job"]]["status"] if killed else None,
+                       fault_good=len(good),
+                       fault_good_complete=sum(j["status"] == "done" and all((fault / f).is_file() for f in j["outputs"])
+                                               for j in good))
 
-        # 5. memory with 4× the jobs (each pair at 4 key frames), inputs from the cache
-        many = runs / "many"
-        for part in ("clips", "characters"):
-            shutil.copytree(first / ".cache" / part, many / ".cache" / part)
-        many_names = write_manifest(runs / "many.csv", clips, characters, keyframes=(0, 1, 2, 3))
-        wall, peak, _ = timed(batch_command(runs / "many.csv", many, "--resume"))
-        results.update(many_jobs=len(many_names), many_s=wall, many_peak=peak, many_status=statuses(report(many)))
+        # 5. memory: 12 jobs, then 48 (each pair at 4 key frames), inputs cached, no previews
+        for label, keyframes in (("mem12", (None,)), ("mem48", (0, 1, 2, 3))):
+            folder = with_cached_inputs(first, runs / label)
+            count = len(write_manifest(runs / f"{label}.csv", clips, characters, keyframes))
+            run = timed(batch_command(runs / f"{label}.csv", folder, "--resume", "--no-preview"))
+            results.update(memory_fields(label, run), **{f"{label}_jobs": count, f"{label}_status": statuses(report(folder))})
 
     print_tables(results, quick)
     (out / "results.json").write_text(json.dumps(results, indent=1))
@@ -228,21 +267,31 @@ def main(quick: bool = False, out: Path | None = None) -> dict:
 
 def print_tables(r: dict, quick: bool) -> None:
     mb = 2**20
-    print(f"\n{r['clips']} clips × {r['characters']} characters = {r['jobs']} jobs (one character is a broken file)")
-    print("\n| run | wall s | × sequential | peak PSS MB | jobs |")
-    print("|---|---|---|---|---|")
-    print(f"| {r['jobs']} × `animacy animate` (one process each) | {r['sequential_s']:.1f} | 1.00 | "
-          f"{r['sequential_peak'] / mb:.0f} | {r['jobs'] - r['sequential_failed']} ok, {r['sequential_failed']} failed |")
-    print(f"| `animacy batch --workers 2` | {r['batch_s']:.1f} | {r['batch_s'] / r['sequential_s']:.2f} | "
-          f"{r['batch_peak'] / mb:.0f} | {r['batch_status']} |")
-    print(f"| `--resume`, nothing changed | {r['resume_s']:.1f} | {r['resume_s'] / r['batch_s']:.3f} of batch | | {r['resume_status']} |")
+
+    def memory(prefix: str) -> str:
+        return f"{r[f'{prefix}_rss'] / mb:.0f} | {r[f'{prefix}_pss'] / mb:.0f} | {r[f'{prefix}_process'] / mb:.0f}"
+
+    print(f"\n{r['clips']} clips × {r['characters']} characters = {r['jobs']} jobs (one clip is a broken file)")
+    print("\n| run | wall s | ratio | peak RSS MB (sum) | peak PSS MB | largest process MB | jobs |")
+    print("|---|---|---|---|---|---|---|")
+    print(f"| {r['jobs']} × `animacy animate` (one process each, in turn) | {r['sequential_s']:.1f} | 1.00 | "
+          f"{memory('sequential')} | {r['jobs'] - r['sequential_failed']} ok, {r['sequential_failed']} failed |")
+    ratio = r["batch_s"] / r["sequential_s"]
+    print(f"| `animacy batch --workers 2` | {r['batch_s']:.1f} | **{ratio:.2f}** of sequential (target ≤ 0.5: "
+          f"{'met' if ratio <= 0.5 else 'NOT met'}) | {memory('batch')} | {r['batch_status']} |")
+    ratio = r["resume_s"] / r["batch_s"]
+    print(f"| `--resume`, nothing changed | {r['resume_s']:.1f} | **{ratio:.3f}** of batch (target ≤ 0.05: "
+          f"{'met' if ratio <= 0.05 else 'NOT met'}) | | | | {r['resume_status']}; redone: {r['resume_redone'] or 'none'} |")
     ok = r["changed_redone"] == r["changed_expected"]
-    print(f"| `--resume`, one character changed | {r['changed_s']:.1f} | {r['changed_s'] / r['batch_s']:.2f} of batch | | "
+    print(f"| `--resume`, one character changed | {r['changed_s']:.1f} | {r['changed_s'] / r['batch_s']:.2f} of batch | | | | "
           f"{r['changed_status']}; redone = its {len(r['changed_expected'])} jobs: {'yes' if ok else 'NO ' + str(r['changed_redone'])} |")
     if not quick:
-        print(f"| fault: worker of `{r['fault_killed'].get('job')}` SIGKILLed | {r['fault_s']:.1f} | | {r['fault_peak'] / mb:.0f} | "
-              f"{r['fault_status']}; killed job {r['fault_killed_status']} after {r['fault_attempts']} attempts |")
-        print(f"| {r['many_jobs']} jobs (4 key frames each), inputs cached | {r['many_s']:.1f} | | {r['many_peak'] / mb:.0f} | {r['many_status']} |")
+        print(f"| fault: worker of `{r['fault_killed'].get('job')}` SIGKILLed, inputs cached | {r['fault_s']:.1f} | | "
+              f"{memory('fault')} | {r['fault_status']}; killed job {r['fault_killed_status']} after {r['fault_attempts']} "
+              f"attempts; {r['fault_good_complete']}/{r['fault_good']} good jobs with all outputs |")
+        for label in ("mem12", "mem48"):
+            print(f"| {r[f'{label}_jobs']} jobs, inputs cached, `--no-preview` | {r[f'{label}_s']:.1f} | | {memory(label)} | "
+                  f"{r[f'{label}_status']} |")
     print("\n| batch breakdown (first run) | count | task seconds | per item |")
     print("|---|---|---|---|")
     for part, (count, seconds) in r["breakdown"].items():
@@ -251,7 +300,7 @@ def print_tables(r: dict, quick: bool) -> None:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--quick", action="store_true", help="2 short clips × 2 characters, no fault or memory runs")
+    parser.add_argument("--quick", action="store_true", help="a 1 s clip and the broken clip × 2 characters; no fault or memory runs")
     parser.add_argument("--out", type=Path, default=None, help="folder for inputs and runs (default bench/out/batch)")
     args = parser.parse_args()
     main(args.quick, args.out)

@@ -1,6 +1,7 @@
 """Shared fixtures: the read-only real data beside the repository."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -42,5 +43,6 @@ def load_bench(name: str):
     path = Path(__file__).resolve().parents[1] / "bench" / f"{name}.py"
     spec = importlib.util.spec_from_file_location(f"bench_{name}", path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # a dataclass in it looks its module up
     spec.loader.exec_module(module)
     return module

@@ -1,9 +1,15 @@
 """animacy batch: manifests, and one small batch on a local Ray (2 clips × 2 characters, one
-of them broken) that is then resumed unchanged and after the broken character is fixed."""
+of them broken) that is then resumed unchanged and after the broken character is fixed;
+a batch interrupted as Ctrl-C does, then resumed."""
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -39,6 +45,22 @@ def test_a_bad_manifest_is_one_error_naming_it(tmp_path, text, problem):
     path = tmp_path / "jobs.csv"
     path.write_text(text)
     assert_refused(read_manifest, path, problem)
+
+
+def test_an_address_where_no_cluster_listens_is_one_error_line(tmp_path, capsys):
+    import socket
+
+    from animacy.cli import main
+
+    with socket.socket() as probe:  # a loopback port nobody listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    (tmp_path / "jobs.csv").write_text("video,character\nclip.mp4,creature.obj\n")
+    (tmp_path / "clip.mp4").write_bytes(b"")
+    (tmp_path / "creature.obj").write_text("")
+    assert main(["batch", str(tmp_path / "jobs.csv"), "-o", str(tmp_path / "out"), "--address", f"127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: --address: no Ray cluster answers at 127.0.0.1:{port}: ") and err.count("\n") == 1
 
 
 def test_pair_jobs_takes_every_video_with_every_mesh(tmp_path):
@@ -146,12 +168,62 @@ def test_resume_redoes_only_what_changed(batch_run):
 
 @pytest.mark.slow  # two animate processes and three batch runs
 def test_bench_quick_run(tmp_path):
-    import importlib.util
+    from conftest import load_bench
 
-    spec = importlib.util.spec_from_file_location("bench_batch", Path(__file__).resolve().parents[1] / "bench" / "batch.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_bench("batch")
     results = bench.main(quick=True, out=tmp_path)
-    assert results["batch_status"] == {"done": 2, "failed": 2}
-    assert results["resume_status"] == {"cached": 2, "failed": 2}
+    assert results["batch_status"] == {"done": 2, "failed": 2}, results["batch_errors"]
+    assert results["resume_status"] == {"cached": 2, "failed": 2} and results["resume_redone"] == []
     assert results["changed_redone"] == results["changed_expected"] and len(results["changed_expected"]) == 2
+
+
+@pytest.mark.slow  # two Ray runs
+def test_ctrl_c_keeps_the_finished_jobs_and_resume_does_the_rest(tmp_path):
+    """SIGINT to the batch's process group (what Ctrl-C in a terminal sends: Ray's own
+    processes get it too) once a job has finished: exit 130, the finished jobs' outputs and
+    records kept, the others ``cancelled``, no partial file, no Ray process or session
+    folder left; ``--resume`` then keeps the finished jobs and runs only the others."""
+    pytest.importorskip("ray")
+    import psutil
+
+    from animacy.batch import run_batch
+    from animacy.io.mesh import save_mesh
+    from animacy.pipeline import demo_video
+    from animacy.retarget.creature import make_creature
+
+    demo_video(tmp_path / "clip.mp4", seconds=1.0, fps=15.0, size=(320, 240))
+    save_mesh(tmp_path / "creature.obj", *make_creature(resolution=40))
+    # Six jobs sharing one clip and one character: with 2 workers, four are left when the first finishes.
+    (tmp_path / "jobs.csv").write_text("video,character,keyframe,name\n" +
+                                       "".join(f"clip.mp4,creature.obj,{k},k{k}\n" for k in range(6)))
+    out = tmp_path / "out"
+    ray_dirs = set(Path(tempfile.gettempdir()).glob("animacy-ray-*"))
+    batch = subprocess.Popen([sys.executable, "-m", "animacy.cli", "batch", str(tmp_path / "jobs.csv"), "-o", str(out),
+                              "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True)
+    records = out / ".cache" / "jobs"
+    while not (records.is_dir() and any(records.iterdir())):
+        assert batch.poll() is None, batch.communicate()[1]  # it must not end before being interrupted
+        time.sleep(0.1)
+    ray_processes = psutil.Process(batch.pid).children(recursive=True)
+    os.killpg(batch.pid, signal.SIGINT)
+    _, err = batch.communicate()
+
+    assert batch.returncode == 130
+    report = json.loads((out / "report.json").read_text())
+    assert report["interrupted"]
+    status = {job["name"]: job["status"] for job in report["jobs"]}
+    finished = sorted(n for n, s in status.items() if s == "done")
+    assert 0 < len(finished) < 6 and report["counts"]["cancelled"] == 6 - len(finished)
+    assert f"interrupted: {len(finished)} of 6 jobs finished and kept, {6 - len(finished)} cancelled" in err
+    for job in report["jobs"]:
+        if job["status"] == "done":
+            assert all((out / f).stat().st_size > 0 for f in job["outputs"] + [job["thumbnail"]])
+    assert not list(out.glob(".*.partial*"))
+    _, alive = psutil.wait_procs(ray_processes, timeout=60)
+    assert not alive
+    assert set(Path(tempfile.gettempdir()).glob("animacy-ray-*")) == ray_dirs
+
+    resumed = run_batch(read_manifest(tmp_path / "jobs.csv"), out, resume=True, workers=2)
+    assert sorted(r.name for r in resumed.jobs if r.status == "cached") == finished
+    assert sorted(r.name for r in resumed.jobs if r.status == "done") == sorted(set(status) - set(finished))
