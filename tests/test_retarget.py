@@ -284,7 +284,8 @@ def test_retarget_command_writes_animated_glb_and_bvh(data_dir, tmp_path):
     assert read_motion(bvh).num_frames == source.num_frames
     pairs, _ = read_map(written_map, rig.skeleton)
     assert {h for h, _ in pairs} >= {"left_wrist", "right_wrist", "left_foot", "right_foot"}
-    # A mesh without --rig is refused in one line (exit code 2), leaving no file behind.
+    # A --rig file that is not there is refused in one line (exit code 2), leaving no file behind
+    # (a mesh without --rig is rigged by retarget itself, as animate does).
     assert main(["retarget", str(data_dir / "mocap" / "cmu_131_02_scaled.bvh"), str(rignet / "2982_ori.obj"),
-                 "-o", str(tmp_path / "no.glb")]) == 2
+                 "--rig", str(tmp_path / "missing_rig.txt"), "-o", str(tmp_path / "no.glb")]) == 2
     assert not (tmp_path / "no.glb").exists()
