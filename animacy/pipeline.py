@@ -355,13 +355,13 @@ def mapped_feet(pairs, skeleton) -> tuple[list[int], list[int]]:
 def write_outputs(rig: Rig, motion: Motion, output, bvh=None, asset=None, replace_animations: bool = False) -> None:
     """The animated character as ``output`` (``.glb``, or ``.fbx`` through Blender) and,
     with ``bvh``, the motion as BVH. With the :class:`~animacy.asset.CharacterAsset`
-    ``asset`` the GLB is the user's file with the skin and the clip added
+    ``asset`` the GLB (or FBX) is the user's file with the skin and the clip added
     (:func:`~animacy.io.asset_gltf.write_asset_glb`, ``replace_animations`` dropping the
     file's own clips); without, the rig alone (:func:`~animacy.io.gltf.write_glb`)."""
     if Path(output).suffix.lower() == ".fbx":
         from animacy.io.fbx import write_fbx
 
-        write_fbx(output, rig, {"animate": motion})
+        write_fbx(output, rig, {"animate": motion}, asset=asset, replace_animations=replace_animations)
     elif asset is not None:
         from animacy.io.asset_gltf import write_asset_glb
 

@@ -8,12 +8,15 @@ For every character in ``DATA_DIR/characters/`` (gltf, fbx, obj, vrm) and ``DATA
 markdown table row per output: input → output counts of meshes, primitives, materials,
 textures, UV sets, morph targets, bones and clips; whether the file's own rig was kept; the
 Khronos validator's errors; Blender 3.4's counts after importing the output (meshes,
-materials, images, bones, actions; "-" without Blender) against its import of a glTF
-input; and, for ``animate``, the preview's coverage: the fraction of the character panel
-the character covers, least over the frames (target ≥ 1 %).
+materials, images, UV layers, shape keys, bones, actions; "-" without Blender) against
+its import of the user's file itself (glTF, FBX and OBJ through Blender's own importers;
+"refused" for the ASCII FBX Blender 3.4 cannot read); and, for ``animate``, the preview's
+coverage: the fraction of the character panel the character covers, least over the frames
+(target ≥ 1 %).
 
 Writes the outputs and the contact sheet ``bench/out/assets.png`` (input, converted and
-animated output per row, rendered with their base-colour textures sampled per vertex).
+animated output per row at the file's bind or default pose, rendered with their
+base-colour textures sampled per vertex).
 ``--quick``: two characters and the video's first 12 frames.
 """
 from __future__ import annotations
@@ -26,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from animacy.asset import CharacterAsset
+from animacy.asset import CharacterAsset, PrimitiveSpan
 from animacy.eval.blender import BlenderUnavailable, run_blender_script
 from animacy.io.asset_gltf import read_asset, write_asset_glb
 from animacy.io.gltf import load_gltf_file, read_accessor
@@ -35,9 +38,9 @@ from animacy.pipeline import StageLog, capture_stage, follow_cameras, map_stage,
 
 ROOT = Path(__file__).resolve().parent
 OUT = ROOT / "out" / "assets"
-BLENDER_SCRIPT = ROOT / "blender_asset_counts.py"
+BLENDER_SCRIPT = ROOT / "blender_counts.py"
 COUNTS = ("meshes", "primitives", "materials", "textures", "uv sets", "morph targets", "bones", "clips")
-BLENDER_COUNTS = ("meshes", "materials", "images", "bones", "actions")
+BLENDER_COUNTS = ("meshes", "materials", "images", "uv_layers", "shape_keys", "bones", "actions")
 PANEL = 480  # the preview's character panel (write_preview's default size)
 BACKGROUND = np.array([237, 242, 247])  # write_preview's background, (0.93, 0.95, 0.97) in 8 bits
 QUICK_CHARACTERS = ("characters/gltf/Horse.glb", "rigged/CesiumMan.glb")
@@ -63,9 +66,11 @@ def counts(asset: CharacterAsset) -> dict[str, int]:
 
 
 def blender_counts(path: Path) -> dict | None:
+    """What Blender 3.4 holds after importing ``path``; None without Blender or when its
+    importer refuses the file (ASCII FBX)."""
     try:
         return run_blender_script(BLENDER_SCRIPT, path)
-    except BlenderUnavailable:
+    except (BlenderUnavailable, RuntimeError):
         return None
 
 
@@ -89,9 +94,23 @@ def coverage(preview: Path) -> float:
 
 
 # --------------------------------------------------------------------------- contact sheet
+def inset_uv(asset: CharacterAsset, span: PrimitiveSpan, uv: np.ndarray) -> np.ndarray:
+    """``(count, 2)`` texture coordinates of a span's vertices moved a quarter of the way to
+    the mean UV centre of their triangles: a vertex on a texture's edge or corner (a box's
+    UVs are its corners, where textures often have a border) samples the colour its faces
+    show, not the border."""
+    inside = (asset.faces >= span.start) & (asset.faces < span.start + span.count)
+    faces = asset.faces[inside.all(axis=1)] - span.start
+    centres, touching = np.zeros_like(uv), np.zeros(len(uv))
+    np.add.at(centres, faces.ravel(), np.repeat(uv[faces].mean(axis=1), 3, axis=0))
+    np.add.at(touching, faces.ravel(), 1.0)
+    return np.where(touching[:, None] > 0, 0.75 * uv + 0.25 * centres / np.maximum(touching, 1.0)[:, None], uv)
+
+
 def vertex_colours(asset: CharacterAsset) -> np.ndarray:
     """``(V, 3)`` colour of each asset vertex: base-colour factor × base-colour texture
-    (nearest texel at TEXCOORD) × COLOR_0, grey where a primitive has no material."""
+    (nearest texel at the inset TEXCOORD, :func:`inset_uv`) × COLOR_0, grey where a
+    primitive has no material."""
     from PIL import Image
 
     doc, gltf = asset.document, asset.document.gltf
@@ -122,7 +141,7 @@ def vertex_colours(asset: CharacterAsset) -> np.ndarray:
             uv_index = getattr(primitive.attributes, f"TEXCOORD_{(pbr.baseColorTexture.texCoord or 0) if pbr.baseColorTexture else 0}", None)
             pixels = texture_pixels(pbr.baseColorTexture.index) if pbr.baseColorTexture is not None else None
             if pixels is not None and uv_index is not None:
-                uv = read_accessor(doc, uv_index) % 1.0
+                uv = inset_uv(asset, span, read_accessor(doc, uv_index)) % 1.0
                 rows = np.clip((uv[:, 1] * pixels.shape[0]).astype(int), 0, pixels.shape[0] - 1)
                 cols = np.clip((uv[:, 0] * pixels.shape[1]).astype(int), 0, pixels.shape[1] - 1)
                 colour *= pixels[rows, cols]
@@ -194,7 +213,7 @@ def run(data: Path, quick: bool) -> list[dict]:
             warnings.simplefilter("ignore")
             asset = read_asset(path)
         before = counts(asset)
-        blender_in = blender_counts(path) if path.suffix.lower() in (".glb", ".gltf", ".vrm") else None
+        blender_in = blender_counts(path)  # the user's file as Blender imports it, the reference
         images = [still(asset)]
         for how in ("convert", "animate"):
             out = OUT / f"{path.stem}_{how}.glb"
@@ -232,8 +251,8 @@ def markdown(results: list[dict]) -> str:
             continue
         cells = [f"{row['before'][k]} → {row['after'][k]}" for k in COUNTS]
         blender = "-" if row["blender"] is None else "/".join(str(row["blender"][k]) for k in BLENDER_COUNTS)
-        if row["blender in"] is not None:
-            blender = "/".join(str(row["blender in"][k]) for k in BLENDER_COUNTS) + " → " + blender
+        source = "refused" if row["blender in"] is None else "/".join(str(row["blender in"][k]) for k in BLENDER_COUNTS)
+        blender = f"{source} → {blender}"
         cover = "" if row["coverage"] is None else f"{100 * row['coverage']:.1f} %"
         lines.append(f"| {row['character']} | {row['path']} | " + " | ".join(cells)
                      + f" | {'yes' if row['rig kept'] else 'no'} | {row['errors']} | {blender} | {cover} |")

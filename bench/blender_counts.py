@@ -2,9 +2,11 @@
 
     blender -b --factory-startup --python bench/blender_counts.py -- FILE
 
-Prints ``RESULT {json}``: mesh objects, used materials, images, bones, actions,
-vertices, the height of the meshes' world bounding box in metres (Blender is Z-up) and
-the importer's own time in seconds.
+Prints ``RESULT {json}``: mesh objects, used materials, images, UV layers (summed over
+meshes), shape keys (excluding each mesh's basis), bones, actions, vertices, the height of
+the meshes' world bounding box in metres (Blender is Z-up) and the importer's own time in
+seconds: the counts a user sees in Blender (``bench/fbx_readers.py``,
+``bench/asset_fidelity.py``).
 """
 import json
 import sys
@@ -29,11 +31,14 @@ else:
     bpy.ops.import_scene.gltf(filepath=path, merge_vertices=False)
 seconds = time.perf_counter() - started
 meshes = [o for o in bpy.data.objects if o.type == "MESH"]
+keys = [m.data.shape_keys for m in meshes if m.data.shape_keys is not None]
 heights = [(o.matrix_world @ Vector(corner)).z for o in meshes for corner in o.bound_box]
 print("RESULT " + json.dumps({
     "meshes": len(meshes),
     "materials": len([m for m in bpy.data.materials if m.users]),
     "images": len([i for i in bpy.data.images if i.users and i.type == "IMAGE"]),
+    "uv_layers": sum(len(m.data.uv_layers) for m in meshes),
+    "shape_keys": sum(len(k.key_blocks) - 1 for k in keys),
     "bones": sum(len(o.data.bones) for o in bpy.data.objects if o.type == "ARMATURE"),
     "actions": len(bpy.data.actions),
     "vertices": sum(len(m.data.vertices) for m in meshes),

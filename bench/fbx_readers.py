@@ -16,10 +16,19 @@ reader:
   its helper nodes (``$AssimpFbx$`` pivots), validator errors and wall seconds.
 
 ``--quick`` runs two small files (huesitos.fbx, the ASCII box).
+
+``--speed`` times loading and writing the 65-bone textured Mixamo FBX (samba_dancing.fbx;
+huesitos.fbx with ``--quick``) against Blender's own FBX import time, with where the time
+goes: Blender's start-up and quit (an empty scene), its importer and exporter (timed
+inside Blender), and animacy's own glTF reading and writing. Each row gives wall seconds
+and CPU seconds (this process and its children: what a busy, shared machine inflates
+least). Target: ``read_asset`` and ``write_fbx`` ≤ 3 s each on 2 cores. Run it alone
+(``flock /tmp/timing.lock``).
 """
 from __future__ import annotations
 
 import argparse
+import resource
 import shutil
 import subprocess
 import sys
@@ -34,15 +43,19 @@ import pygltflib
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from animacy.eval.blender import run_blender_script  # noqa: E402
+from animacy.eval.blender import blender_executable, run_blender_script  # noqa: E402
+from animacy.io.asset_gltf import read_asset, write_asset_glb  # noqa: E402
+from animacy.io.fbx import glb_to_fbx, write_fbx  # noqa: E402
 from animacy.io.gltf_validate import validate_gltf  # noqa: E402
-from animacy.io.interchange import UNIT_KEY, as_gltf  # noqa: E402
+from animacy.io.interchange import BLENDER_TO_GLB, UNIT_KEY, as_gltf  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data" / "characters"
 COUNTS = Path(__file__).with_name("blender_counts.py")
 FILES = ["fbx/samba_dancing.fbx", "fbx/spider.fbx", "fbx/huesitos.fbx", "fbx/animation_with_skeleton.fbx",
          "fbx/box_ascii_embedded_texture.fbx", "obj/spider/spider.obj"]
 QUICK = ["fbx/huesitos.fbx", "fbx/box_ascii_embedded_texture.fbx"]
+SPEED, QUICK_SPEED = "fbx/samba_dancing.fbx", "fbx/huesitos.fbx"
+TARGET_S = 3.0
 COLUMNS = ["file", "reader", "meshes", "materials", "images", "bones", "clips", "height_m", "unit_m",
            "validator_errors", "helper_nodes", "blender_reimport", "seconds"]
 
@@ -103,11 +116,68 @@ def rows_for(relative: str, work: Path) -> list[dict]:
     return rows
 
 
+def cpu_seconds() -> float:
+    """User and system CPU seconds of this process and its finished children."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def timed(call):
+    """``(call(), wall seconds, CPU seconds)``."""
+    cpu, started = cpu_seconds(), time.perf_counter()
+    result = call()
+    return result, time.perf_counter() - started, cpu_seconds() - cpu
+
+
+def speed(relative: str, work: Path) -> None:
+    """Print the ``--speed`` table for one FBX (module docstring)."""
+    source = DATA / relative
+    rows = []  # (what, wall s, CPU s or None, note)
+    _, wall, cpu = timed(lambda: subprocess.run([blender_executable(), "-b", "--factory-startup", "--python-expr", "pass"],
+                                                capture_output=True, check=True))
+    rows.append(("Blender start and quit, empty scene", wall, cpu, "in every Blender call below"))
+    reference, wall, cpu = timed(lambda: blender_counts(source))
+    rows.append(("Blender's own FBX import (baseline, timed inside Blender)", reference["import_s"], None,
+                 f"{reference['vertices']} vertices, {reference['bones']} bones, {reference['images']} images; "
+                 f"its process {wall:.2f} s"))
+    report, wall, cpu = timed(lambda: run_blender_script(BLENDER_TO_GLB, source, work / "converted.glb"))
+    rows += [("  read: Blender's FBX import", report["import_s"], None, "inside the conversion"),
+             ("  read: Blender's glTF export", report["export_s"], None, "inside the conversion"),
+             ("  read: the conversion's Blender process", wall, cpu, "start, import, export, quit")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        asset, read_wall, read_cpu = timed(lambda: read_asset(source))
+    rows.append(("read_asset (the whole load)", read_wall, read_cpu,
+                 f"{len(asset.vertices)} vertices, {len(asset.rig.skeleton.names) if asset.rig else 0} bones, "
+                 f"{len(asset.document.gltf.textures)} textures"))
+    clips = {"animate": next(iter(asset.clips.values()))} if asset.clips else {}
+    _, wall, cpu = timed(lambda: write_asset_glb(work / "animated.glb", asset, asset.rig, clips))
+    rows.append(("  write: the GLB with the clip added", wall, cpu, "animacy, in this process"))
+    report, wall, cpu = timed(lambda: glb_to_fbx(work / "animated.glb", work / "animated.fbx"))
+    rows += [("  write: Blender's glTF import", report["import_s"], None, "inside the conversion"),
+             ("  write: Blender's FBX export", report["export_s"], None, "inside the conversion"),
+             ("  write: the conversion's Blender process", wall, cpu, "start, import, export, quit")]
+    _, write_wall, write_cpu = timed(lambda: write_fbx(work / "written.fbx", asset.rig, clips, asset=asset))
+    rows.append(("write_fbx (the whole write)", write_wall, write_cpu, f"{report['bones']} bones, {report['images']} images"))
+    print(f"\n{relative}:\n| step | wall s | CPU s | note |\n|---|---|---|---|")
+    for what, wall, cpu, note in rows:
+        print(f"| {what} | {wall:.2f} | {'-' if cpu is None else f'{cpu:.2f}'} | {note} |")
+    baseline = reference["import_s"]
+    for what, wall in (("read_asset", read_wall), ("write_fbx", write_wall)):
+        print(f"{what}: {wall:.2f} s wall = {wall / baseline:.1f} × Blender's own import ({baseline:.2f} s); "
+              f"target ≤ {TARGET_S:g} s {'met' if wall <= TARGET_S else 'NOT met'}")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="two small files only")
     parser.add_argument("--markdown", action="store_true")
+    parser.add_argument("--speed", action="store_true", help="time loading and writing a rigged FBX instead")
     args = parser.parse_args()
+    if args.speed:
+        with tempfile.TemporaryDirectory() as folder:
+            speed(QUICK_SPEED if args.quick else SPEED, Path(folder))
+        return 0
     with tempfile.TemporaryDirectory() as folder:
         rows = [row for name in (QUICK if args.quick else FILES) for row in rows_for(name, Path(folder))]
     cells = [[str(row.get(c, "-")) for c in COLUMNS] for row in rows]

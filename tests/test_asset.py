@@ -4,7 +4,7 @@ import pytest
 import scipy.sparse as sp
 
 from animacy.cli import main
-from animacy.io.asset_gltf import read_asset, write_asset_glb
+from animacy.io.asset_gltf import affine_inverse, read_asset, write_asset_glb
 from animacy.io.gltf import GltfImportWarning, load_gltf_file, read_gltf
 from animacy.io.gltf_validate import ValidatorUnavailable, validate_gltf
 from animacy.motion import Motion
@@ -133,6 +133,17 @@ def test_cli_convert_keeps_the_character(data_dir, tmp_path, capsys):
     assert _counts(out) == _counts(source)
 
 
+def test_affine_inverse_matches_lapack():
+    """The kept-rig clip writer's inverse of (frames, 4, 4) node matrices with scale and shear."""
+    rng = np.random.default_rng(0)
+    matrices = np.zeros((30, 2, 4, 4))
+    matrices[..., :3, :] = rng.normal(size=(30, 2, 3, 4))
+    matrices[..., :3, :3] += 3.0 * np.eye(3)
+    matrices[..., 3, 3] = 1.0
+    np.testing.assert_allclose(affine_inverse(matrices), np.linalg.inv(matrices), atol=1e-12)
+    np.testing.assert_allclose(affine_inverse(matrices) @ matrices, np.broadcast_to(np.eye(4), matrices.shape), atol=1e-12)
+
+
 def test_load_character_refuses_an_unrigged_file(data_dir):
     from animacy.errors import InputError
 
@@ -191,3 +202,18 @@ def test_asset_fidelity_bench_quick():
         assert row["errors"] in ("0", "-")
         if added_clip:
             assert row["coverage"] >= 0.01
+
+
+@pytest.mark.slow
+def test_motion_sources_bench_quick():
+    """bench/motion_sources.py --quick: a Character Creator take, a CMU take and a glTF
+    clip retarget onto a RigNet character with their frame count and duration."""
+    from conftest import load_bench
+
+    rows = load_bench("motion_sources").main(["--quick"])
+    assert len(rows) == 3 and not any("refused" in row for row in rows)
+    for row in rows:
+        (result,) = row["results"].values()
+        assert "error" not in result, result
+        assert result["frames"] == row["frames"] and result["kept"]
+        assert abs(result["duration"] - row["duration"]) < 1e-3

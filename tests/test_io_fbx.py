@@ -32,3 +32,19 @@ def test_fbx_export_keeps_bones_vertices_and_animation(tmp_path):
     assert out.read_bytes()[:18] == b"Kaydara FBX Binary"
     assert report["bones"] == 3 and report["vertices"] == len(bar.vertices) and report["actions"] >= 1
     assert [p.name for p in tmp_path.iterdir()] == ["bar.fbx"]
+
+
+@pytest.mark.slow
+def test_fbx_output_of_a_textured_character_keeps_its_look_and_clips(data_dir, tmp_path):
+    """``-o x.fbx`` of a user's character (Soldier: 49 Mixamo bones, 2 textures, 4 clips)
+    is that file with the new clip: Blender exports its images, materials and bones."""
+    from animacy.io.asset_gltf import read_asset
+    from animacy.pipeline import write_outputs
+
+    asset = read_asset(data_dir / "characters" / "gltf" / "Soldier.glb")
+    out = tmp_path / "soldier.fbx"
+    report = write_fbx(out, asset.rig, {"animate": asset.clips["Walk"]}, asset=asset)
+    assert report["bones"] == 49 and report["images"] == 2 and report["materials"] == len(asset.document.gltf.materials)
+    assert report["actions"] >= len(asset.clips) + 1  # Blender's glTF importer makes an action per clip and object
+    write_outputs(asset.rig, asset.clips["Run"], tmp_path / "via_outputs.fbx", asset=asset, replace_animations=True)
+    assert (tmp_path / "via_outputs.fbx").read_bytes()[:18] == b"Kaydara FBX Binary"

@@ -357,7 +357,7 @@ def _kept_rig_animation(chunk: BinaryChunk, gltf: pygltflib.GLTF2, asset: Charac
     channels = []
     for j, n in enumerate(asset.joint_nodes):
         n = int(n)
-        local = joint_world[:, j] if parents[n] < 0 else np.linalg.solve(world[:, parents[n]], joint_world[:, j])
+        local = joint_world[:, j] if parents[n] < 0 else affine_inverse(world[:, parents[n]]) @ joint_world[:, j]
         scale = np.linalg.norm(local[:, :3, :3], axis=1)  # column lengths (F, 3)
         rotation, _ = polar_rotations(local[:, :3, :3] / scale[:, None, :])
         node = gltf.nodes[n]
@@ -371,6 +371,22 @@ def _kept_rig_animation(chunk: BinaryChunk, gltf: pygltflib.GLTF2, asset: Charac
         if np.abs(scale - rest_s).max() > 1e-6:
             channels.append((n, "scale", scale))
     return keyed_animation(chunk, name, motion.times, channels)
+
+
+def affine_inverse(matrices: np.ndarray) -> np.ndarray:
+    """``(..., 4, 4)`` inverses of affine matrices (last row 0 0 0 1), from the adjugate of
+    their linear part. No LAPACK call: on a busy machine OpenBLAS's threads made a batched
+    ``np.linalg.solve`` of 1000 frames take 0.4 s instead of 0.5 ms (Xbot's 67 joints:
+    25 s of a 33 s write)."""
+    linear = matrices[..., :3, :3]
+    c0, c1, c2 = linear[..., :, 0], linear[..., :, 1], linear[..., :, 2]
+    adjugate = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=-2)  # rows of det · A⁻¹
+    inverse_linear = adjugate / np.sum(c0 * adjugate[..., 0, :], axis=-1)[..., None, None]
+    out = np.zeros_like(matrices)
+    out[..., :3, :3] = inverse_linear
+    out[..., :3, 3] = -np.einsum("...ij,...j->...i", inverse_linear, matrices[..., :3, 3])
+    out[..., 3, 3] = 1.0
+    return out
 
 
 def _decompose(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

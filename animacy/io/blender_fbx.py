@@ -3,10 +3,12 @@ materials with their textures embedded in the FBX).
 
     blender -b --factory-startup --python animacy/io/blender_fbx.py -- IN.glb OUT.fbx
 
-Prints ``RESULT {json}`` with the bone, mesh-vertex, action, image and material counts it exported.
+Prints ``RESULT {json}`` with the bone, mesh-vertex, action, image and material counts it
+exported and the glTF import and FBX export seconds.
 """
 import json
 import sys
+import time
 
 import numpy
 
@@ -16,15 +18,26 @@ import bpy  # noqa: E402
 
 source, target = sys.argv[sys.argv.index("--") + 1:][:2]
 bpy.ops.wm.read_factory_settings(use_empty=True)
+started = time.perf_counter()
 bpy.ops.import_scene.gltf(filepath=source, merge_vertices=False)
+imported = time.perf_counter()
 # The glTF importer packs every image with an empty file path, and the FBX exporter embeds
 # one image per path: give each its own name, or all materials share the first texture.
 for number, image in enumerate(bpy.data.images):
     if image.packed_file is not None:
         extension = {"JPEG": "jpg", "PNG": "png"}.get(image.file_format, image.file_format.lower())
         image.filepath = f"//textures/{number:03d}_{bpy.path.clean_name(image.name)}.{extension}"
+# Baking evaluates the scene at every frame of every action; with the armature modifiers
+# off the meshes are not deformed each time (samba_dancing with two clips: 81 s -> 9.5 s on
+# a loaded machine). The skin is still exported: the exporter takes it from the modifier's
+# armature and the vertex groups, not from the evaluated mesh.
+for mesh in (o for o in bpy.data.objects if o.type == "MESH"):
+    for modifier in mesh.modifiers:
+        if modifier.type == "ARMATURE":
+            modifier.show_viewport = False
 bpy.ops.export_scene.fbx(filepath=target, add_leaf_bones=False, bake_anim=True, bake_anim_use_all_actions=True,
                          bake_anim_use_nla_strips=False, path_mode="COPY", embed_textures=True)
+exported = time.perf_counter()
 armatures = [o for o in bpy.data.objects if o.type == "ARMATURE"]
 meshes = [o for o in bpy.data.objects if o.type == "MESH"]
 print("RESULT " + json.dumps({
@@ -33,4 +46,6 @@ print("RESULT " + json.dumps({
     "actions": len(bpy.data.actions),
     "images": len([i for i in bpy.data.images if i.users and i.type == "IMAGE"]),
     "materials": len([m for m in bpy.data.materials if m.users]),
+    "import_s": imported - started,
+    "export_s": exported - imported,
 }))

@@ -9,6 +9,7 @@ import os
 import tempfile
 from pathlib import Path
 
+from animacy.asset import CharacterAsset
 from animacy.eval.blender import BlenderUnavailable, blender_executable, run_blender_script
 from animacy.io.atomic import atomic_output
 from animacy.io.gltf import write_glb
@@ -28,8 +29,13 @@ def fbx_available() -> bool:
 
 
 def write_fbx(path: str | os.PathLike, rig: Rig, animations: dict[str, Motion] | None = None,
-              timeout: float = 600.0) -> dict:
+              timeout: float = 600.0, asset: CharacterAsset | None = None, replace_animations: bool = False) -> dict:
     """Write ``rig`` and its ``animations`` as FBX (via glTF and Blender), atomically.
+
+    With ``asset`` (the user's character file, :func:`animacy.io.asset_gltf.read_asset`)
+    the FBX is that file with the skin and clips added, its materials and textures kept
+    (:func:`~animacy.io.asset_gltf.write_asset_glb`, ``replace_animations`` dropping its
+    own clips); without, the rig alone.
 
     Returns Blender's report (see :func:`glb_to_fbx`).
     Raises :class:`animacy.eval.blender.BlenderUnavailable` when Blender is missing.
@@ -37,7 +43,12 @@ def write_fbx(path: str | os.PathLike, rig: Rig, animations: dict[str, Motion] |
     blender_executable()
     with tempfile.TemporaryDirectory(prefix="animacy-fbx-") as folder:
         glb = Path(folder) / "scene.glb"
-        write_glb(glb, rig, animations)
+        if asset is None:
+            write_glb(glb, rig, animations)
+        else:
+            from animacy.io.asset_gltf import write_asset_glb
+
+            write_asset_glb(glb, asset, rig, animations, replace_animations)
         return glb_to_fbx(glb, path, timeout=timeout)
 
 
@@ -49,7 +60,8 @@ def glb_to_fbx(glb: str | os.PathLike, path: str | os.PathLike, timeout: float =
     bones) and every animation baked as its own take.
 
     Returns Blender's report: ``{"bones", "vertices", "actions", "images", "materials"}``
-    (ints, as exported). Raises :class:`animacy.eval.blender.BlenderUnavailable` when
+    (ints, as exported) and ``{"import_s", "export_s"}`` (its glTF import and FBX export
+    seconds). Raises :class:`animacy.eval.blender.BlenderUnavailable` when
     Blender is missing.
     """
     with atomic_output(path) as tmp:

@@ -52,7 +52,8 @@ UNIT_KEY = "animacy_unit_metres"
 #: Oldest FBX version read (FBX 2011, 7.1); Blender 3.4's importer starts there too.
 OLDEST_FBX = 7100
 
-_BLENDER_SCRIPT = Path(__file__).with_name("blender_to_glb.py")
+#: The Blender script that converts a binary FBX or an OBJ to GLB (its RESULT times its parts).
+BLENDER_TO_GLB = Path(__file__).with_name("blender_to_glb.py")
 _BINARY_MAGIC = b"Kaydara FBX Binary  \x00"
 _GREY = [0.5, 0.5, 0.5, 1.0]
 
@@ -174,7 +175,7 @@ def _blender_to_glb(source: Path, target: Path, timeout: float) -> None:
 
     with atomic_output(target) as tmp:
         try:
-            report = run_blender_script(_BLENDER_SCRIPT, source.resolve(), tmp, timeout=timeout)
+            report = run_blender_script(BLENDER_TO_GLB, source.resolve(), tmp, timeout=timeout)
         except RuntimeError as err:
             raise InputError(source, f"Blender could not convert it: {_last_error_line(str(err))}") from None
         if report.get("error"):

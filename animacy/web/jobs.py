@@ -338,7 +338,7 @@ def _transfer_if_ready(job: Job) -> None:
 def export(job: Job, fmt: str) -> Path:
     """Write the character animation as ``glb``, ``bvh`` or ``fbx``; returns the file."""
     with job.lock:
-        motion, rig = job.motion, job.rig
+        motion = job.motion
     if motion is None:
         raise InputError("export", "no animation yet: run the transfer first")
     if fmt == "glb":
@@ -349,11 +349,11 @@ def export(job: Job, fmt: str) -> Path:
         path = job.folder / "animated.bvh"
         write_bvh(motion, path)
         return path
-    if fmt == "fbx":
-        from animacy.io.fbx import write_fbx
+    if fmt == "fbx":  # the animated GLB is the user's character with the skin and clip: textures kept
+        from animacy.io.fbx import glb_to_fbx
 
         path = job.folder / "animated.fbx"
-        write_fbx(path, rig, {"animate": motion})
+        glb_to_fbx(job.folder / "animated.glb", path)
         return path
     raise InputError("format", f"unknown export format {fmt!r}; use glb, bvh or fbx")
 
