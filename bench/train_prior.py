@@ -46,7 +46,7 @@ sys.path.insert(0, str(ROOT))
 
 from animacy import human, rotations  # noqa: E402
 from animacy.capture.learned_lifter import (  # noqa: E402
-    FEATURES, WEIGHTS, LifterWeights, frame_features, network, save_weights,
+    CAUSAL_WEIGHTS, FEATURES, WEIGHTS, LifterWeights, frame_features, network, save_weights,
 )
 
 DATA = ROOT.parent / "shared" / "data" / "mocap" / "cmu_cc"
@@ -154,8 +154,9 @@ def sample_batch(rng: np.random.Generator, takes: list[np.ndarray], count: int, 
     """``count`` training samples: network input ``(count, window, FEATURES)`` and
     targets ``(count, 19, 3)`` (see the module docstring)."""
     lengths = np.array([len(t) for t in takes])
-    take = rng.choice(len(takes), count, p=lengths / lengths.sum())
-    stride = rng.choice([1, 2, 3], count, p=[0.2, 0.6, 0.2])
+    usable = lengths * (lengths > window + 1)  # a take shorter than the window gives none
+    take = rng.choice(len(takes), count, p=usable / usable.sum())
+    stride = np.minimum(rng.choice([1, 2, 3], count, p=[0.2, 0.6, 0.2]), (lengths[take] - 1) // window)
     # one frame before the window, so that its first frame has a true image velocity
     start = (rng.random(count) * (lengths[take] - stride * window)).astype(int)
     frames = start[:, None] + stride[:, None] * np.arange(window + 1)
@@ -258,16 +259,17 @@ def make_train_step(blocks: int):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--steps", type=int, default=6000)
+    parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--blocks", type=int, default=2, help="residual blocks (window 9, 27, 81 for 1, 2, 3)")
     parser.add_argument("--causal", action="store_true", help="predict the window's last frame (live mode)")
     parser.add_argument("--no-noise", action="store_true", help="ablation: exact 2D input")
     parser.add_argument("--no-mirror", action="store_true", help="ablation: no mirrored takes")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=WEIGHTS)
+    parser.add_argument("--out", type=Path, help="default: the shipped weights (the causal ones with --causal)")
     parser.add_argument("--quick", action="store_true", help="a few steps on two takes (a smoke test)")
     args = parser.parse_args()
+    args.out = args.out or (CAUSAL_WEIGHTS if args.causal else WEIGHTS)
     import jax
 
     jax.config.update("jax_default_matmul_precision", "float32")

@@ -1,6 +1,6 @@
 """VMC streaming on loopback: rate, bones per frame, latency and the pose a receiver rebuilds.
 
-    .venv/bin/python bench/vmc.py [--quick] [--seconds 10]
+    .venv/bin/python bench/vmc.py [--quick] [--seconds 10] [--lifter mediapipe|learned]
 
 A synthetic performer clip (:func:`animacy.pipeline.demo_video`, 640×480 at 30 fps) is
 played at its own rate through :func:`animacy.stream.live.stream_video` to a python-osc
@@ -12,7 +12,9 @@ from the received bones and the one sent. Baseline in the same run (not with ``-
 the plain tracking loop (no lifting or sending) over the same frames, as fast as it goes.
 
 Targets (issue 21): every tracked frame sent, ≥ 25 frames/s, median latency ≤ 30 ms,
-max angle error ≤ 0.5°. The results go to ``bench/out/vmc.json``.
+max angle error ≤ 0.5°. The results go to ``bench/out/vmc.json``. ``--lifter learned``
+poses each frame with the causal learned lifter (:class:`animacy.capture.learned_lifter.LiveLifter`,
+inside the latency) instead of MediaPipe's world landmarks (``vmc_learned.json``).
 """
 from __future__ import annotations
 
@@ -87,14 +89,14 @@ def angle_errors(streamer: TimedStreamer, frames) -> np.ndarray:
     return np.asarray(errors)
 
 
-def run(seconds: float, baseline: bool = True) -> dict:
+def run(seconds: float, baseline: bool = True, lifter: str = "mediapipe") -> dict:
     path = clip(seconds)
     base_fps = baseline_tracking(path) if baseline else float("nan")
     cpu = time.process_time()
     with VmcReceiver() as receiver:
         with VmcSender(receiver.address) as sender:
             streamer = TimedStreamer(sender)
-            stats = stream_video(path, streamer)
+            stats = stream_video(path, streamer, lifter=lifter)
     cpu = time.process_time() - cpu
     frames = receiver.frames[1:]  # the first is the sender's reachability probe (OK and T only)
     span = frames[-1].received - frames[0].received if len(frames) > 1 else float("nan")
@@ -104,7 +106,7 @@ def run(seconds: float, baseline: bool = True) -> dict:
     well_formed = all(set(f.bones) == set(SENT_BONES) and f.root is not None and f.ok == 1 and f.time is not None
                       for f in frames if f.bones)
     return {
-        "clip_seconds": seconds, "frames_tracked": stats.frames, "frames_with_person": stats.detected,
+        "clip_seconds": seconds, "lifter": lifter, "frames_tracked": stats.frames, "frames_with_person": stats.detected,
         "frames_received": len(frames), "receive_errors": len(receiver.errors), "well_formed": well_formed,
         "frames_per_s": stats.rate, "messages_per_s": (messages - frames[0].messages) / span if span > 0 else 0.0,
         "bones_per_frame_min": int(bones.min()), "bones_per_frame_mean": float(bones.mean()),
@@ -143,12 +145,15 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a 1 s clip instead of 10 s, no baseline")
     parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--lifter", choices=["mediapipe", "learned"], default="mediapipe")
     args = parser.parse_args(argv)
-    result = run(1.0 if args.quick else args.seconds, baseline=not args.quick)
-    print(f"VMC loopback stream of a {result['clip_seconds']:g} s synthetic clip, 640×480 at 30 fps")
+    result = run(1.0 if args.quick else args.seconds, baseline=not args.quick, lifter=args.lifter)
+    print(f"VMC loopback stream of a {result['clip_seconds']:g} s synthetic clip, 640×480 at 30 fps, "
+          f"--lifter {args.lifter}")
     print(table(result))
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / ("vmc_quick.json" if args.quick else "vmc.json")).write_text(json.dumps(result, indent=2))
+    name = ("vmc_quick" if args.quick else "vmc") + ("" if args.lifter == "mediapipe" else f"_{args.lifter}")
+    (OUT / f"{name}.json").write_text(json.dumps(result, indent=2))
     return result
 
 

@@ -133,6 +133,7 @@ def test_bad_skeleton_and_map_are_rejected(client):
     assert client.put(f"/api/jobs/{job}/map", json={"pairs": [["head", "j1"]]}).status_code == 400
     assert client.put(f"/api/jobs/{job}/skeleton", json={"joints": []}).status_code in (400, 409)
     assert client.post(f"/api/jobs/{job}/start").status_code == 400
+    assert client.post(f"/api/jobs/{job}/start", json={"lifter": "bogus"}).status_code == 400
 
 
 def _wait(client, job, done, timeout=300.0):

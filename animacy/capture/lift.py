@@ -97,6 +97,11 @@ A_FREE = _schema_from_free()
 _FREE_IDX = np.array([_J[n] for n in FREE])
 
 
+#: The learned network's weight in the learned prior where MediaPipe's world landmarks
+#: join it (:func:`learned_prior`), chosen on held-out CMU takes by ``bench/lifter_blend.py``.
+LEARNED_SHARE = 0.8
+
+
 @dataclass(frozen=True)
 class LiftParams:
     """Weights and sizes of the lifting problem (defaults tuned on synthetic CMU clips).
@@ -165,7 +170,10 @@ class LiftParams:
     lifter : {"mediapipe", "learned"}, default "mediapipe"
         Where the 3D prior comes from: MediaPipe's world landmarks (``track.detector3d``)
         or the temporal network of :mod:`animacy.capture.learned_lifter` run on the 2D
-        keypoints (trained on CMU mocap; the track needs no ``detector3d``).
+        keypoints (trained on CMU mocap), joined with MediaPipe's landmarks where the
+        track has them (:func:`learned_prior`; the track needs no ``detector3d``).
+    learned_share : float, default LEARNED_SHARE
+        The network's weight in the learned prior where MediaPipe's landmarks join it.
     """
 
     sigma_px: float = 0.012
@@ -189,6 +197,7 @@ class LiftParams:
     tolerance: float = 0.01
     foot_lock_time: float = 3.0
     lifter: str = "mediapipe"
+    learned_share: float = LEARNED_SHARE
 
 
 #: Sources of the solver's 3D prior (:attr:`LiftParams.lifter`).
@@ -765,13 +774,33 @@ def _person_height_px(kp: np.ndarray) -> float:
     return float(np.median(span)) if len(span) else 100.0
 
 
-def _learned_prior(kp: np.ndarray, good: np.ndarray) -> np.ndarray:
-    """The learned lifter's pelvis-relative joints ``(F, 19, 3)`` (viewing-ray frame, as
-    MediaPipe's world landmarks) from keypoints ``kp (F, 19, 3)``; NaN in the frames
-    that are not ``good (F,)``, which the caller interpolates."""
+def blend_priors(learned: np.ndarray, world: np.ndarray | None, share: float) -> np.ndarray:
+    """The weighted mean ``share · learned + (1 − share) · world`` of two pelvis-relative
+    poses ``(F, 19, 3)`` in the viewing ray's frame, ``learned`` first brought to
+    ``world``'s size (root mean square joint distance, per frame). Frames where ``world``
+    (MediaPipe's landmarks) is missing or None keep ``learned`` at the median size."""
+    if world is None or share >= 1.0:
+        return learned
+    size = np.sqrt(np.sum(world ** 2, axis=(1, 2)) / np.maximum(np.sum(learned ** 2, axis=(1, 2)), 1e-12))
+    both = np.isfinite(size)
+    if not both.any():
+        return learned
+    scale = np.where(both, size, np.median(size[both]))[:, None, None]
+    return np.where(both[:, None, None], share * scale * learned + (1 - share) * world, scale * learned)
+
+
+def learned_prior(kp: np.ndarray, good: np.ndarray, world: np.ndarray | None, share: float = LEARNED_SHARE
+                  ) -> np.ndarray:
+    """The learned 3D prior ``(F, 19, 3)`` (pelvis-relative, viewing-ray frame as
+    MediaPipe's world landmarks): the network of :mod:`animacy.capture.learned_lifter` on
+    the keypoints ``kp (F, 19, 3)``, joined with MediaPipe's landmarks ``world`` where
+    present (:func:`blend_priors`; the two err differently, and their mean beats either on
+    held-out takes, ``bench/lifter_blend.py``); NaN in the frames that are not ``good
+    (F,)``, which the caller interpolates."""
     from animacy.capture import learned_lifter
 
     joints = learned_lifter.predict(learned_lifter.load_weights(), kp)
+    joints = blend_priors(joints, None if world is None else world - world[:, :1], share)
     joints[~good] = np.nan
     return joints
 
@@ -814,7 +843,8 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     cx = float(cam_meta.get("cx", track.width / 2))
     cy = float(cam_meta.get("cy", track.height / 2))
     known_focal = cam_meta.get("fx") if calibration is None else calibration[0]
-    prior3d = _learned_prior(kp, good) if params.lifter == "learned" else track.detector3d
+    prior3d = (learned_prior(kp, good, track.detector3d, params.learned_share) if params.lifter == "learned"
+               else track.detector3d)
     if prior3d is not None and np.isfinite(prior3d).all(-1).any():
         shape = _fill_gaps(prior3d - prior3d[:, [_J["pelvis"]]])
         has_prior = True

@@ -7,7 +7,8 @@ Endpoints (all JSON unless said otherwise; ``{id}`` is a job id from ``secrets``
 ``PUT  /api/jobs/{id}/video``             raw body: the performer video (streamed, size-limited)
 ``PUT  /api/jobs/{id}/mesh``              raw body: the character mesh (obj ply stl off glb gltf)
 ``POST /api/jobs/{id}/example``           ``{"video": "walk"?, "mesh": "creature"?}`` built-in inputs
-``POST /api/jobs/{id}/start``             track the video, rig the mesh (background tasks)
+``POST /api/jobs/{id}/start``             track the video, rig the mesh (background tasks);
+                                          optional ``{"lifter": "learned"|"mediapipe"}``
 ``GET  /api/jobs/{id}``                   status: tasks with progress, what is ready
 ``GET  /api/jobs/{id}/events``            server-sent events: the status on every change
 ``GET  /api/jobs/{id}/rig``               skeleton JSON (``animacy.io.skeleton_json``) and facing
@@ -263,8 +264,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return {"video": video, "mesh": mesh}
 
     @app.post("/api/jobs/{job_id}/start")
-    def start(job_id: str) -> dict:
+    async def start(job_id: str, request: Request) -> dict:
+        from animacy.capture.lift import LIFTERS
+
         job = job_of(job_id)
+        lifter = (await _json_body(request)).get("lifter", job.lifter)
+        if lifter not in LIFTERS:
+            raise HTTPException(400, f"lifter: must be one of {', '.join(LIFTERS)}")
         example_video = job.example_video
         if job.video_path is None and example_video is None:
             raise HTTPException(400, "upload a video or pick the example first")
@@ -272,6 +278,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             raise HTTPException(400, "upload a mesh or pick the example first")
         if any(job.task_state(t) == "running" for t in ("video", "character")):
             raise HTTPException(409, "this job is already running")
+        with job.lock:  # the live mode's prior too
+            job.lifter = lifter
         if job.video_path is None:
             store.submit(job, "video", jobs_module.make_example_video, example_video)
         else:
@@ -442,7 +450,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             except RuntimeError:  # the connection's loop is gone
                 pass
 
-        session = jobs_module.LiveSession(job.rig, list(job.pairs), job.chains, post)
+        session = jobs_module.LiveSession(job.rig, list(job.pairs), job.chains, post, lifter=job.lifter)
 
         async def sender() -> None:
             while True:

@@ -66,6 +66,7 @@ class Job:
     keyframe: int = 0             # the frame closest to the character's rest pose, unless the user set one
     keyframe_chosen: bool = False  # the user changed it (PUT map)
     transfer: str | None = None   # "direction" or "keyframe"; None: the body type's default
+    lifter: str = "mediapipe"     # the 3D prior of the lifting and of live mode (LiftParams.lifter)
     motion: object = None         # character Motion
 
     def set_task(self, name: str, **values) -> None:
@@ -95,6 +96,7 @@ class Job:
                 "motion_ready": self.motion is not None,
                 "keyframe": self.keyframe,
                 "transfer": self.transfer,
+                "lifter": self.lifter,
                 "fps": float(self.track.fps) if self.track is not None else None,
             }
 
@@ -198,7 +200,7 @@ def analyse_video(job: Job) -> None:
     if not track.detected.any():
         raise InputError("video", "no person was found in the video")
     job.set_task("video", message="lifting to 3D")
-    track, human = _lift(track)
+    track, human = _lift(track, job.lifter)
     job.set_task("video", message="extracting frames")
     count = _write_frames(job.video_path, job.folder / "frames")
     with job.lock:
@@ -394,18 +396,23 @@ class LiveSession:
         ``{"type": "vmc", "address": None, "error"}`` (the VMC receiver went away) or
         ``{"type": "error", "message"}``.
     fps : float, default 30
+    lifter : {"mediapipe", "learned"}, default "mediapipe"
+        Each frame's 3D pose: MediaPipe's world landmarks or the causal learned lifter
+        (:class:`~animacy.capture.learned_lifter.LiveLifter`).
     """
 
     #: MediaPipe world landmarks (x right, y down, z away from the camera) to y up, z
     #: towards the camera (the lifted motion's convention: a person facing the camera faces +z).
     FLIP = np.array([1.0, -1.0, -1.0])
 
-    def __init__(self, rig, pairs, chains, send, fps: float = 30.0):
+    def __init__(self, rig, pairs, chains, send, fps: float = 30.0, lifter: str = "mediapipe"):
+        from animacy.capture.learned_lifter import LiveLifter
         from animacy.capture.tracking import track_frames
         from animacy.retarget.transfer import Retargeter
 
         self._track_frames, self._retargeter = track_frames, Retargeter
         self.rig, self.pairs, self.chains, self.send, self.fps = rig, pairs, chains, send, fps
+        self._prior = LiveLifter() if lifter == "learned" else None  # replaces detector3d when set
         self._frames: queue.Queue = queue.Queue(maxsize=1)
         self._poses: queue.Queue = queue.Queue()
         self._order: deque = deque()
@@ -489,6 +496,7 @@ class LiveSession:
     def _run_tracker(self) -> None:
         try:
             for result in self._track_frames(self._decoded(), fps=self.fps, window=5, context=4, lookahead=0):
+                result = result if self._prior is None else self._prior(result)
                 frame_id, arrived = self._order.popleft()
                 with self._vmc_lock:  # sent before the page's pose: the VMC pose waits for no transfer
                     if self._vmc is not None:
@@ -573,9 +581,9 @@ def _track(path: Path, progress):
     return track_video(path, progress=progress)
 
 
-def _lift(track):
+def _lift(track, lifter: str):
     from animacy.capture.lift import lift_track
-    return lift_track(track)
+    return lift_track(track, lifter=lifter)
 
 
 def _write_frames(video: Path, folder: Path) -> int:
