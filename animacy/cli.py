@@ -121,7 +121,7 @@ def track(
     vmc_allow_remote: bool = typer.Option(False, "--vmc-allow-remote", help="Allow a --vmc host that is not loopback."),
     names: Optional[str] = typer.Option(None, "--names", help="Bone names of a .bvh/.fbx: mixamo, unreal, unity or vrm (default: animacy's schema names)."),
     root_motion: Optional[str] = typer.Option(None, "--root-motion", help="Translation of a .bvh/.fbx: in-place, root-bone (on an added root bone) or object (.fbx: on the armature object); default on the hips."),
-    lifter: str = typer.Option("mediapipe", "--lifter", help=LIFTER_HELP),
+    lifter: str = typer.Option("learned", "--lifter", help=LIFTER_HELP),
 ) -> None:
     """Track one person's pose in a video, image or webcam stream."""
     from animacy.capture.cli_track import run_track
@@ -138,7 +138,7 @@ def stream(
     vmc_allow_remote: bool = typer.Option(False, "--vmc-allow-remote", help="Allow a host that is not loopback."),
     person: Optional[str] = typer.Option(None, "--person", help="Follow the person nearest x,y (pixels) at the start."),
     height: float = typer.Option(1.70, "--height", help="Performer's height in metres."),
-    lifter: str = typer.Option("mediapipe", "--lifter", help=LIFTER_HELP + " Live: the causal network."),
+    lifter: str = typer.Option("learned", "--lifter", help=LIFTER_HELP + " Live: the causal network."),
 ) -> None:
     """Stream a video's tracked pose live over the VMC protocol (as a camera would)."""
     from animacy.capture.cli_track import parse_point
@@ -215,7 +215,7 @@ def animate(
     height: float = typer.Option(1.70, "--height", help="Performer height in metres."),
     rerig: bool = typer.Option(False, "--rerig", help="Extract a new skeleton even if the character has a skin."),
     replace_animations: bool = typer.Option(False, "--replace-animations", help="Drop the character's own clips from the output."),
-    lifter: str = typer.Option("mediapipe", "--lifter", help=LIFTER_HELP),
+    lifter: str = typer.Option("learned", "--lifter", help=LIFTER_HELP),
 ) -> None:
     """Video + mesh → animated character, end to end."""
     from animacy.errors import InputError

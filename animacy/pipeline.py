@@ -459,7 +459,7 @@ def record_camera(index: int, path, seconds: float = 10.0, fps: float = 30.0, co
     return Path(path)
 
 
-def capture_stage(log: StageLog, console, video, height: float = 1.70, lifter: str = "mediapipe"):
+def capture_stage(log: StageLog, console, video, height: float = 1.70, lifter: str = "learned"):
     """The "track" and "lift" stages of ``animate``: the performer's 2D track of the video
     ``video`` (a rich progress bar on ``console``), then lifted to 3D for a performer
     ``height`` metres tall with the ``lifter``'s 3D prior (:attr:`~animacy.capture.lift.LiftParams.lifter`).
@@ -583,7 +583,7 @@ def pair_stage(log: StageLog, console, video, track, human: Motion, rig: Rig, ou
 def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe: int | None = None,
             write_map_path=None, height: float = 1.70, console=None, mesh_arrays=None, rerig: bool = False,
             replace_animations: bool = False, transfer: str | None = None,
-            lifter: str = "mediapipe") -> tuple[StageLog, dict]:
+            lifter: str = "learned") -> tuple[StageLog, dict]:
     """``animacy animate``: video + character → animated glTF (and BVH, preview).
 
     Parameters
@@ -608,7 +608,7 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         Drop the clips the character file had (the new clip is added beside them otherwise).
     transfer : {"direction", "keyframe"}, optional
         The transfer mode (:func:`transfer_mode`).
-    lifter : {"mediapipe", "learned"}, default "mediapipe"
+    lifter : {"mediapipe", "learned"}, default "learned"
         The 3D prior of the lifting (:attr:`~animacy.capture.lift.LiftParams.lifter`).
 
     Returns

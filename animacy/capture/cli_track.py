@@ -24,7 +24,7 @@ def parse_point(text: str | None, name: str = "--person") -> tuple[float, float]
 def run_track(source: Path | None, output: Path | None, camera: int | None = None, person: str | None = None,
               two_d_only: bool = False, height: float = 1.70, max_frames: int | None = None, console=None,
               vmc: str | None = None, vmc_allow_remote: bool = False, names: str | None = None,
-              root_motion: str | None = None, lifter: str = "mediapipe") -> None:
+              root_motion: str | None = None, lifter: str = "learned") -> None:
     """Track, optionally lift to 3D, and write ``output`` (.json, .bvh or .fbx).
 
     A video is decoded, tracked, lifted (:class:`~animacy.capture.lift_stream.LiftStream`)
@@ -135,7 +135,7 @@ def run_track(source: Path | None, output: Path | None, camera: int | None = Non
 
 def write_track(stream, output: Path, name, two_d_only: bool = False, height: float = 1.70,
                 tracked: Callable[[], None] | None = None, export: ExportOptions = ExportOptions(),
-                lifter: str = "mediapipe") -> None:
+                lifter: str = "learned") -> None:
     """Lift (unless ``two_d_only``) and write a tracked clip, section by section.
 
     Parameters
@@ -153,7 +153,7 @@ def write_track(stream, output: Path, name, two_d_only: bool = False, height: fl
         Called once the last frame is tracked (a clip up to 30 s long is lifted then).
     export : ExportOptions, optional
         Bone names and root motion of a .bvh/.fbx skeleton.
-    lifter : {"mediapipe", "learned"}, default "mediapipe"
+    lifter : {"mediapipe", "learned"}, default "learned"
         The lifting's 3D prior (:attr:`~animacy.capture.lift.LiftParams.lifter`).
 
     A JSON of a clip in which nobody is detected has no 3D; a BVH of it is an error

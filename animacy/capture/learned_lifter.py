@@ -34,6 +34,9 @@ CAUSAL_WEIGHTS = WEIGHTS.with_name("learned_lifter_causal.npz")
 #: the centre's image velocity (x, y) and the log scale change, both per frame.
 FEATURES = 3 * len(human.JOINTS) + 3
 _HIPS = [human.JOINTS.index("left_hip"), human.JOINTS.index("right_hip")]
+#: The network's weight where MediaPipe's world landmarks join it (:func:`blend_priors`),
+#: chosen on held-out CMU takes by ``bench/lifter_blend.py`` (best for both weights files).
+LEARNED_SHARE = 0.8
 
 
 @dataclass(frozen=True)
@@ -139,6 +142,21 @@ def predict(weights: LifterWeights, keypoints2d: np.ndarray) -> np.ndarray:
     return network(weights, padded)
 
 
+def blend_priors(learned: np.ndarray, world: np.ndarray | None, share: float) -> np.ndarray:
+    """The weighted mean ``share · learned + (1 − share) · world`` of two pelvis-relative
+    poses ``(F, 19, 3)`` in the viewing ray's frame, ``learned`` first brought to
+    ``world``'s size (root mean square joint distance, per frame). Frames where ``world``
+    (MediaPipe's landmarks) is missing or None keep ``learned`` at the median size."""
+    if world is None or share >= 1.0:
+        return learned
+    size = np.sqrt(np.sum(world ** 2, axis=(1, 2)) / np.maximum(np.sum(learned ** 2, axis=(1, 2)), 1e-12))
+    both = np.isfinite(size)
+    if not both.any():
+        return learned
+    scale = np.where(both, size, np.median(size[both]))[:, None, None]
+    return np.where(both[:, None, None], share * scale * learned + (1 - share) * world, scale * learned)
+
+
 def predict_latest(weights: LifterWeights, keypoints2d: np.ndarray) -> np.ndarray:
     """The last frame's pelvis-relative joints ``(19, 3)`` from causal ``weights``.
 
@@ -157,12 +175,14 @@ class LiveLifter:
 
     Called with each :class:`~animacy.capture.tracking.FrameResult` in order, it returns
     the result with ``detector3d`` replaced by the causal network's pose of that frame
-    (MediaPipe's axes: x right, y down, z along the ray; normalised size), computed
-    from the frames up to it. Frames without a person come back unchanged and count as
-    unseen frames of the window.
+    (MediaPipe's axes: x right, y down, z along the ray), computed from the frames up to
+    it and joined with the frame's own MediaPipe landmarks at ``share`` where it has them
+    (:func:`blend_priors`; at MediaPipe's size then, normalised otherwise). Frames
+    without a person come back unchanged and count as unseen frames of the window.
     """
 
-    def __init__(self, weights: LifterWeights | None = None):
+    def __init__(self, weights: LifterWeights | None = None, share: float = LEARNED_SHARE):
+        self.share = share
         self.weights = weights or load_weights(CAUSAL_WEIGHTS)
         if not self.weights.causal:
             raise ValueError("LiveLifter needs causal weights (bench/train_prior.py --causal)")
@@ -173,7 +193,9 @@ class LiveLifter:
         self._recent.append(result.keypoints2d if seen else np.full((len(human.JOINTS), 3), np.nan))
         if not seen:
             return result
-        return replace(result, detector3d=predict_latest(self.weights, np.stack(self._recent)))
+        joints = predict_latest(self.weights, np.stack(self._recent))[None]
+        world = None if result.detector3d is None else result.detector3d[None] - result.detector3d[None, :1]
+        return replace(result, detector3d=blend_priors(joints, world, self.share)[0])
 
 
 def save_weights(path: Path, weights: LifterWeights) -> None:

@@ -61,6 +61,7 @@ from scipy.ndimage import median_filter
 
 from animacy import human, rotations
 from animacy.capture import ground
+from animacy.capture.learned_lifter import LEARNED_SHARE, blend_priors
 from animacy.capture.rotations_from_joints import (
     BONE_NAMES, bone_lengths_from_positions, bone_pairs, human_skeleton, motion_from_positions, stature_of,
 )
@@ -95,11 +96,6 @@ def _schema_from_free() -> np.ndarray:
 
 A_FREE = _schema_from_free()
 _FREE_IDX = np.array([_J[n] for n in FREE])
-
-
-#: The learned network's weight in the learned prior where MediaPipe's world landmarks
-#: join it (:func:`learned_prior`), chosen on held-out CMU takes by ``bench/lifter_blend.py``.
-LEARNED_SHARE = 0.8
 
 
 @dataclass(frozen=True)
@@ -772,21 +768,6 @@ def _person_height_px(kp: np.ndarray) -> float:
     span = np.nanmax(kp[..., 1], axis=1) - np.nanmin(kp[..., 1], axis=1)
     span = span[np.isfinite(span)]
     return float(np.median(span)) if len(span) else 100.0
-
-
-def blend_priors(learned: np.ndarray, world: np.ndarray | None, share: float) -> np.ndarray:
-    """The weighted mean ``share · learned + (1 − share) · world`` of two pelvis-relative
-    poses ``(F, 19, 3)`` in the viewing ray's frame, ``learned`` first brought to
-    ``world``'s size (root mean square joint distance, per frame). Frames where ``world``
-    (MediaPipe's landmarks) is missing or None keep ``learned`` at the median size."""
-    if world is None or share >= 1.0:
-        return learned
-    size = np.sqrt(np.sum(world ** 2, axis=(1, 2)) / np.maximum(np.sum(learned ** 2, axis=(1, 2)), 1e-12))
-    both = np.isfinite(size)
-    if not both.any():
-        return learned
-    scale = np.where(both, size, np.median(size[both]))[:, None, None]
-    return np.where(both[:, None, None], share * scale * learned + (1 - share) * world, scale * learned)
 
 
 def learned_prior(kp: np.ndarray, good: np.ndarray, world: np.ndarray | None, share: float = LEARNED_SHARE

@@ -138,7 +138,7 @@ def paced(frames: Iterable[tuple[float, np.ndarray]]) -> Iterator[tuple[float, n
 def stream_frames(frames: Iterable[tuple[float, np.ndarray]], streamer: VmcStreamer, fps: float = 30.0,
                   person: tuple[float, float] | None = None,
                   on_sent: Callable[[FrameResult, Pose | None], None] | None = None,
-                  lifter: str = "mediapipe") -> StreamStats:
+                  lifter: str = "learned") -> StreamStats:
     """Track ``frames`` with no look-ahead and stream every one through ``streamer``.
 
     Parameters
@@ -151,7 +151,7 @@ def stream_frames(frames: Iterable[tuple[float, np.ndarray]], streamer: VmcStrea
         Follow the person nearest this point.
     on_sent : callable(FrameResult, pose or None), optional
         Called after each frame is sent.
-    lifter : {"mediapipe", "learned"}, default "mediapipe"
+    lifter : {"mediapipe", "learned"}, default "learned"
         Each frame's 3D pose: MediaPipe's world landmarks, or the causal learned lifter
         on the 2D keypoints up to it (:class:`~animacy.capture.learned_lifter.LiveLifter`).
     """
@@ -184,7 +184,7 @@ def stream_frames(frames: Iterable[tuple[float, np.ndarray]], streamer: VmcStrea
 
 def stream_video(path: str | Path, streamer: VmcStreamer, person: tuple[float, float] | None = None,
                  on_sent: Callable[[FrameResult, Pose | None], None] | None = None,
-                 lifter: str = "mediapipe") -> StreamStats:
+                 lifter: str = "learned") -> StreamStats:
     """Play the video ``path`` at its own rate and stream every frame (see :func:`stream_frames`)."""
     from animacy.io.video import probe, read_frames
 
@@ -194,7 +194,7 @@ def stream_video(path: str | Path, streamer: VmcStreamer, person: tuple[float, f
 
 
 def run_stream(video: Path, address: str, allow_remote: bool = False, person: tuple[float, float] | None = None,
-               height: float = 1.70, console=None, lifter: str = "mediapipe") -> StreamStats:
+               height: float = 1.70, console=None, lifter: str = "learned") -> StreamStats:
     """The ``animacy stream`` command: play ``video`` at its rate, stream it to ``address``
     (``HOST:PORT``), print what was sent."""
     from animacy.errors import InputError

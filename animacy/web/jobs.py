@@ -66,7 +66,7 @@ class Job:
     keyframe: int = 0             # the frame closest to the character's rest pose, unless the user set one
     keyframe_chosen: bool = False  # the user changed it (PUT map)
     transfer: str | None = None   # "direction" or "keyframe"; None: the body type's default
-    lifter: str = "mediapipe"     # the 3D prior of the lifting and of live mode (LiftParams.lifter)
+    lifter: str = "learned"       # the 3D prior of the lifting and of live mode (LiftParams.lifter)
     motion: object = None         # character Motion
 
     def set_task(self, name: str, **values) -> None:
@@ -396,7 +396,7 @@ class LiveSession:
         ``{"type": "vmc", "address": None, "error"}`` (the VMC receiver went away) or
         ``{"type": "error", "message"}``.
     fps : float, default 30
-    lifter : {"mediapipe", "learned"}, default "mediapipe"
+    lifter : {"mediapipe", "learned"}, default "learned"
         Each frame's 3D pose: MediaPipe's world landmarks or the causal learned lifter
         (:class:`~animacy.capture.learned_lifter.LiveLifter`).
     """
@@ -405,7 +405,7 @@ class LiveSession:
     #: towards the camera (the lifted motion's convention: a person facing the camera faces +z).
     FLIP = np.array([1.0, -1.0, -1.0])
 
-    def __init__(self, rig, pairs, chains, send, fps: float = 30.0, lifter: str = "mediapipe"):
+    def __init__(self, rig, pairs, chains, send, fps: float = 30.0, lifter: str = "learned"):
         from animacy.capture.learned_lifter import LiveLifter
         from animacy.capture.tracking import track_frames
         from animacy.retarget.transfer import Retargeter
