@@ -193,6 +193,9 @@ def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default
         pairs = validate_pairs(named, rig.skeleton, "named map")
     else:
         proposed = limb_pairs(rig.skeleton, propose_map(rig.skeleton, rig.vertices, chains), chains)
+        if not proposed:  # a tube, a strip: nothing that a human joint could drive
+            raise InputError("character", f"no limbs, spine or head found among its {rig.skeleton.num_joints} joints "
+                                          "to pair with the human's; give the pairs with --map MAP.json")
         pairs = validate_pairs(proposed, rig.skeleton, "proposed map")
     if named is not None and set(named) <= set(pairs):  # a humanoid naming scheme: a biped
         chains = replace(chains, forward=named_forward(rig.skeleton, named), body="biped")

@@ -17,8 +17,10 @@ reader:
 
 ``--quick`` runs two small files (huesitos.fbx, the ASCII box).
 
-``--speed`` times loading and writing the 65-bone textured Mixamo FBX (samba_dancing.fbx;
-huesitos.fbx with ``--quick``) against Blender's own FBX import time, with where the time
+``--speed`` times loading and writing the 65-bone Mixamo FBX (samba_dancing.fbx, 25k
+vertices, materials without textures) and a textured one, ``readyplayer.me.glb`` (67 bones,
+19 textures) written as FBX by ``write_fbx`` with its textures embedded (huesitos.fbx alone
+with ``--quick``), against Blender's own FBX import time, with where the time
 goes: Blender's start-up and quit (an empty scene), its importer and exporter (timed
 inside Blender), and animacy's own glTF reading and writing. Each row gives wall seconds
 and CPU seconds (this process and its children: what a busy, shared machine inflates
@@ -129,9 +131,18 @@ def timed(call):
     return result, time.perf_counter() - started, cpu_seconds() - cpu
 
 
-def speed(relative: str, work: Path) -> None:
+def textured_fbx(work: Path) -> Path:
+    """``readyplayer.me.glb`` written as FBX with its textures embedded (``write_fbx``)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        asset = read_asset(DATA / "gltf" / "readyplayer.me.glb")
+    target = work / "readyplayer.me.fbx"
+    write_fbx(target, asset.rig, {}, asset=asset)
+    return target
+
+
+def speed(source: Path, work: Path) -> None:
     """Print the ``--speed`` table for one FBX (module docstring)."""
-    source = DATA / relative
     rows = []  # (what, wall s, CPU s or None, note)
     _, wall, cpu = timed(lambda: subprocess.run([blender_executable(), "-b", "--factory-startup", "--python-expr", "pass"],
                                                 capture_output=True, check=True))
@@ -159,7 +170,7 @@ def speed(relative: str, work: Path) -> None:
              ("  write: the conversion's Blender process", wall, cpu, "start, import, export, quit")]
     _, write_wall, write_cpu = timed(lambda: write_fbx(work / "written.fbx", asset.rig, clips, asset=asset))
     rows.append(("write_fbx (the whole write)", write_wall, write_cpu, f"{report['bones']} bones, {report['images']} images"))
-    print(f"\n{relative}:\n| step | wall s | CPU s | note |\n|---|---|---|---|")
+    print(f"\n{source.name}:\n| step | wall s | CPU s | note |\n|---|---|---|---|")
     for what, wall, cpu, note in rows:
         print(f"| {what} | {wall:.2f} | {'-' if cpu is None else f'{cpu:.2f}'} | {note} |")
     baseline = reference["import_s"]
@@ -176,7 +187,9 @@ def main() -> int:
     args = parser.parse_args()
     if args.speed:
         with tempfile.TemporaryDirectory() as folder:
-            speed(QUICK_SPEED if args.quick else SPEED, Path(folder))
+            speed(DATA / (QUICK_SPEED if args.quick else SPEED), Path(folder))
+            if not args.quick:
+                speed(textured_fbx(Path(folder)), Path(folder))
         return 0
     with tempfile.TemporaryDirectory() as folder:
         rows = [row for name in (QUICK if args.quick else FILES) for row in rows_for(name, Path(folder))]

@@ -217,3 +217,12 @@ def test_motion_sources_bench_quick():
         assert "error" not in result, result
         assert result["frames"] == row["frames"] and result["kept"]
         assert abs(result["duration"] - row["duration"]) < 1e-3
+
+
+def test_a_character_with_nothing_to_pair_is_one_clear_error(data_dir):
+    """SimpleSkin (2 joints on a strip): no proposal, so the refusal says so and how to go on."""
+    from animacy.errors import InputError
+
+    rig = read_asset(data_dir / "rigged" / "SimpleSkin.gltf").rig
+    with pytest.raises(InputError, match=r"no limbs, spine or head found among its 2 joints.*--map"):
+        correspondence(rig)

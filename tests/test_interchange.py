@@ -238,3 +238,20 @@ def test_fbx_readers_bench_quick_counts_match_blender():
     assert all(row[9] == "0" for row in ours.values())  # validator errors
     reference = next(row for row in rows if row[:2] == ["fbx/huesitos.fbx", "blender"])
     assert ours["fbx/huesitos.fbx"][2:7] == reference[2:7]  # meshes, materials, images, bones, clips
+
+
+@pytest.mark.slow
+@pytest.mark.blender
+def test_fbx_readers_speed_quick_reports_every_step():
+    """bench/fbx_readers.py --speed --quick: each step timed, both targets judged against
+    Blender's own import (no wall-clock limit here: the bench reports it)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[1] / "bench" / "fbx_readers.py"
+    done = subprocess.run([sys.executable, str(bench), "--speed", "--quick"], capture_output=True, text=True, check=True)
+    steps = [line.split(" | ")[0].strip("| ").strip() for line in done.stdout.splitlines() if line.startswith("| ")]
+    assert {"read_asset (the whole load)", "write_fbx (the whole write)", "Blender start and quit, empty scene"} <= set(steps)
+    verdicts = [line for line in done.stdout.splitlines() if "× Blender's own import" in line]
+    assert [v.split(":")[0] for v in verdicts] == ["read_asset", "write_fbx"]
