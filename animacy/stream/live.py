@@ -2,7 +2,9 @@
 
 Lifting a whole clip (:mod:`animacy.capture.lift`) needs the frames after a frame; a
 live stream cannot wait for them. :class:`LivePose` lifts one frame at a time from
-MediaPipe's world landmarks (``FrameResult.detector3d``) on one T-pose skeleton, sized
+``FrameResult.detector3d`` — MediaPipe's world landmarks, or with ``lifter="learned"``
+(the default of :func:`stream_frames`) the causal learned lifter's pose from the frames up
+to it joined with them (:class:`~animacy.capture.learned_lifter.LiveLifter`) — on one T-pose skeleton, sized
 from the first frame with a person to the performer's height, and
 :func:`~animacy.capture.rotations_from_joints.motion_from_positions` turns the joints into
 local rotations. The landmarks are hip-centred, so the pelvis stays at its rest height
