@@ -255,3 +255,13 @@ def test_fbx_readers_speed_quick_reports_every_step():
     assert {"read_asset (the whole load)", "write_fbx (the whole write)", "Blender start and quit, empty scene"} <= set(steps)
     verdicts = [line for line in done.stdout.splitlines() if "× Blender's own import" in line]
     assert [v.split(":")[0] for v in verdicts] == ["read_asset", "write_fbx"]
+
+
+def test_mesh_with_nan_vertices_is_refused_before_the_glb(tmp_path):
+    """A PLY/OFF with NaN coordinates is one InputError naming it (NaN broke the GLB's JSON)."""
+    source = tmp_path / "nan.off"
+    source.write_text("OFF\n3 1 0\n0 0 0\nnan 1 0\n1 0 0\n3 0 1 2\n")
+    with pytest.raises(InputError, match="NaN or infinite") as caught:
+        as_gltf(source, tmp_path / "work")
+    assert "nan.off" in str(caught.value)
+    assert not (tmp_path / "work" / "nan.glb").exists()

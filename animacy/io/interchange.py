@@ -42,6 +42,7 @@ import numpy as np
 
 from animacy.errors import InputError
 from animacy.io.atomic import atomic_output
+from animacy.io.mesh import check_mesh
 
 #: Suffixes :func:`as_gltf` converts.
 CONVERTED_SUFFIXES = (".fbx", ".obj", ".ply", ".stl", ".off")
@@ -307,6 +308,8 @@ def _trimesh_to_glb(source: Path, target: Path) -> None:
         raise InputError(source, f"cannot read it: {err}") from None
     if not any(len(getattr(g, "faces", ())) for g in scene.geometry.values()):
         raise InputError(source, "has no faces (a point cloud or lines only?); a surface mesh is needed")
+    for geometry in (g for g in scene.geometry.values() if len(getattr(g, "faces", ()))):
+        check_mesh(np.asarray(geometry.vertices), np.asarray(geometry.faces), source)  # NaN would reach the GLB's JSON
     for geometry in scene.geometry.values():
         if geometry.visual.kind != "vertex":
             geometry.visual = trimesh.visual.TextureVisuals(
