@@ -290,7 +290,7 @@ CASES = [
     Case("map that is not JSON", RETARGET_MAP, "error"),
     # glTF
     Case("glTF with no skin", CONVERT_OBJ, "ok", mesh_out("mesh.obj", faces=12)),
-    Case("glTF with no skin", RETARGET_CHARACTER, "error"),
+    Case("glTF with no skin", RETARGET_CHARACTER, "ok", glb_out),  # rigged by retarget itself
     Case("glTF with two skins", CONVERT_OBJ, "warn", two_skins_out),
     Case("glTF with two skins", RETARGET_CHARACTER, "warn", glb_out),
     Case("glTF accessor claiming 10^12 elements", CONVERT_OBJ, "error"),

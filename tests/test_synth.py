@@ -137,7 +137,8 @@ def test_schema_positions_names_the_missing_joint():
     from animacy.skeleton import Skeleton
 
     sk = Skeleton(["Hips", "Spine"], np.array([-1, 0]), np.array([[0, 1, 0], [0, 1.2, 0.0]]))
-    with pytest.raises(InputError, match="left hip"):
+    # the error names the closest naming scheme and the joints it lacks
+    with pytest.raises(InputError, match="no known human scheme.*lacks LeftUpLeg"):
         schema_positions(Motion(sk, np.tile([0, 0, 0, 1.0], (1, 2, 1)), np.zeros((1, 3)), 30))
 
 

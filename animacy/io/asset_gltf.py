@@ -50,6 +50,7 @@ from animacy.io.gltf import (
     node_parents, parents_first, polar_rotations, primitive_triangles, read_accessor, rest_local_matrices,
     scene_nodes, skeleton_animation, skin_attributes, skinned_scene, world_matrices,
 )
+from animacy.io.mesh import check_mesh
 from animacy.motion import Motion
 from animacy.rig import Rig
 
@@ -122,7 +123,9 @@ def asset_from_document(source: Path, doc: GltfFile, fps: float | None = None) -
             start += len(positions)
     if not spans:
         raise InputError(source, "has no triangle mesh in its scene")
-    asset = CharacterAsset(source, doc, np.concatenate(vertices), np.concatenate(faces), spans)
+    vertices, faces = np.concatenate(vertices), np.concatenate(faces)
+    check_mesh(vertices, faces, str(source))  # NaN/Inf positions would reach the rig and the written JSON bounds
+    asset = CharacterAsset(source, doc, vertices, faces, spans)
     if skinned is not None:
         asset.rig, asset.clips = skinned.rig, skinned.clips
         asset.joint_nodes, asset.bind_world = skinned.joint_nodes, skinned.bind_world

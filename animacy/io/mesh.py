@@ -180,7 +180,10 @@ def _read_with_trimesh(source: str, suffix: str) -> tuple[np.ndarray, np.ndarray
     if isinstance(loaded, trimesh.Scene):
         meshes = [g for g in loaded.geometry.values() if isinstance(g, trimesh.Trimesh) and len(g.faces)]
         if not meshes:
-            raise InputError(source, "the scene has no triangle meshes (a point cloud or lines only?)")
+            # Noise decoded as text (trimesh tries a charset detector when one is installed)
+            # parses as an empty scene: say the file was not readable as its format.
+            raise InputError(source, f"cannot read as {suffix[1:].upper()}: no triangle meshes in it "
+                                     "(not of this type, or a point cloud or lines only)")
         loaded = loaded.to_mesh()  # applies every node transform
     if not isinstance(loaded, trimesh.Trimesh):
         raise InputError(source, f"holds a {type(loaded).__name__}, not a triangle mesh (a point cloud?)")
