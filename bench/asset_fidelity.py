@@ -22,17 +22,15 @@ base-colour textures sampled per vertex).
 from __future__ import annotations
 
 import argparse
-import io
 import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from animacy.asset import CharacterAsset, PrimitiveSpan
+from animacy.asset import CharacterAsset
 from animacy.eval.blender import BlenderUnavailable, run_blender_script
-from animacy.io.asset_gltf import read_asset, write_asset_glb
-from animacy.io.gltf import load_gltf_file, read_accessor
+from animacy.io.asset_gltf import read_asset, vertex_colours, write_asset_glb
 from animacy.io.gltf_validate import ValidatorUnavailable, validate_gltf
 from animacy.pipeline import StageLog, capture_stage, follow_cameras, map_stage, output_stage, rig_stage, transfer_stage
 
@@ -94,63 +92,6 @@ def coverage(preview: Path) -> float:
 
 
 # --------------------------------------------------------------------------- contact sheet
-def inset_uv(asset: CharacterAsset, span: PrimitiveSpan, uv: np.ndarray) -> np.ndarray:
-    """``(count, 2)`` texture coordinates of a span's vertices moved a quarter of the way to
-    the mean UV centre of their triangles: a vertex on a texture's edge or corner (a box's
-    UVs are its corners, where textures often have a border) samples the colour its faces
-    show, not the border."""
-    inside = (asset.faces >= span.start) & (asset.faces < span.start + span.count)
-    faces = asset.faces[inside.all(axis=1)] - span.start
-    centres, touching = np.zeros_like(uv), np.zeros(len(uv))
-    np.add.at(centres, faces.ravel(), np.repeat(uv[faces].mean(axis=1), 3, axis=0))
-    np.add.at(touching, faces.ravel(), 1.0)
-    return np.where(touching[:, None] > 0, 0.75 * uv + 0.25 * centres / np.maximum(touching, 1.0)[:, None], uv)
-
-
-def vertex_colours(asset: CharacterAsset) -> np.ndarray:
-    """``(V, 3)`` colour of each asset vertex: base-colour factor × base-colour texture
-    (nearest texel at the inset TEXCOORD, :func:`inset_uv`) × COLOR_0, grey where a
-    primitive has no material."""
-    from PIL import Image
-
-    doc, gltf = asset.document, asset.document.gltf
-    out = np.full((len(asset.vertices), 3), 0.8)
-    images: dict[int, np.ndarray | None] = {}
-
-    def texture_pixels(texture_index: int) -> np.ndarray | None:
-        source = gltf.textures[texture_index].source
-        if source not in images:
-            image = gltf.images[source]
-            try:
-                if image.bufferView is not None:
-                    view = gltf.bufferViews[image.bufferView]
-                    raw = doc.buffers[view.buffer][(view.byteOffset or 0):(view.byteOffset or 0) + view.byteLength]
-                else:
-                    raw = (doc.path.parent / image.uri).read_bytes()
-                images[source] = np.asarray(Image.open(io.BytesIO(raw)).convert("RGB"), dtype=np.float64) / 255.0
-            except (OSError, ValueError, TypeError):
-                images[source] = None
-        return images[source]
-
-    for span in asset.spans:
-        primitive = gltf.meshes[span.mesh].primitives[span.primitive]
-        colour = np.ones((span.count, 3))
-        if primitive.material is not None and gltf.materials[primitive.material].pbrMetallicRoughness is not None:
-            pbr = gltf.materials[primitive.material].pbrMetallicRoughness
-            colour *= np.asarray(pbr.baseColorFactor or [1.0] * 4)[:3]
-            uv_index = getattr(primitive.attributes, f"TEXCOORD_{(pbr.baseColorTexture.texCoord or 0) if pbr.baseColorTexture else 0}", None)
-            pixels = texture_pixels(pbr.baseColorTexture.index) if pbr.baseColorTexture is not None else None
-            if pixels is not None and uv_index is not None:
-                uv = inset_uv(asset, span, read_accessor(doc, uv_index)) % 1.0
-                rows = np.clip((uv[:, 1] * pixels.shape[0]).astype(int), 0, pixels.shape[0] - 1)
-                cols = np.clip((uv[:, 0] * pixels.shape[1]).astype(int), 0, pixels.shape[1] - 1)
-                colour *= pixels[rows, cols]
-        if primitive.attributes.COLOR_0 is not None:
-            colour *= read_accessor(doc, primitive.attributes.COLOR_0)[:, :3]
-        out[span.start:span.start + span.count] = colour
-    return np.clip(out, 0.0, 1.0)
-
-
 def still(asset: CharacterAsset, size: int = 200) -> np.ndarray:
     """The asset at its bind/default pose, textured, from the preview camera."""
     from animacy.render import Renderer

@@ -181,6 +181,21 @@ def test_preview_of_a_centimetre_character_is_not_blank(data_dir):
     assert covered > 0.05
 
 
+def test_vertex_colours_follow_the_materials_and_textures(data_dir):
+    """CesiumMan's one material is a base-colour texture: the per-vertex stand-in the preview
+    draws varies over the body like the texture (the clay colour did not); a material
+    without a texture gives its base colour factor."""
+    from animacy.io.asset_gltf import vertex_colours
+
+    asset = read_asset(data_dir / "rigged" / "CesiumMan.glb")
+    colours = vertex_colours(asset)
+    assert colours.shape == (len(asset.vertices), 3) and np.all((colours >= 0) & (colours <= 1))
+    assert colours.std(axis=0).mean() > 0.1  # textured: not one colour
+    pbr = asset.document.gltf.materials[0].pbrMetallicRoughness
+    pbr.baseColorTexture, pbr.baseColorFactor = None, [0.2, 0.4, 0.6, 1.0]
+    np.testing.assert_allclose(vertex_colours(asset), np.tile([0.2, 0.4, 0.6], (len(asset.vertices), 1)))
+
+
 @pytest.mark.slow
 def test_asset_fidelity_bench_quick():
     """bench/asset_fidelity.py --quick: counts kept (plus a skin and a clip), 0 validator
