@@ -212,6 +212,21 @@ def test_frame_by_frame_transfer_equals_retarget(data_dir, walk, twist):
             plan.pose(clip[0])
 
 
+def test_frame_by_frame_transfer_survives_a_hip_at_the_pelvis(data_dir, walk):
+    """A live key pose (or frame) whose hip sits on the pelvis gives finite rotations, not a
+    NaN root fit (which made every later pose's SVD fail)."""
+    from animacy import human
+
+    skeleton, vertices = _character(data_dir, "17364")
+    chains = detect_chains(skeleton, vertices)
+    pairs = propose_map(skeleton, vertices, chains)
+    clip = walk[:10].copy()
+    clip[:, human.JOINTS.index("left_hip")] = clip[:, human.JOINTS.index("pelvis")]
+    plan = Retargeter(skeleton, pairs, clip[0], chains)
+    rot, root = plan.pose(clip[5])
+    assert np.all(np.isfinite(rot)) and np.all(np.isfinite(root))
+
+
 def test_creature_mesh_is_closed(tmp_path):
     from animacy.retarget.creature import make_creature
 

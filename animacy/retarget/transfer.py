@@ -389,7 +389,9 @@ class Retargeter:
             self._pelvis_key_inverse = rotations.inverse(body_rot_key[_J["pelvis"]])
         else:
             dirs = body_key[_HUMAN_CHILDREN[_J["pelvis"]]]
-            self._pelvis_dirs_key = dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)
+            # a child at the pelvis (a live pose with a hip not yet seen) has no direction:
+            # zero, so it takes no part in the root's fit instead of making it NaN
+            self._pelvis_dirs_key = dirs / np.maximum(np.linalg.norm(dirs, axis=-1, keepdims=True), 1e-12)
 
         # Each joint's world rotation is one column of the candidates [link rotations (L),
         # Kabsch fits of joints owning several links (K), root rotation]: its own, or its
@@ -454,7 +456,7 @@ class Retargeter:
         else:
             change = rotations.between(self._chord_key, chord)
             dirs = body[:, _HUMAN_CHILDREN[_J["pelvis"]]]
-            root_world = _kabsch(self._pelvis_dirs_key, dirs / np.linalg.norm(dirs, axis=-1, keepdims=True),
+            root_world = _kabsch(self._pelvis_dirs_key, dirs / np.maximum(np.linalg.norm(dirs, axis=-1, keepdims=True), 1e-12),
                                  np.ones(len(self._pelvis_dirs_key)))
         link_world = rotations.multiply(change, rotations.inverse(self._q))  # (F, L, 4): D Q⁻¹
         if self.transfer == "keyframe":
