@@ -68,11 +68,16 @@ def convert(
         console.print(line, highlight=False, soft_wrap=True)
 
 
+CHARACTER_NAMES_HELP = ("Bone names of a humanoid character's skeleton: mixamo, unreal, unity or vrm "
+                        "(bones it lacks are added at rest; default: its own names).")
+
+
 @app.command()
 def rig(
     mesh: Path = typer.Argument(..., help="Character mesh (obj, ply, stl, off, glb, gltf)."),
     output: Path = typer.Option(..., "-o", "--output", help="Output .txt (RigNet, with skin lines), .glb (skinned), .json or .tgf (skeleton only)."),
     method: str = typer.Option("default", "--method", help="'default' (volumetric curve skeleton) or 'paper' (surface decomposition and node merging, ICIG 2015)."),
+    names: Optional[str] = typer.Option(None, "--names", help=CHARACTER_NAMES_HELP),
 ) -> None:
     """Extract a skeleton from an unrigged mesh and bind the mesh to it."""
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -81,7 +86,8 @@ def rig(
 
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=console, transient=True) as bar:
         task = bar.add_task("rig", total=None)
-        skeleton = rig_mesh_file(mesh, output, method=method, progress=lambda name: bar.update(task, description=name))
+        skeleton = rig_mesh_file(mesh, output, method=method, progress=lambda name: bar.update(task, description=name),
+                                 names=names)
     console.print(f"wrote {output}: {skeleton.num_joints} joints", highlight=False, soft_wrap=True)
 
 
@@ -190,12 +196,13 @@ def retarget(
     replace_animations: bool = typer.Option(False, "--replace-animations", help="Drop the character's own clips from the output."),
     transfer: Optional[str] = typer.Option(None, "--transfer", help="'direction' (bones point as the performer's) or 'keyframe' (change since the key frame); default the map's, else direction for bipeds, keyframe for other bodies."),
     clip: Optional[str] = typer.Option(None, "--clip", help="The clip of an animated .glb/.gltf/.vrm/.fbx MOTION (default: the first)."),
+    names: Optional[str] = typer.Option(None, "--names", help=CHARACTER_NAMES_HELP),
 ) -> None:
     """Transfer a human motion to a character (its own skin kept; rigged first when it has none)."""
     from animacy.pipeline import retarget_file
 
     log = retarget_file(motion, character, output, rig_file, map_file, write_map_file, keyframe, bvh, console=console,
-                        rerig=rerig, replace_animations=replace_animations, transfer=transfer, clip=clip)
+                        rerig=rerig, replace_animations=replace_animations, transfer=transfer, clip=clip, names=names)
     console.print(log.table())
 
 
@@ -216,6 +223,7 @@ def animate(
     rerig: bool = typer.Option(False, "--rerig", help="Extract a new skeleton even if the character has a skin."),
     replace_animations: bool = typer.Option(False, "--replace-animations", help="Drop the character's own clips from the output."),
     lifter: str = typer.Option("learned", "--lifter", help=LIFTER_HELP),
+    names: Optional[str] = typer.Option(None, "--names", help=CHARACTER_NAMES_HELP),
 ) -> None:
     """Video + mesh → animated character, end to end."""
     from animacy.errors import InputError
@@ -232,7 +240,7 @@ def animate(
     if video is None:
         raise InputError("video", "give a video file (or --camera N)")
     log, _ = run_animate(video, mesh, output, map_file, bvh, preview, keyframe, write_map_file, height, console=console,
-                         rerig=rerig, replace_animations=replace_animations, transfer=transfer, lifter=lifter)
+                         rerig=rerig, replace_animations=replace_animations, transfer=transfer, lifter=lifter, names=names)
     console.print(log.table())
 
 

@@ -362,12 +362,34 @@ def mapped_feet(pairs, skeleton) -> tuple[list[int], list[int]]:
     return foot_joints(pairs, skeleton)
 
 
-def write_outputs(rig: Rig, motion: Motion, output, bvh=None, asset=None, replace_animations: bool = False) -> None:
+def named_outputs(rig: Rig, motion: Motion, asset, names: str, chains) -> tuple:
+    """``(rig, motion, asset)`` under the tool bone names ``names`` (``--names``,
+    :func:`~animacy.retarget.naming.character_naming` of the character's ``chains``): the
+    humanoid joints renamed and, for a new skeleton, the tool's bones it lacks added at
+    rest; a character file's own skin has its joint nodes renamed, nothing else."""
+    from animacy.retarget.naming import character_naming
+
+    own = asset is not None and rig is asset.rig
+    naming = character_naming(rig.skeleton, chains, names, can_add=not own)
+    named = Rig(rig.vertices, rig.faces, naming.skeleton(rig.skeleton), naming.weights(rig.weights))
+    if own:
+        from animacy.io.asset_gltf import with_joint_names
+
+        asset = with_joint_names(asset, named)
+    return named, naming.motion(motion), asset
+
+
+def write_outputs(rig: Rig, motion: Motion, output, bvh=None, asset=None, replace_animations: bool = False,
+                  names: str | None = None, chains=None) -> None:
     """The animated character as ``output`` (``.glb``, or ``.fbx`` through Blender) and,
     with ``bvh``, the motion as BVH. With the :class:`~animacy.asset.CharacterAsset`
     ``asset`` the GLB (or FBX) is the user's file with the skin and the clip added
     (:func:`~animacy.io.asset_gltf.write_asset_glb`, ``replace_animations`` dropping the
-    file's own clips); without, the rig alone (:func:`~animacy.io.gltf.write_glb`)."""
+    file's own clips); without, the rig alone (:func:`~animacy.io.gltf.write_glb`).
+    ``names`` (with the character's ``chains``): the skeleton under a tool's bone names
+    (:func:`named_outputs`)."""
+    if names is not None:
+        rig, motion, asset = named_outputs(rig, motion, asset, names, chains)
     if Path(output).suffix.lower() == ".fbx":
         from animacy.io.fbx import write_fbx
 
@@ -413,7 +435,8 @@ def map_stage(log: StageLog, console, rig: Rig, num_frames: int, map_path=None, 
 
 def retarget_file(motion_path, character_path, output, rig_path=None, map_path=None, write_map_path=None,
                   keyframe: int | None = None, bvh=None, console=None, rerig: bool = False,
-                  replace_animations: bool = False, transfer: str | None = None, clip: str | None = None) -> StageLog:
+                  replace_animations: bool = False, transfer: str | None = None, clip: str | None = None,
+                  names: str | None = None) -> StageLog:
     """``animacy retarget``: a motion file onto a character, written as glTF.
 
     The character keeps its own skin unless ``rerig`` (or it has none): then a skeleton
@@ -421,9 +444,12 @@ def retarget_file(motion_path, character_path, output, rig_path=None, map_path=N
     is written as the rig alone. Without a key frame from ``keyframe`` or the map file,
     the motion is keyed on its frame closest to the character's rest pose
     (:func:`~animacy.retarget.transfer.rest_keyframe`). ``transfer`` is the mode
-    (:func:`transfer_mode`); ``clip`` picks a glTF/FBX motion's clip (:func:`load_human_motion`)."""
+    (:func:`transfer_mode`); ``clip`` picks a glTF/FBX motion's clip (:func:`load_human_motion`);
+    ``names`` writes the skeleton under a tool's bone names (:func:`named_outputs`)."""
+    from animacy.io.bone_names import ExportOptions
     from animacy.retarget.transfer import retarget
 
+    ExportOptions.parse(names, None)  # an unknown --names before any work
     log = StageLog()
     asset = None
     with log.stage("load", console) as note:
@@ -444,7 +470,7 @@ def retarget_file(motion_path, character_path, output, rig_path=None, map_path=N
         motion = retarget(human, None, rig.skeleton, pairs, key, chains, transfer=mode)
         note[0] = f"{motion.num_frames} frames"
     with log.stage("write", console) as note:
-        write_outputs(rig, motion, output, bvh, asset, replace_animations)
+        write_outputs(rig, motion, output, bvh, asset, replace_animations, names, chains)
         note[0] = str(output)
     return log
 
@@ -559,12 +585,14 @@ def transfer_stage(log: StageLog, console, track, human: Motion, rig: Rig, pairs
 
 
 def output_stage(log: StageLog, console, rig: Rig, motion: Motion, output, bvh=None, preview=None, video=None,
-                 track=None, forward=(0, 0, 1.0), asset=None, replace_animations: bool = False) -> None:
+                 track=None, forward=(0, 0, 1.0), asset=None, replace_animations: bool = False,
+                 names: str | None = None, chains=None) -> None:
     """The "write" and (with a ``preview`` path) "preview" stages of ``animate``: the
-    glTF (and BVH; the user's character ``asset`` with the clip added, see
-    :func:`write_outputs`), and the side-by-side preview video of ``video`` with ``track``."""
+    glTF (and BVH; the user's character ``asset`` with the clip added, under the bone
+    names ``names``, see :func:`write_outputs`), and the side-by-side preview video of
+    ``video`` with ``track``."""
     with log.stage("write", console) as note:
-        write_outputs(rig, motion, output, bvh, asset, replace_animations)
+        write_outputs(rig, motion, output, bvh, asset, replace_animations, names, chains)
         note[0] = ", ".join(str(p) for p in (output, bvh) if p is not None)
     if preview is not None:
         from animacy.io.asset_gltf import vertex_colours
@@ -585,21 +613,22 @@ def output_stage(log: StageLog, console, rig: Rig, motion: Motion, output, bvh=N
 
 def pair_stage(log: StageLog, console, video, track, human: Motion, rig: Rig, output, asset=None, map_path=None,
                keyframe: int | None = None, write_map_path=None, bvh=None, preview=None, transfer: str | None = None,
-               replace_animations: bool = False):
+               replace_animations: bool = False, names: str | None = None):
     """What ``animate`` does for one clip and one character once both are ready: the map,
     the transfer and the outputs (parameters as :func:`animate`'s). Returns ``(pairs,
     keyframe, chains, motion)``."""
     mode = transfer_mode(map_path, transfer)
     pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, human=human)
     motion = transfer_stage(log, console, track, human, rig, pairs, key, chains, mode)
-    output_stage(log, console, rig, motion, output, bvh, preview, video, track, chains.forward, asset, replace_animations)
+    output_stage(log, console, rig, motion, output, bvh, preview, video, track, chains.forward, asset, replace_animations,
+                 names, chains)
     return pairs, key, chains, motion
 
 
 def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe: int | None = None,
             write_map_path=None, height: float = 1.70, console=None, mesh_arrays=None, rerig: bool = False,
             replace_animations: bool = False, transfer: str | None = None,
-            lifter: str = "learned") -> tuple[StageLog, dict]:
+            lifter: str = "learned", names: str | None = None) -> tuple[StageLog, dict]:
     """``animacy animate``: video + character → animated glTF (and BVH, preview).
 
     Parameters
@@ -626,6 +655,8 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
         The transfer mode (:func:`transfer_mode`).
     lifter : {"mediapipe", "learned"}, default "learned"
         The 3D prior of the lifting (:attr:`~animacy.capture.lift.LiftParams.lifter`).
+    names : {"mixamo", "unreal", "unity", "vrm"}, optional
+        Write the character's skeleton under that tool's bone names (:func:`named_outputs`).
 
     Returns
     -------
@@ -635,6 +666,9 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     which ``animacy batch`` (:mod:`animacy.batch`) runs apart so that a clip or a
     character is processed once for all its pairs.
     """
+    from animacy.io.bone_names import ExportOptions
+
+    ExportOptions.parse(names, None)  # an unknown --names before any work
     log = StageLog()
     results: dict = {}
     asset = None
@@ -648,7 +682,7 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     track, human = capture_stage(log, console, video, height, lifter)
     rig = character_rig(log, console, asset, vertices, faces, mesh if mesh_arrays is None else None, rerig)
     pairs, key, chains, motion = pair_stage(log, console, video, track, human, rig, output, asset, map_path, keyframe,
-                                            write_map_path, bvh, preview, transfer, replace_animations)
+                                            write_map_path, bvh, preview, transfer, replace_animations, names)
     results.update(track=track, human=human, rig=rig, pairs=pairs, chains=chains, motion=motion, keyframe=key, asset=asset)
     return log, results
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import base64
 import copy
+import dataclasses
 import io
 import os
 import tempfile
@@ -456,3 +457,14 @@ def _decompose(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     scale = np.linalg.norm(matrix[:3, :3], axis=0)
     rotation, _ = polar_rotations(matrix[:3, :3] / scale)
     return matrix[:3, 3], rotations.normalize(rotations.from_matrix(rotation)), scale
+
+
+def with_joint_names(asset: CharacterAsset, rig: Rig) -> CharacterAsset:
+    """``asset`` with its own skin's joint nodes named as ``rig.skeleton``'s joints
+    (``--names``: the same joints, renamed) and ``rig`` as its skin; every other node,
+    mesh and material keeps its name."""
+    gltf = copy.copy(asset.document.gltf)
+    gltf.nodes = [copy.copy(node) for node in gltf.nodes]
+    for node, name in zip(asset.joint_nodes, rig.skeleton.names):
+        gltf.nodes[int(node)].name = name
+    return dataclasses.replace(asset, document=GltfFile(asset.document.path, gltf, asset.document.buffers), rig=rig)

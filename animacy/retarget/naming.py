@@ -262,3 +262,315 @@ def named_forward(skeleton: Skeleton, pairs: list[tuple[str, str]]) -> np.ndarra
     forward = np.cross(across, UP)
     forward[1] = 0.0
     return forward / max(np.linalg.norm(forward), 1e-12)
+
+
+# --------------------------------------------------------------------------- --names of a character
+@dataclass(frozen=True)
+class AddedBone:
+    """A humanoid bone the character's skeleton lacks, added at rest: an identity rotation
+    and no skin weight, so every joint's world pose stays what it was.
+
+    Attributes
+    ----------
+    name : str
+    parent : str or None
+        The (written) joint it hangs from; None: it becomes the root.
+    children : tuple of str
+        The (written) joints re-parented onto it.
+    position : (3,) float
+        Its rest position.
+    """
+
+    name: str
+    parent: str | None
+    children: tuple[str, ...]
+    position: np.ndarray
+
+
+@dataclass(frozen=True)
+class CharacterNaming:
+    """A character skeleton under a tool's bone names (``--names``).
+
+    Attributes
+    ----------
+    names : list of str, length J
+        The written name of each character joint: the tool's bone name for the humanoid
+        joints, the joint's own name (made unique) for the others.
+    added : tuple of AddedBone
+        The tool's bones the character lacks, in the order they are added.
+    root : int or None
+        The joint (the hips) the skeleton is re-rooted at, when it hung from elsewhere (an
+        extracted skeleton rooted in an arm); None: its root stays.
+    """
+
+    names: list[str]
+    added: tuple[AddedBone, ...] = ()
+    root: int | None = None
+
+    def skeleton(self, skeleton: Skeleton) -> Skeleton:
+        """``skeleton`` (re-rooted at :attr:`root`) renamed, with the added bones appended
+        (indices ``J…``)."""
+        if self.root is not None:
+            skeleton = rerooted(skeleton, self.root)
+        names = list(self.names)
+        parents = [names[p] if p >= 0 else None for p in skeleton.parents]
+        rest = list(skeleton.rest_positions)
+        for bone in self.added:
+            for child in bone.children:
+                parents[names.index(child)] = bone.name
+            names.append(bone.name)
+            parents.append(bone.parent)
+            rest.append(np.asarray(bone.position, float))
+        index = {n: k for k, n in enumerate(names)}
+        return Skeleton(names, np.array([-1 if p is None else index[p] for p in parents]), np.array(rest))
+
+    def weights(self, weights):
+        """Skin weights ``(V, J)`` with a zero column per added bone ``(V, J + added)``."""
+        import scipy.sparse as sp
+
+        return sp.csr_matrix(sp.hstack([weights, sp.csr_matrix((weights.shape[0], len(self.added)))]))
+
+    def motion(self, motion):
+        """``motion`` on :meth:`skeleton`: the added bones at rest, the same world pose for
+        every joint (a new root stays at rest and the old root's travel becomes its offset)."""
+        from animacy import rotations
+        from animacy.motion import Motion
+
+        skeleton = self.skeleton(motion.skeleton)
+        if self.root is not None:
+            motion = rerooted_motion(motion, rerooted(motion.skeleton, self.root))
+        frames, count = motion.num_frames, motion.skeleton.num_joints
+        local = rotations.identity((frames, skeleton.num_joints))
+        local[:, :count] = motion.rotations
+        if motion.offsets is None and not self.added:
+            return Motion(skeleton, local, motion.root_positions, motion.fps)
+        rest = skeleton.offsets()
+        offsets = np.broadcast_to(rest, (frames, skeleton.num_joints, 3)).copy()
+        if motion.offsets is not None:
+            offsets[:, :count] = motion.offsets
+            for bone in self.added:  # a bone added between a joint and its child takes that much of the child's offset
+                for child in bone.children:
+                    offsets[:, skeleton.index(child)] -= rest[skeleton.index(bone.name)]
+        root = motion.root_positions
+        if skeleton.root >= count:  # a new root: it stays at rest, the old root travels on it
+            root = np.broadcast_to(skeleton.rest_positions[skeleton.root], (frames, 3)).copy()
+            offsets[:, motion.skeleton.root] = motion.root_positions - root
+        return Motion(skeleton, local, root, motion.fps, offsets)
+
+
+def rerooted(skeleton: Skeleton, joint: int) -> Skeleton:
+    """``skeleton`` hanging from ``joint``: the parent links between its root and ``joint``
+    reversed, every other link, name and rest position as they were."""
+    parents = skeleton.parents.copy()
+    path = [joint]
+    while parents[path[-1]] >= 0:
+        path.append(int(parents[path[-1]]))
+    parents[joint] = -1
+    for child, parent in zip(path, path[1:]):
+        parents[parent] = child
+    return Skeleton(skeleton.names, parents, skeleton.rest_positions)
+
+
+def rerooted_motion(motion, skeleton: Skeleton):
+    """``motion`` on ``skeleton``, the same joints under other parents (:func:`rerooted`):
+    every joint keeps its world rotation and position, so the skin moves as before; a
+    bone whose parent changed carries per-frame offsets where the two ends turn apart."""
+    from animacy import rotations
+    from animacy.motion import Motion
+
+    world_rot, world_pos = motion.world()
+    child = np.flatnonzero(skeleton.parents >= 0)
+    parent = skeleton.parents[child]
+    to_parent = rotations.inverse(world_rot[:, parent])
+    local = world_rot.copy()
+    local[:, child] = rotations.multiply(to_parent, world_rot[:, child])
+    offsets = np.broadcast_to(skeleton.offsets(), world_pos.shape).copy()
+    offsets[:, child] = rotations.apply(to_parent, world_pos[:, child] - world_pos[:, parent])
+    return Motion(skeleton, rotations.normalize(local), world_pos[:, skeleton.root], motion.fps, offsets)
+
+
+def _solid(skeleton: Skeleton, joint: int) -> int:
+    """The joint, or the nearest ancestor that is a real bone's joint (RigNet's duplicate
+    links and zero-length offsets sit where their parent is)."""
+    from animacy.retarget.chains import is_link
+
+    while is_link(skeleton, joint):
+        joint = int(skeleton.parents[joint])
+    return joint
+
+
+def _between(skeleton: Skeleton, top: int, below: int) -> list[int]:
+    """The real joints strictly between ``top`` and its descendant ``below``, top first."""
+    from animacy.retarget.chains import is_link
+
+    path = []
+    joint = int(skeleton.parents[below])
+    while joint != top:
+        if not is_link(skeleton, joint):
+            path.append(joint)
+        joint = int(skeleton.parents[joint])
+    return path[::-1]
+
+
+def _humanoid_joints(skeleton: Skeleton, chains, names: str) -> tuple[dict[str, int], bool]:
+    """Schema-style joints of a humanoid (``left_knee``, ``pelvis``, ``chest``, ``head``…)
+    and whether they came from the joints' names; InputError when it is no biped."""
+    from animacy.retarget.mapping import chain_limb_joints
+
+    named = named_joints(skeleton)
+    if named is not None:
+        joints = {k.replace("_toe", "_foot"): j for k, j in named.items()}
+    elif chains.body == "biped":
+        joints = chain_limb_joints(skeleton, chains)
+        head = chains.of_kind("head")
+        if head:
+            joints["head"] = head[0].end
+    else:
+        raise InputError("--names", f"the character is not a humanoid biped (its body: {chains.body}), so it has no "
+                                    f"human bones to name after {names}")
+    limbs = [f"{s}_{p}" for s in ("left", "right") for p in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")]
+    missing = [k for k in [*limbs, "head"] if k not in joints]
+    if missing:
+        raise InputError("--names", f"the character has no {', '.join(k.replace('_', ' ') for k in missing)} "
+                                    f"to name after {names}")
+    joints["pelvis"] = _solid(skeleton, _common_ancestor(skeleton, joints["left_hip"], joints["right_hip"]))
+    return joints, named is not None
+
+
+def _chest(skeleton: Skeleton, joints: dict[str, int], names: str) -> int:
+    """Where the arms meet, on the path from the pelvis to the head; InputError otherwise."""
+    chest = _solid(skeleton, _common_ancestor(skeleton, joints["left_shoulder"], joints["right_shoulder"]))
+    pelvis, head = joints["pelvis"], joints["head"]
+    if chest in (pelvis, head) or not _is_ancestor(skeleton, pelvis, chest) or not _is_ancestor(skeleton, chest, head):
+        raise InputError("--names", f"the character's arms, legs and head do not hang from a spine (hips below the "
+                                    f"chest below the head) to name after {names}")
+    return chest
+
+
+def character_naming(skeleton: Skeleton, chains, names: str, can_add: bool = True) -> CharacterNaming:
+    """The tool bone names of a humanoid character's joints (``--names mixamo|unreal|unity|vrm``).
+
+    The limbs are the joints the names give (:func:`named_joints`, a rigged character), else
+    a biped's detected arm and leg chains (:func:`~animacy.retarget.mapping.chain_limb_joints`).
+    Along the centre: the pelvis is where the legs meet, the chest where the arms meet
+    (the tool's last spine bone: ``Spine2``, ``spine_03``, ``Chest``), the spine bones the
+    joints between them from the pelvis up, the neck the first joint above the chest,
+    the head the named head (or, for an extracted skeleton, the joint below the head
+    chain's tip when there are three or more, else its tip); a clavicle is the joint
+    before the shoulder, above the chest. Other joints keep their names (a ``_2`` suffix
+    where one is taken). A new skeleton that does not hang from its hips (an extracted one
+    rooted in an arm) is re-rooted there (:func:`rerooted`), since the tools expect the
+    hips at the top.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    chains : CharacterChains
+        :func:`animacy.retarget.chains.detect_chains` of ``skeleton`` (its ``body``).
+    names : str
+        A key of :data:`animacy.io.bone_names.NAMINGS`.
+    can_add : bool, default True
+        Add the tool's bones the skeleton lacks (:class:`AddedBone`: a spine or neck
+        bone, a clavicle, a toe ahead of the ankle, Unreal's ``root`` under the pelvis).
+        False for a character file's own skin, whose joint nodes are only renamed: a
+        required bone it lacks is then the error.
+
+    Raises
+    ------
+    InputError
+        ``--names``: an unknown naming, a character that is not a humanoid biped, or (not
+        ``can_add``) one that lacks a required bone, saying which.
+    """
+    from animacy.io.bone_names import NAMINGS, ExportOptions
+
+    ExportOptions.parse(names, None)  # an unknown naming
+    naming = NAMINGS[names]
+    joints, from_names = _humanoid_joints(skeleton, chains, names)
+    pelvis = joints["pelvis"]
+    root = None
+    if can_add and not all(_is_ancestor(skeleton, pelvis, j) for j in joints.values()):
+        root, skeleton = pelvis, rerooted(skeleton, pelvis)  # tools need the hips at the top
+    chest = _chest(skeleton, joints, names)
+    rest = skeleton.rest_positions
+    written: dict[int, str] = {pelvis: naming.bones["pelvis"]}
+    added: list[AddedBone] = []
+
+    # Spine: the joints between the pelvis and the chest, then the chest as the last spine bone.
+    spine_names = [naming.bones["spine"], naming.bones["chest"],
+                   *(b.name for b in naming.inserted if b.between == ("chest", "neck"))]
+    between = _between(skeleton, pelvis, chest)
+    written.update(zip(between, spine_names[:-1]))
+    written[chest] = spine_names[-1]
+    below = rest[between[len(spine_names) - 2] if len(between) >= len(spine_names) - 1 else
+                 (between[-1] if between else pelvis)]
+    lacking = spine_names[len(between):-1]
+    parent = skeleton.names[int(skeleton.parents[chest])]
+    for k, name in enumerate(lacking, 1):
+        added.append(AddedBone(name, parent, (skeleton.names[chest],),
+                               below + k / (len(lacking) + 1) * (rest[chest] - below)))
+        parent = name
+
+    # Neck and head.
+    head = joints["head"]
+    above = _between(skeleton, chest, head)
+    if not from_names and above:  # an extracted head chain: its tip is the top of the head
+        neck, head = above[0], (above[-1] if len(above) >= 2 else head)
+    else:
+        neck = above[0] if above else None
+    written[head] = naming.bones["head"]
+    if neck is not None and neck != head:
+        written[neck] = naming.bones["neck"]
+    else:
+        added.append(AddedBone(naming.bones["neck"], skeleton.names[int(skeleton.parents[head])],
+                               (skeleton.names[head],), 0.5 * (rest[chest] + rest[head])))
+
+    # Limbs, clavicles and toes.
+    clavicles = {b.between[1]: b.name for b in naming.inserted if b.between[0] == "neck"}
+    ground = rest[:, 1].min()
+    for side in ("left", "right"):
+        for part in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle", "foot"):
+            if f"{side}_{part}" in joints:
+                written[joints[f"{side}_{part}"]] = naming.bones[f"{side}_{part}"]
+        shoulder = joints[f"{side}_shoulder"]
+        clavicle = clavicles.get(f"{side}_shoulder")
+        if clavicle is not None:
+            before = _between(skeleton, chest, shoulder)
+            if before:
+                written[before[-1]] = clavicle
+            else:
+                added.append(AddedBone(clavicle, skeleton.names[int(skeleton.parents[shoulder])],
+                                       (skeleton.names[shoulder],), 0.5 * (rest[chest] + rest[shoulder])))
+        if f"{side}_foot" not in joints:  # a toe on the ground ahead of the ankle, a quarter shin long
+            ankle, knee = joints[f"{side}_ankle"], joints[f"{side}_knee"]
+            toe = rest[ankle] + 0.25 * np.linalg.norm(rest[ankle] - rest[knee]) * np.asarray(chains.forward, float)
+            toe[1] = ground
+            added.append(AddedBone(naming.bones[f"{side}_foot"], skeleton.names[ankle], (), toe))
+    if naming.root is not None:
+        if pelvis != skeleton.root:
+            written[skeleton.root] = naming.root
+        else:
+            added.append(AddedBone(naming.root, None, (skeleton.names[pelvis],),
+                                   np.array([rest[pelvis][0], ground, rest[pelvis][2]])))
+
+    out = [written.get(j) for j in range(skeleton.num_joints)]
+    taken = set(filter(None, out)) | {b.name for b in added}
+    for j, name in enumerate(out):
+        if name is None:
+            name = skeleton.names[j]
+            k = 1
+            while name in taken:
+                k += 1
+                name = f"{skeleton.names[j]}_{k}"
+            out[j] = name
+            taken.add(name)
+    # Added bones hang from joints by their old names: point them at the written ones.
+    renamed = dict(zip(skeleton.names, out))
+    added = [AddedBone(b.name, renamed.get(b.parent, b.parent), tuple(renamed[c] for c in b.children), b.position)
+             for b in added]
+    if not can_add:
+        lacking = [b.name for b in added if b.name in naming.required]
+        if lacking:
+            raise InputError("--names", f"the character's skeleton has no {', '.join(lacking)} (required by {names}) "
+                                        "and its own skin is kept; add --rerig to rig it anew with those bones")
+        added = []
+    return CharacterNaming(out, tuple(added), root)

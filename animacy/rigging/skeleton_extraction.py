@@ -1282,6 +1282,7 @@ def rig_mesh_file(
     output_path: str | os.PathLike,
     method: str = "default",
     progress: Callable[[str], None] | None = None,
+    names: str | None = None,
     **params,
 ) -> Skeleton:
     """Extract a skeleton from a mesh file and write it (``animacy rig``).
@@ -1298,13 +1299,19 @@ def rig_mesh_file(
     method : {"default", "paper"}
     progress : callable(str), optional
         Called with the name of each step as it starts.
+    names : {"mixamo", "unreal", "unity", "vrm"}, optional
+        Write a humanoid skeleton under that tool's bone names, the bones it lacks added
+        at rest (:func:`animacy.retarget.naming.character_naming`).
     **params : passed to :func:`extract_skeleton`
 
     Returns
     -------
-    The extracted Skeleton.
+    The extracted Skeleton (as written).
     """
+    from animacy.io.bone_names import ExportOptions
     from animacy.io.mesh import load_mesh
+
+    ExportOptions.parse(names, None)  # an unknown --names before any work
 
     suffix = os.path.splitext(os.fspath(output_path))[1].lower()
     if suffix not in RIG_SUFFIXES:
@@ -1320,16 +1327,25 @@ def rig_mesh_file(
         if err.source != "mesh":
             raise
         raise InputError(mesh_path, err.problem) from None  # name the user's file
+    naming = None
+    if names is not None:
+        from animacy.retarget.chains import detect_chains
+        from animacy.retarget.naming import character_naming
+
+        naming = character_naming(skeleton, detect_chains(skeleton, vertices), names)
     if suffix in (".json", ".tgf"):
         from animacy.io.skeleton_files import write_skeleton
 
         step("writing")
+        skeleton = skeleton if naming is None else naming.skeleton(skeleton)
         write_skeleton(output_path, skeleton)
         return skeleton
     from animacy.rigging.skinning import bone_heat_weights
 
     step("skin weights")
     weights = bone_heat_weights(vertices, faces, skeleton)
+    if naming is not None:  # the added bones carry no weight
+        skeleton, weights = naming.skeleton(skeleton), naming.weights(weights)
     step("writing")
     if suffix == ".txt":
         from animacy.io.rignet import write_rig_txt
