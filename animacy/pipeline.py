@@ -405,7 +405,9 @@ def write_outputs(rig: Rig, motion: Motion, output, bvh=None, asset=None, replac
     if bvh is not None:
         from animacy.io.bvh import write_bvh
 
-        write_bvh(motion, bvh)
+        # Engine-ready names: a moving joint's position channels hold its whole local
+        # translation, as Blender and MotionBuilder read them (the named track BVH's way).
+        write_bvh(motion, bvh, position_channels="add" if names is None else "replace")
 
 
 # --------------------------------------------------------------------------- commands

@@ -58,7 +58,11 @@ def test_extracted_humanoid_gets_every_published_bone(data_dir, tmp_path, names)
     assert height[hips] < height[neck] < height[head]
     assert height[upper_leg] > height[lower_leg] > height[foot]
     (motion,) = clips.values()
-    assert np.all(np.isfinite(motion.world_positions()))
+    # Read as Blender reads position channels (the whole local translation): the same pose.
+    back = read_bvh(bvh, position_channels="replace")
+    columns = [back.skeleton.index(n) for n in skeleton.names]
+    size = np.ptp(skeleton.rest_positions, axis=0).max()
+    np.testing.assert_allclose(back.world_positions()[:, columns], motion.world_positions(), atol=1e-6 * size)
 
 
 def _character(data_dir, name: str = "17364"):
@@ -171,3 +175,38 @@ def test_rig_command_refuses_a_legless_mesh(data_dir, tmp_path, capsys):
     assert main(["rig", str(data_dir / "meshes" / "c3d_homer.obj"), "-o", str(out), "--names", "vrm"]) == 2
     assert "error: --names: the character is not a humanoid biped (its body: legless)" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_blender_imports_a_named_character_bvh_and_fbx(data_dir, tmp_path):
+    from test_export_names import _blender_axes
+
+    from animacy.eval.blender import run_blender_script
+
+    frame, files = 9, {}
+    for names, suffix in (("unreal", ".fbx"), ("mixamo", ".bvh"), ("unity", ".bvh")):
+        glb = tmp_path / f"{names}.glb"
+        out = tmp_path / f"{names}{suffix}"
+        if suffix == ".fbx":
+            assert _retarget(data_dir, out, names) == 0
+            assert _retarget(data_dir, glb, names) == 0
+        else:
+            assert _retarget(data_dir, glb, names, bvh=out) == 0
+        files[str(out)] = (names, glb)
+    report = run_blender_script("tests/blender_export_inspect.py", frame, *files, timeout=300)
+    for path, (names, glb) in files.items():
+        got = report[path]
+        assert set(REFERENCE[names]) <= set(got["bones"]), path
+        rig, clips = read_gltf(glb)
+        (motion,) = clips.values()
+        want = _blender_axes(motion.world_positions())
+        hips, *_, hand = BODY[names]
+        size = np.ptp(rig.skeleton.rest_positions, axis=0).max()
+        # write_fbx's FBX comes through Blender's glTF import, keyed at its 24 frames/s.
+        rate = motion.fps / 24.0 if path.endswith(".fbx") else 1.0
+        for f in (0, frame):
+            heads = got["poses"][str(f)]["heads"]
+            for bone in (hips, hand):
+                np.testing.assert_allclose(heads[bone], want[round(f * rate), rig.skeleton.index(bone)],
+                                           atol=2e-3 * size, err_msg=f"{path} {bone} frame {f}")

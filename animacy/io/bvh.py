@@ -366,6 +366,7 @@ def write_bvh(
     path: str | os.PathLike,
     rotation_order: str | Mapping[str, str] = DEFAULT_ORDER,
     precision: int = 10,
+    position_channels: str = "add",
 ) -> None:
     """Write ``motion`` as a BVH file (atomically).
 
@@ -379,6 +380,8 @@ def write_bvh(
         joint its own order, joints missing from it get :data:`DEFAULT_ORDER`.
     precision : int, default 10
         Significant digits of every number written.
+    position_channels : {"add", "replace"}, default "add"
+        As :func:`write_bvh_sections`'s (``"replace"``: as Blender and MotionBuilder read them).
 
     Notes
     -----
@@ -391,8 +394,11 @@ def write_bvh(
     depth-first (BVH nests children inside their parent), so a skeleton listed in
     another order reads back re-ordered.
     """
+    if position_channels not in ("add", "replace"):
+        raise InputError("position_channels", f"must be 'add' or 'replace', got {position_channels!r}")
     translated = np.any(np.abs(_translations(motion)) > 1e-12, axis=0).any(axis=1)
-    _write_sections(motion.skeleton, [motion], path, rotation_order, precision, translated)
+    _write_sections(motion.skeleton, [motion], path, rotation_order, precision, translated,
+                    position_channels == "replace")
 
 
 def write_bvh_sections(
