@@ -210,3 +210,10 @@ def test_blender_imports_a_named_character_bvh_and_fbx(data_dir, tmp_path):
             for bone in (hips, hand):
                 np.testing.assert_allclose(heads[bone], want[round(f * rate), rig.skeleton.index(bone)],
                                            atol=2e-3 * size, err_msg=f"{path} {bone} frame {f}")
+
+
+def test_a_biped_with_two_joint_legs_says_which_bones_it_lacks(data_dir, tmp_path, capsys):
+    out = tmp_path / "b.glb"
+    assert _retarget(data_dir, out, "vrm", "1347") == 2  # its legs are a hip and a foot tip
+    assert "error: --names: found no left hip, left knee, left ankle, right hip" in capsys.readouterr().err
+    assert not out.exists()

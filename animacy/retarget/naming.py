@@ -431,8 +431,8 @@ def _humanoid_joints(skeleton: Skeleton, chains, names: str) -> tuple[dict[str, 
     limbs = [f"{s}_{p}" for s in ("left", "right") for p in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")]
     missing = [k for k in [*limbs, "head"] if k not in joints]
     if missing:
-        raise InputError("--names", f"the character has no {', '.join(k.replace('_', ' ') for k in missing)} "
-                                    f"to name after {names}")
+        raise InputError("--names", f"found no {', '.join(k.replace('_', ' ') for k in missing)} joint in the "
+                                    f"character's skeleton (a limb of fewer than three joints has none) to name after {names}")
     joints["pelvis"] = _solid(skeleton, _common_ancestor(skeleton, joints["left_hip"], joints["right_hip"]))
     return joints, named is not None
 
