@@ -203,12 +203,10 @@ def test_blender_imports_a_named_character_bvh_and_fbx(data_dir, tmp_path):
         want = _blender_axes(motion.world_positions())
         hips, *_, hand = BODY[names]
         size = np.ptp(rig.skeleton.rest_positions, axis=0).max()
-        # write_fbx's FBX comes through Blender's glTF import, keyed at its 24 frames/s.
-        rate = motion.fps / 24.0 if path.endswith(".fbx") else 1.0
-        for f in (0, frame):
+        for f in (0, frame):  # the FBX is keyed at the clip's own rate, as the BVH
             heads = got["poses"][str(f)]["heads"]
             for bone in (hips, hand):
-                np.testing.assert_allclose(heads[bone], want[round(f * rate), rig.skeleton.index(bone)],
+                np.testing.assert_allclose(heads[bone], want[f, rig.skeleton.index(bone)],
                                            atol=2e-3 * size, err_msg=f"{path} {bone} frame {f}")
 
 

@@ -1,7 +1,10 @@
 """Run inside Blender: import a glTF file and export it as FBX (armature, skin, animation,
 materials with their textures embedded in the FBX).
 
-    blender -b --factory-startup --python animacy/io/blender_fbx.py -- IN.glb OUT.fbx
+    blender -b --factory-startup --python animacy/io/blender_fbx.py -- IN.glb OUT.fbx [FPS]
+
+With ``FPS`` the scene runs at that rate, so the clips are keyed and baked at it (the glTF
+importer places keys at the scene's rate, 24 frames/s after a factory reset).
 
 Prints ``RESULT {json}`` with the bone, mesh-vertex, action, image and material counts it
 exported and the glTF import and FBX export seconds.
@@ -16,8 +19,12 @@ numpy.bool = bool  # Blender 3.4's glTF importer uses the alias removed in numpy
 
 import bpy  # noqa: E402
 
-source, target = sys.argv[sys.argv.index("--") + 1:][:2]
+source, target, *rate = sys.argv[sys.argv.index("--") + 1:]
 bpy.ops.wm.read_factory_settings(use_empty=True)
+if rate:
+    fps = float(rate[0])
+    bpy.context.scene.render.fps = max(1, round(fps))
+    bpy.context.scene.render.fps_base = bpy.context.scene.render.fps / fps  # 29.97 = 30 / 1.001
 started = time.perf_counter()
 bpy.ops.import_scene.gltf(filepath=source, merge_vertices=False)
 imported = time.perf_counter()

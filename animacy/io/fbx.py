@@ -49,15 +49,18 @@ def write_fbx(path: str | os.PathLike, rig: Rig, animations: dict[str, Motion] |
             from animacy.io.asset_gltf import write_asset_glb
 
             write_asset_glb(glb, asset, rig, animations, replace_animations)
-        return glb_to_fbx(glb, path, timeout=timeout)
+        fps = max((motion.fps for motion in (animations or {}).values()), default=None)
+        return glb_to_fbx(glb, path, fps=fps, timeout=timeout)
 
 
-def glb_to_fbx(glb: str | os.PathLike, path: str | os.PathLike, timeout: float = 600.0) -> dict:
+def glb_to_fbx(glb: str | os.PathLike, path: str | os.PathLike, fps: float | None = None,
+               timeout: float = 600.0) -> dict:
     """Convert a GLB (an animacy output with its materials and textures) to FBX, atomically.
 
     Blender imports the GLB and exports binary FBX 7.4 with the textures embedded
     (``path_mode="COPY"``, ``embed_textures=True``), the same bones (no added leaf
-    bones) and every animation baked as its own take.
+    bones) and every animation baked as its own take, at ``fps`` frames per second (the
+    new clip's rate; Blender's default of 24 when None).
 
     Returns Blender's report: ``{"bones", "vertices", "actions", "images", "materials"}``
     (ints, as exported) and ``{"import_s", "export_s"}`` (its glTF import and FBX export
@@ -65,4 +68,5 @@ def glb_to_fbx(glb: str | os.PathLike, path: str | os.PathLike, timeout: float =
     Blender is missing.
     """
     with atomic_output(path) as tmp:
-        return run_blender_script(_SCRIPT, Path(glb).resolve(), tmp, timeout=timeout)
+        rate = () if fps is None else (fps,)
+        return run_blender_script(_SCRIPT, Path(glb).resolve(), tmp, *rate, timeout=timeout)

@@ -355,7 +355,7 @@ def export(job: Job, fmt: str) -> Path:
         from animacy.io.fbx import glb_to_fbx
 
         path = job.folder / "animated.fbx"
-        glb_to_fbx(job.folder / "animated.glb", path)
+        glb_to_fbx(job.folder / "animated.glb", path, fps=motion.fps)
         return path
     raise InputError("format", f"unknown export format {fmt!r}; use glb, bvh or fbx")
 
