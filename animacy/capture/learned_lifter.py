@@ -23,6 +23,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from animacy import human
 from animacy.errors import InputError
@@ -187,13 +188,17 @@ class LiveLifter:
         if not self.weights.causal:
             raise ValueError("LiveLifter needs causal weights (bench/train_prior.py --causal)")
         self._recent: deque = deque(maxlen=self.weights.window + 1)
+        self._blas = ThreadpoolController()
 
     def __call__(self, result):
         seen = result.detected and result.keypoints2d is not None
         self._recent.append(result.keypoints2d if seen else np.full((len(human.JOINTS), 3), np.nan))
         if not seen:
             return result
-        joints = predict_latest(self.weights, np.stack(self._recent))[None]
+        # One window's products are small: OpenBLAS's other threads only spin on them
+        # (bench/vmc.py --lifter learned: 66 → 37 process CPU ms a frame, same latency).
+        with self._blas.limit(limits=1, user_api="blas"):
+            joints = predict_latest(self.weights, np.stack(self._recent))[None]
         world = None if result.detector3d is None else result.detector3d[None] - result.detector3d[None, :1]
         return replace(result, detector3d=blend_priors(joints, world, self.share)[0])
 
