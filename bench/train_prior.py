@@ -1,7 +1,7 @@
 """Train the learned 2D → 3D lifter (:mod:`animacy.capture.learned_lifter`) on CMU mocap.
 
     .venv/bin/python bench/train_prior.py [--steps N] [--causal] [--no-noise] [--no-mirror]
-        [--blocks B] [--out PATH] [--quick]
+        [--blocks B] [--width C] [--out PATH] [--quick]
 
 Data: the 49 takes of ``../shared/data/mocap/cmu_cc/`` (Character Creator names, cm,
 60 fps; frame 0, a T-pose, skipped), mapped to the 19 schema joints by
@@ -53,6 +53,7 @@ DATA = ROOT.parent / "shared" / "data" / "mocap" / "cmu_cc"
 CACHE = ROOT / "bench" / "out" / "train_prior_joints.npz"
 J = {n: k for k, n in enumerate(human.JOINTS)}
 SIZE = (640, 480)
+#: Channels of every layer (the shipped weights' width).
 WIDTH = 256
 
 #: Schema joint → Character Creator joint (left side; "_L_" ↔ "_R_" for the right).
@@ -203,18 +204,18 @@ def sample_batch(rng: np.random.Generator, takes: list[np.ndarray], count: int, 
     return features, target.astype(np.float32)
 
 
-def init_params(rng: np.random.Generator, blocks: int) -> list[tuple[np.ndarray, np.ndarray]]:
+def init_params(rng: np.random.Generator, blocks: int, width: int = WIDTH) -> list[tuple[np.ndarray, np.ndarray]]:
     """He-initialised ``(weight, bias)`` list in :class:`LifterWeights` layer order."""
     def dense(fan_in: int, fan_out: int, gain: float = 2.0):
         return (rng.normal(0, np.sqrt(gain / fan_in), (fan_in, fan_out)).astype(np.float32),
                 np.zeros(fan_out, np.float32))
 
-    layers = [dense(3 * FEATURES, WIDTH)]
+    layers = [dense(3 * FEATURES, width)]
     for _ in range(blocks):
-        layers += [dense(3 * WIDTH, WIDTH), dense(WIDTH, WIDTH)]
+        layers += [dense(3 * width, width), dense(width, width)]
     # a near-zero output layer: at He scale the first outputs are metres off, and the
     # first steps' large gradients leave units dead (validation 263 vs 126 mm after 400 steps)
-    layers.append(dense(WIDTH, 3 * len(human.JOINTS), gain=1e-4))
+    layers.append(dense(width, 3 * len(human.JOINTS), gain=1e-4))
     return layers
 
 
@@ -262,6 +263,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--blocks", type=int, default=2, help="residual blocks (window 9, 27, 81 for 1, 2, 3)")
+    parser.add_argument("--width", type=int, default=WIDTH, help="channels of every layer")
     parser.add_argument("--causal", action="store_true", help="predict the window's last frame (live mode)")
     parser.add_argument("--no-noise", action="store_true", help="ablation: exact 2D input")
     parser.add_argument("--no-mirror", action="store_true", help="ablation: no mirrored takes")
@@ -284,7 +286,7 @@ def main() -> None:
     window = 1 + 2 * sum(3 ** k for k in range(args.blocks + 1))
     options = dict(window=window, causal=args.causal, noise=not args.no_noise, mirror=not args.no_mirror)
     val_x, val_y = sample_batch(np.random.default_rng(12345), val, val_count, **options)
-    params = [tuple(jax.numpy.asarray(a) for a in pair) for pair in init_params(rng, args.blocks)]
+    params = [tuple(jax.numpy.asarray(a) for a in pair) for pair in init_params(rng, args.blocks, args.width)]
     zeros = jax.tree_util.tree_map(jax.numpy.zeros_like, params)
     state = (zeros, zeros, 0)
     forward, step, loss = make_train_step(args.blocks)
