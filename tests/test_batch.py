@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -91,9 +92,15 @@ def batch_run(tmp_path_factory):
     (folder / "broken.obj").write_text("v 0 0 0\nnot a mesh\n")
     rows = [f"clip{s}.mp4,{c}.obj" for s in (0, 1) for c in ("creature", "broken")]
     (folder / "jobs.csv").write_text("video,character\n" + "\n".join(rows) + "\n")
-    ray_dirs = set(Path(tempfile.gettempdir()).glob("animacy-ray-*"))
-    code = main(["batch", str(folder / "jobs.csv"), "-o", str(folder / "out"), "--workers", "2"])
-    return folder, code, ray_dirs, creature
+    # A private temporary folder (short, for Ray's socket paths): a batch test running in
+    # the other pytest worker makes its own animacy-ray-* folders meanwhile.
+    private = Path(tempfile.mkdtemp(prefix="abt-"))
+    default, tempfile.tempdir = tempfile.tempdir, str(private)
+    try:
+        code = main(["batch", str(folder / "jobs.csv"), "-o", str(folder / "out"), "--workers", "2"])
+    finally:
+        tempfile.tempdir = default
+    return folder, code, private, creature
 
 
 def _report(out: Path) -> dict[str, dict]:
@@ -101,7 +108,7 @@ def _report(out: Path) -> dict[str, dict]:
 
 
 def test_batch_runs_the_good_jobs_and_fails_only_the_broken_characters(batch_run):
-    folder, code, ray_dirs, _ = batch_run
+    folder, code, private, _ = batch_run
     out = folder / "out"
     jobs = _report(out)
     assert code == 2  # some jobs failed
@@ -122,7 +129,8 @@ def test_batch_runs_the_good_jobs_and_fails_only_the_broken_characters(batch_run
     assert page.count("<tr class=done>") == 2 and page.count("<tr class=failed>") == 2
     assert 'src="clip0-creature.png"' in page and "has no faces" in page
     # Ray was stopped and its session files removed.
-    assert set(Path(tempfile.gettempdir()).glob("animacy-ray-*")) == ray_dirs
+    assert not list(private.glob("animacy-ray-*"))
+    shutil.rmtree(private)
 
 
 @pytest.mark.slow  # one more whole animate run
@@ -197,10 +205,10 @@ def test_ctrl_c_keeps_the_finished_jobs_and_resume_does_the_rest(tmp_path):
     (tmp_path / "jobs.csv").write_text("video,character,keyframe,name\n" +
                                        "".join(f"clip.mp4,creature.obj,{k},k{k}\n" for k in range(6)))
     out = tmp_path / "out"
-    ray_dirs = set(Path(tempfile.gettempdir()).glob("animacy-ray-*"))
+    private = Path(tempfile.mkdtemp(prefix="abt-"))  # its own TMPDIR, as in batch_run
     batch = subprocess.Popen([sys.executable, "-m", "animacy.cli", "batch", str(tmp_path / "jobs.csv"), "-o", str(out),
                               "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             start_new_session=True)
+                             start_new_session=True, env={**os.environ, "TMPDIR": str(private)})
     records = out / ".cache" / "jobs"
     while not (records.is_dir() and any(records.iterdir())):
         assert batch.poll() is None, batch.communicate()[1]  # it must not end before being interrupted
@@ -222,7 +230,8 @@ def test_ctrl_c_keeps_the_finished_jobs_and_resume_does_the_rest(tmp_path):
     assert not list(out.glob(".*.partial*"))
     _, alive = psutil.wait_procs(ray_processes, timeout=60)
     assert not alive
-    assert set(Path(tempfile.gettempdir()).glob("animacy-ray-*")) == ray_dirs
+    assert not list(private.glob("animacy-ray-*"))
+    shutil.rmtree(private)
 
     resumed = run_batch(read_manifest(tmp_path / "jobs.csv"), out, resume=True, workers=2)
     assert sorted(r.name for r in resumed.jobs if r.status == "cached") == finished
