@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import signal
 import tempfile
 from pathlib import Path
 from typing import Iterator
@@ -17,6 +18,8 @@ from animacy.errors import InputError
 #: Errors of writing that are about the output location (full, read-only, not allowed),
 #: reported as one-line InputErrors naming the output.
 _PLACE_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG, errno.EISDIR}
+#: The signals a user stops a command with.
+_INTERRUPTS = {signal.SIGINT, signal.SIGTERM}
 
 
 @contextlib.contextmanager
@@ -31,16 +34,21 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     ``path``.
     """
     target = Path(path)
+    tmp = None
+    # Ctrl-C or SIGTERM between creating the temporary file and entering the clean-up
+    # below would leave it behind: hold them until then (they are raised at the unblock).
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(
-            prefix=f".{target.stem}.", suffix=f".partial{target.suffix}", dir=target.parent
-        )
-    except OSError as err:
-        raise InputError(target, f"cannot write to the folder {target.parent}: {err.strerror or err}") from None
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp_name = tempfile.mkstemp(
+                prefix=f".{target.stem}.", suffix=f".partial{target.suffix}", dir=target.parent
+            )
+        except OSError as err:
+            raise InputError(target, f"cannot write to the folder {target.parent}: {err.strerror or err}") from None
+        tmp = Path(tmp_name)
+        os.close(fd)
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
         yield tmp
         # mkstemp creates 0600; give the output the permissions a plain open() would.
         umask = os.umask(0)
@@ -48,8 +56,10 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
     except BaseException as err:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+        if tmp is not None:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)  # a no-op once the yield was reached
         if isinstance(err, OSError) and err.errno in _PLACE_ERRORS:
             raise InputError(target, f"cannot write: {err.strerror}") from None
         raise
