@@ -570,14 +570,17 @@ def transfer_mode(map_path=None, transfer: str | None = None) -> str | None:
 def transfer_stage(log: StageLog, console, track, human: Motion, rig: Rig, pairs, key: int, chains,
                    transfer: str | None = None) -> Motion:
     """The "transfer" stage of ``animate``: the human motion on the character (``transfer``
-    mode, default the body type's), feet planted where the track's foot contacts say so; the note gives the
+    mode, default the body type's), feet planted where the track's foot contacts say so, and
+    facing the viewer whenever the performer faces the camera; the note gives the
     planted-foot skate."""
+    from animacy.capture.ground import FACING_CAMERA
     from animacy.retarget.transfer import retarget
 
     with log.stage("transfer", console) as note:
         contacts = track.meta.get("foot_contacts")
         contacts = None if contacts is None else np.asarray(contacts, bool)
-        motion = retarget(human, None, rig.skeleton, pairs, key, chains, foot_contacts=contacts, transfer=transfer)
+        motion = retarget(human, None, rig.skeleton, pairs, key, chains, foot_contacts=contacts, transfer=transfer,
+                          reference_heading=FACING_CAMERA)
         feet, columns = mapped_feet(pairs, rig.skeleton)
         note[0] = f"{motion.num_frames} frames at {motion.fps:g} fps"
         if feet and contacts is not None:

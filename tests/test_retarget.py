@@ -76,6 +76,33 @@ def test_root_follows_heading_change(data_dir, walk):
     np.testing.assert_allclose(a, b @ turn.T, atol=1e-9)
 
 
+def test_reference_heading_keeps_the_performers_facing(data_dir, walk):
+    """By default the character faces forward at the key frame, whichever way the performer
+    faced there; with a reference heading (a video's "facing the camera") the character
+    turns with the performer's own facing, so a clip turned by 60° turns the character by 60°."""
+    skeleton, vertices = _character(data_dir, "8210")
+    chains = detect_chains(skeleton, vertices)
+    pairs = propose_map(skeleton, vertices, chains)
+    angle = np.radians(60.0)
+    turn = np.array([[np.cos(angle), 0, np.sin(angle)], [0, 1.0, 0], [-np.sin(angle), 0, np.cos(angle)]])
+    frames = walk[:20]
+    turned = (frames - frames[0, 0]) @ turn.T + frames[0, 0]
+
+    def body(motion):
+        return motion.world_positions() - motion.root_positions[:, None]
+
+    for mode in ("direction", "keyframe"):
+        relative = [retarget(m, 30.0, skeleton, pairs, keyframe=3, chains=chains, transfer=mode) for m in (frames, turned)]
+        np.testing.assert_allclose(body(relative[1]), body(relative[0]), atol=1e-9)
+        facing = [retarget(m, 30.0, skeleton, pairs, keyframe=3, chains=chains, transfer=mode, reference_heading=0.0)
+                  for m in (frames, turned)]
+        np.testing.assert_allclose(body(facing[1]), body(facing[0]) @ turn.T, atol=1e-9)
+        # The key frame's own heading as the reference is the default.
+        keyed = retarget(frames, 30.0, skeleton, pairs, keyframe=3, chains=chains, transfer=mode,
+                         reference_heading=float(heading(frames)[3]))
+        np.testing.assert_allclose(body(keyed), body(relative[0]), atol=1e-9)
+
+
 @pytest.mark.parametrize("ident", ["15446", "2982", "3318", "8338"])
 def test_quadruped_proposal_maps_four_legs(data_dir, ident):
     skeleton, vertices = _character(data_dir, ident)

@@ -11,6 +11,10 @@ import numpy as np
 
 from animacy.human import JOINTS
 
+#: The heading (radians about +y from +z, :func:`animacy.retarget.transfer.heading`) of a
+#: performer facing the camera in the world frame built here.
+FACING_CAMERA = 0.0
+
 _J = {name: k for k, name in enumerate(JOINTS)}
 _TOES = [_J["left_foot"], _J["right_foot"]]
 _ANKLES = [_J["left_ankle"], _J["right_ankle"]]

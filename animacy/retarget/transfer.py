@@ -21,7 +21,8 @@ mapped or branching ancestor to the paired joint). Then, for every frame:
      reference where both directions agree: the rest bone turned the shortest way onto
      the key frame's stretch; twist about the bone is then the performer joint's twist
      since the key frame. The key frame therefore only fixes the twist reference (and
-     the heading and translation origin); :func:`rest_keyframe`, the frame whose pose
+     the translation origin, and the heading origin unless one is given:
+     ``reference_heading``); :func:`rest_keyframe`, the frame whose pose
      is closest to the rest pose, keeps ``Q`` small so the reference is well defined.
    * ``"keyframe"`` (the paper's; the default for other bodies): ``Q D Q⁻¹``, the change since the key frame
      expressed in the character bone's frame: the character is in its rest pose at the
@@ -343,6 +344,13 @@ class Retargeter:
     transfer : {"direction", "keyframe"}, optional
         Each bone takes the performer's stretch direction, or its change since the key
         frame (module docstring, step 3); default :func:`default_transfer` of the chains.
+    reference_heading : float, optional
+        The performer's heading (radians about +y from +z, :func:`heading`) at which the
+        character faces its own forward direction; default the key frame's, so the
+        character faces forward at the key frame and turns as the performer turns from
+        there. Motion lifted from a video passes
+        :data:`animacy.capture.ground.FACING_CAMERA`: the character then faces the viewer
+        whenever the performer faces the camera, as in the video.
 
     Attributes
     ----------
@@ -353,7 +361,7 @@ class Retargeter:
 
     def __init__(self, character: Skeleton, pairs: list[tuple[str, str]], human_key: np.ndarray,
                  chains: CharacterChains | None = None, key_rotations: np.ndarray | None = None,
-                 scale: float | None = None, transfer: str | None = None):
+                 scale: float | None = None, transfer: str | None = None, reference_heading: float | None = None):
         from animacy.retarget.mapping import validate_pairs
 
         if transfer is not None and transfer not in TRANSFERS:
@@ -370,6 +378,7 @@ class Retargeter:
         # Body frame: the performer turned to face the character's forward direction.
         self._phi = float(np.arctan2(self.chains.forward[0], self.chains.forward[2]))
         self._psi_key = float(heading(key[None])[0])
+        self._psi_reference = self._psi_key if reference_heading is None else float(reference_heading)
         self._pelvis_key = key[_J["pelvis"]]
         to_body = yaw_rotation(self._phi - self._psi_key)
         body_key = rotations.apply(to_body, key - self._pelvis_key)  # (19, 3)
@@ -464,7 +473,7 @@ class Retargeter:
         fits = [_kabsch(rest_dirs, rotations.apply(link_world[:, ks], rest_dirs), weights)
                 for ks, rest_dirs, weights in self._fits]
         candidates = np.concatenate([link_world, *[f[:, None] for f in fits], root_world[:, None]], axis=1)
-        turn = yaw_rotation(psi - self._psi_key)[:, None]  # the performer's heading change
+        turn = yaw_rotation(psi - self._psi_reference)[:, None]  # the performer's heading from the reference
         world = rotations.multiply(turn, candidates[:, self._column])
         parents = self.character.parents
         local = world.copy()
@@ -472,7 +481,7 @@ class Retargeter:
         local[:, nonroot] = rotations.multiply(rotations.inverse(world[:, parents[nonroot]]), world[:, nonroot])
         local = rotations.normalize(local)
 
-        travel = rotations.apply(yaw_rotation(self._phi - self._psi_key), pelvis - self._pelvis_key)
+        travel = rotations.apply(yaw_rotation(self._phi - self._psi_reference), pelvis - self._pelvis_key)
         root = self.character.rest_positions[self.character.root] + self.scale * travel
         return (local[0], root[0]) if single else (local, root)
 
@@ -489,6 +498,7 @@ def retarget(
     lock_feet: bool = True,
     foot_contacts: np.ndarray | None = None,
     transfer: str | None = None,
+    reference_heading: float | None = None,
 ) -> Motion:
     """Transfer a human motion to a character skeleton.
 
@@ -529,6 +539,9 @@ def retarget(
         :func:`animacy.capture.ground.foot_contacts` (ground at y = 0) if omitted.
     transfer : {"direction", "keyframe"}, optional
         See :class:`Retargeter` (default :func:`default_transfer`).
+    reference_heading : float, optional
+        The performer's heading at which the character faces forward (see
+        :class:`Retargeter`); default the key frame's.
 
     Returns
     -------
@@ -552,7 +565,7 @@ def retarget(
 
         world_rot = motion_from_positions(pos, fps).world()[0]
     plan = Retargeter(character, pairs, pos[keyframe], chains,
-                      None if world_rot is None else world_rot[keyframe], scale, transfer)
+                      None if world_rot is None else world_rot[keyframe], scale, transfer, reference_heading)
     local, root = plan.pose(pos, world_rot)
     motion = place_ik_targets(Motion(character, local, root, fps), plan.links)
     feet, columns = foot_joints(plan.pairs, character)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from animacy.capture.ground import FACING_CAMERA
 from animacy.errors import AnimacyError, InputError
 
 log = logging.getLogger("animacy.web")
@@ -531,7 +532,8 @@ class LiveSession:
                 try:
                     plan = self._plan
                     if plan is None:
-                        plan = self._plan = self._retargeter(skeleton, self.pairs, joints[0], self.chains)
+                        plan = self._plan = self._retargeter(skeleton, self.pairs, joints[0], self.chains,
+                                                             reference_heading=FACING_CAMERA)
                     local, root = plan.pose(joints)
                 except AnimacyError as err:
                     self.send({"type": "error", "message": str(err)})
@@ -627,8 +629,9 @@ def _propose(rig):
 
 
 def _retarget(human, skeleton, pairs, keyframe, chains, transfer):
+    """The tracked video's motion on the character, facing the viewer whenever the performer faces the camera."""
     from animacy.retarget.transfer import retarget
-    return retarget(human, None, skeleton, pairs, keyframe, chains, transfer=transfer)
+    return retarget(human, None, skeleton, pairs, keyframe, chains, transfer=transfer, reference_heading=FACING_CAMERA)
 
 
 def _write_glb(path: Path, rig, motion, asset=None) -> None:
