@@ -6,7 +6,9 @@ import pytest
 
 from animacy import human, rotations
 from animacy.capture import ground
-from animacy.capture.lift import _torso_facing_feet, _torso_untwisted, lift_track, torso_twist
+from animacy.capture.lift import (
+    _FREE_IDX, LiftParams, _Camera, _Problem, _torso_facing_feet, _torso_untwisted, lift_track, torso_twist,
+)
 from animacy.capture.rotations_from_joints import (
     bone_lengths_from_positions, human_skeleton, motion_from_positions, stature_of,
 )
@@ -315,6 +317,44 @@ def test_known_intrinsics_are_kept():
     out, _ = lift_track(track, height=stature_of(bone_lengths_from_positions(cam)))
     assert out.meta["camera"]["fx"] == pytest.approx(700.0, rel=1e-3)
     assert np.linalg.norm(out.joints3d - cam, axis=-1).mean() < 0.05  # absolute, metres
+
+
+@pytest.mark.parametrize("calibration", [True, False])
+def test_normal_equations_are_those_of_a_finite_difference_jacobian(calibration):
+    """The solver's JᵀJ, assembled from index maps as a band bordered by the globals
+    (calibration: log focal length and bone lengths; tracking: smoothness rows, no
+    globals), and its Jᵀr equal those of a central-difference Jacobian of the residuals,
+    and its solve equals a dense one. The robust weights, which the analytic Jacobian
+    holds fixed, are switched off."""
+    cam = camera_view(walk_positions(0.4), yaw_deg=60.0)  # 12 frames
+    rng = np.random.default_rng(0)
+    track = projected_track(cam, focal=600.0, fps=30.0)
+    lengths = bone_lengths_from_positions(cam)
+    params = LiftParams(robust_2d=1e12, robust_accel=np.inf)
+    prior = cam - cam[:, [J["pelvis"]]] + rng.normal(scale=0.03, size=cam.shape)
+    problem = _Problem(track.keypoints2d[..., :2], track.keypoints2d[..., 2], prior, _Camera(600.0, 320.0, 240.0),
+                       lengths, 3.0, params, 30.0, stature_of(lengths), free_globals=calibration,
+                       smooth=not calibration, log_focal_prior=np.log(550.0))
+    free = (cam[:, _FREE_IDX] + rng.normal(scale=0.02, size=(len(cam), 15, 3))).ravel()
+    z = np.concatenate([[np.log(610.0)], lengths * 1.02, free]) if calibration else free
+    step = 1e-6
+    jac = np.stack([(problem.residuals(z + step * e) - problem.residuals(z - step * e)) / (2 * step)
+                    for e in np.eye(len(z))], axis=1)
+    r = problem.residuals(z)
+    normal, gradient = problem.normal_equations(z, r)
+    g = len(normal.corner)
+    assert g == (10 if calibration else 0)
+    frames_block = np.zeros((len(z) - g,) * 2)
+    for offset, diagonal in enumerate(normal.band):
+        frames_block += np.diag(diagonal[:len(diagonal) - offset], -offset)
+    frames_block += np.tril(frames_block, -1).T
+    full = np.block([[normal.corner, normal.border], [normal.border.T, frames_block]])
+    expected = jac.T @ jac
+    assert np.abs(full - expected).max() < 1e-5 * np.abs(expected).max()
+    assert np.abs(gradient - jac.T @ r).max() < 1e-5 * np.abs(jac.T @ r).max()
+    shift = 1e-3 * normal.diagonal()
+    dense = np.linalg.solve(full + np.diag(shift), gradient)
+    assert np.abs(normal.solve(shift, gradient) - dense).max() < 1e-8 * np.abs(dense).max()
 
 
 def test_bad_inputs_raise_input_errors():

@@ -8,11 +8,11 @@
   scaled so the person is ``height`` metres tall,
 * the 19 schema joints of every frame in camera coordinates,
 
-by sparse nonlinear least squares with an analytic sparse Jacobian (its sparsity
-pattern: each frame's residuals touch only that frame's joints, the acceleration term
-three consecutive frames, and only in the calibration pass the focal length and bone
-lengths). Residuals, each divided by its standard deviation (the ``sigma_*`` fields of
-:class:`LiftParams`):
+by sparse nonlinear least squares with an analytic Jacobian (its sparsity pattern:
+each frame's residuals touch only that frame's joints, the acceleration term three
+consecutive frames, and only in the calibration pass the focal length and bone lengths,
+so the normal matrix is a band of frames bordered by those globals). Residuals, each
+divided by its standard deviation (the ``sigma_*`` fields of :class:`LiftParams`):
 
 * reprojection of every joint, weighted by the square root of its 2D confidence, with a
   Huber-like robust weight;
@@ -37,7 +37,7 @@ It runs in two passes: a *calibration* pass over up to ``calibration_frames`` fr
 spread over the clip (focal length, bone lengths and those frames' poses, no smoothness)
 and a *tracking* pass over overlapping windows of ``window`` frames with the focal
 length and bones fixed (poses only, smoothness on; overlaps cross-faded). Both are
-solved by :func:`levenberg_marquardt` (sparse Cholesky steps): on a 120-frame CMU walk
+solved by :func:`levenberg_marquardt` (banded Cholesky steps): on a 120-frame CMU walk
 ``scipy.optimize.least_squares(method="trf", tr_solver="lsmr")`` with the same
 residuals and sparse Jacobian took 26-60 ms per frame against 5-8 ms for this solver
 (same machine and load), for the same MPJPE within 0.1 mm.
@@ -53,11 +53,13 @@ Frames without a detection are filled by the smoothness term (interpolated).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cache
 
 import numpy as np
+import scipy.linalg as la
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from scipy.ndimage import median_filter
+from threadpoolctl import ThreadpoolController
 
 from animacy import human, rotations
 from animacy.capture import ground
@@ -207,11 +209,75 @@ class _Camera:
     cy: float
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of ``(..., 3)`` arrays without its axis handling (the residuals take
+    eleven a call; numpy's costs more in bookkeeping than in arithmetic on these sizes)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+@cache
+def _blas() -> ThreadpoolController:
+    return ThreadpoolController()
+
+
+def _row_pairs(indptr: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions ``(i, j)`` of every pair of entries of a CSR pattern that share a row,
+    with ``indices[i] >= indices[j]`` (the lower triangle of its ``AᵀA``)."""
+    counts = np.diff(indptr)
+    row = np.repeat(np.arange(len(counts)), counts * counts)
+    within = np.arange(len(row)) - np.repeat(np.cumsum(counts * counts) - counts * counts, counts * counts)
+    i = indptr[row] + within // counts[row]
+    j = indptr[row] + within % counts[row]
+    lower = indices[i] >= indices[j]
+    return i[lower], j[lower]
+
+
+@dataclass
+class NormalMatrix:
+    """``JᵀJ`` of a least-squares problem whose ``N`` variables are ``G`` globals followed
+    by frame variables whose own block is banded: ``[[corner, border], [borderᵀ, B]]``,
+    with ``B`` in LAPACK's lower band storage (``band[i - j, j] = B[i, j]``).
+
+    Attributes
+    ----------
+    corner : (G, G) float
+    border : (G, N - G) float
+    band : (bandwidth + 1, N - G) float
+    """
+
+    corner: np.ndarray
+    border: np.ndarray
+    band: np.ndarray
+
+    def diagonal(self) -> np.ndarray:
+        """``(N,)`` the diagonal of ``JᵀJ``."""
+        return np.concatenate([np.diag(self.corner), self.band[0]])
+
+    def solve(self, shift: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        """``(JᵀJ + diag(shift))⁻¹ rhs`` for ``shift, rhs (N,)``: a banded Cholesky of the
+        frame block, then the globals' Schur complement (``G × G``)."""
+        g = len(self.corner)
+        band = self.band.copy()
+        band[0] += shift[g:]
+        factor = (la.cholesky_banded(band, overwrite_ab=True, lower=True), True)
+        solved = la.cho_solve_banded(factor, np.column_stack([rhs[g:], self.border.T]))
+        if not g:
+            return solved[:, 0]
+        schur = self.corner + np.diag(shift[:g]) - self.border @ solved[:, 1:]
+        head = np.linalg.solve(schur, rhs[:g] - self.border @ solved[:, 0])
+        return np.concatenate([head, solved[:, 0] - solved[:, 1:] @ head])
+
+
 class _Problem:
-    """Residuals and analytic sparse Jacobian over T frames of free joints.
+    """Residuals and analytic Jacobian over T frames of free joints.
 
     Variables: ``[log f, bone lengths (9)]`` when ``free_globals`` else none, followed by
-    the free joints ``(T, 15, 3)`` row-major.
+    the free joints ``(T, 15, 3)`` row-major. The frame variables are frame-major and a
+    frame couples only to the two after it (the acceleration rows), so their block of
+    ``JᵀJ`` is banded: :meth:`normal_equations` assembles it (a :class:`NormalMatrix`)
+    from index maps fixed at construction (:meth:`_build_band`).
     """
 
     def __init__(self, obs: np.ndarray, conf: np.ndarray, prior: np.ndarray | None, camera: _Camera,
@@ -266,12 +332,7 @@ class _Problem:
             dep_mask[r, joints] = True
         self.rows_per_frame = rows
         self.free_mask = (dep_mask.astype(float) @ (A_FREE != 0).astype(float)) > 0  # (R, 15)
-        r_idx, k_idx = np.nonzero(self.free_mask)
-        t = np.arange(self.frames)[:, None, None]
-        c = np.arange(3)[None, None, :]
-        self.jac_rows = (t * rows + r_idx[None, :, None] + 0 * c).ravel()
-        self.jac_cols = (self.n_glob + (t * 15 + k_idx[None, :, None]) * 3 + c).ravel()
-        self.r_idx, self.k_idx = r_idx, k_idx
+        self.r_idx, self.k_idx = np.nonzero(self.free_mask)
         self.n_frame_rows = self.frames * rows
         # acceleration rows: constant Jacobian
         # acceleration of the pelvis-relative joints and of the pelvis itself (linear)
@@ -286,7 +347,51 @@ class _Problem:
             acc = sp.kron(second, per_frame)
             self.acc_rows = acc.shape[0]
             self.acc_matrix = sp.hstack([sp.csr_matrix((acc.shape[0], self.n_glob)), acc], format="csr")
+            self.acc_matrix.sort_indices()
         self.n_glob_rows = 2 if self.free_globals else 0
+        # the global rows' Jacobian (constant): log focal prior, stature
+        self.glob_jac = np.zeros((self.n_glob_rows, self.n_glob))
+        if self.free_globals:
+            self.glob_jac[0, 0] = 1.0 / self.p.sigma_log_focal
+            for name in ("shin", "thigh", "torso", "neck"):
+                k = BONE_NAMES.index(name)
+                self.glob_jac[1, 1 + k] = stature_of(np.eye(len(BONE_NAMES))[k]) / 0.001
+        self._build_band()
+
+    def _build_band(self) -> None:
+        """Index maps from the Jacobian's values to the frame variables' block of ``JᵀJ``
+        in lower band storage (``band[i - j, j]``, flattened ``(i - j) * n + j`` for ``n``
+        frame variables).
+
+        The frame rows' pattern is the same in every frame: one frame's ``(R, 45)`` block
+        has its entries at ``band_entry_rows`` and ``band_entry_joints``; each pair of them in one row adds its product to one of
+        the frame's ``JᵀJ`` entries (summed by ``band_sum``). The acceleration rows' values
+        are fixed up to their robust weight ``w`` per row, so their part of ``JᵀJ`` is
+        ``band_acc @ w²``.
+        """
+        n, rows = self.n_vars - self.n_glob, self.rows_per_frame
+        entry_rows = np.repeat(self.r_idx, 3)
+        entry_cols = (3 * self.k_idx[:, None] + np.arange(3)).ravel()  # sorted by row, then column
+        self.band_entry_rows = entry_rows
+        self.band_entry_joints = np.divmod(entry_cols, 3)  # (free joint, axis)
+        self.band_entry_cols = sp.csr_matrix((np.ones(len(entry_cols)), (np.arange(len(entry_cols)), entry_cols)),
+                                             shape=(len(entry_cols), 45))
+        i, j = _row_pairs(np.searchsorted(entry_rows, np.arange(rows + 1)), entry_cols)
+        key, pair_target = np.unique(entry_cols[i] * 45 + entry_cols[j], return_inverse=True)
+        self.band_pairs = (i, j)
+        self.band_sum = sp.csr_matrix((np.ones(len(i)), (pair_target, np.arange(len(i)))), shape=(len(key), len(i)))
+        high, low = key // 45, key % 45
+        self.band_frame_flat = ((high - low) * n + low)[:, None] + 45 * np.arange(self.frames)[None]  # (U, T)
+        self.bandwidth = int((high - low).max())
+        if self.acc_rows:
+            acc = self.acc_matrix[:, self.n_glob:]
+            i, j = _row_pairs(acc.indptr, acc.indices)
+            high, low = acc.indices[i], acc.indices[j]
+            key, target = np.unique(high * n + low, return_inverse=True)
+            row = np.repeat(np.arange(acc.shape[0]), np.diff(acc.indptr))[i]
+            self.band_acc = sp.csr_matrix((acc.data[i] * acc.data[j], (target, row)), shape=(len(key), acc.shape[0]))
+            self.band_acc_flat = (key // n - key % n) * n + key % n
+            self.bandwidth = max(self.bandwidth, int((key // n - key % n).max()))
 
     @property
     def n_vars(self) -> int:
@@ -320,11 +425,11 @@ class _Problem:
         d_logf[:, 0:38] = ((proj - [self.camera.cx, self.camera.cy]) * w[..., None]).reshape(T, 38)
         if want_jac:
             g = (w * focal / zc)  # (T, 19)
-            for k in range(19):
-                dx[:, 2 * k, k, 0] = g[:, k]
-                dx[:, 2 * k, k, 2] = -g[:, k] * x[:, k, 0] / zc[:, k]
-                dx[:, 2 * k + 1, k, 1] = g[:, k]
-                dx[:, 2 * k + 1, k, 2] = -g[:, k] * x[:, k, 1] / zc[:, k]
+            k = np.arange(19)
+            dx[:, 2 * k, k, 0] = g
+            dx[:, 2 * k, k, 2] = -g * x[..., 0] / zc
+            dx[:, 2 * k + 1, k, 1] = g
+            dx[:, 2 * k + 1, k, 2] = -g * x[..., 1] / zc
         row = 38
         # bones
         sb = self.p.sigma_bone * self.scale
@@ -335,9 +440,8 @@ class _Problem:
         d_len[:, np.arange(row, row + npairs), self.group] = -1.0 / sb
         if want_jac:
             u = diff / np.maximum(dist, 1e-9)[..., None] / sb
-            for i, (a, b) in enumerate(self.pairs):
-                dx[:, row + i, a] += u[:, i]
-                dx[:, row + i, b] -= u[:, i]
+            dx[:, row + np.arange(npairs), self.pairs[:, 0]] = u
+            dx[:, row + np.arange(npairs), self.pairs[:, 1]] = -u
         row += npairs
         # hip / shoulder lines perpendicular to the spine
         spine = x[:, _J["neck"]] - x[:, _J["pelvis"]]
@@ -364,15 +468,15 @@ class _Problem:
                 d1 = x[:, i1] - x[:, i0]
                 d2 = x[:, i2] - x[:, i1]
                 denom = length1 * length2 * lb["hip_width"]
-                triple = np.sum(np.cross(d1, d2) * lateral, -1) / denom
+                triple = np.sum(_cross(d1, d2) * lateral, -1) / denom
                 excess = sign * triple - slack
                 active = excess > 0
                 res[:, row] = np.where(active, excess, 0.0) / self.p.sigma_limit
                 if want_jac:
                     coef = (sign * active / (denom * self.p.sigma_limit))[:, None]
-                    g1 = np.cross(d2, lateral) * coef
-                    g2 = np.cross(lateral, d1) * coef
-                    gl = np.cross(d1, d2) * coef
+                    g1 = _cross(d2, lateral) * coef
+                    g2 = _cross(lateral, d1) * coef
+                    gl = _cross(d1, d2) * coef
                     dx[:, row, i0] -= g1
                     dx[:, row, i1] += g1 - g2
                     dx[:, row, i2] += g2
@@ -403,15 +507,15 @@ class _Problem:
             foot = x[:, it] - x[:, ia]
             shin = x[:, ik] - x[:, ia]
             denom = lb["foot"] * lb["hip_width"] * lb["shin"]
-            forward = np.cross(lateral, shin)
+            forward = _cross(lateral, shin)
             excess = self.p.foot_forward - np.sum(foot * forward, -1) / denom
             active = excess > 0
             res[:, row] = np.where(active, excess, 0.0) / self.p.sigma_limit
             if want_jac:
                 coef = (-1.0 * active / (denom * self.p.sigma_limit))[:, None]
                 g_foot = forward * coef
-                g_lat = np.cross(shin, foot) * coef
-                g_shin = np.cross(foot, lateral) * coef
+                g_lat = _cross(shin, foot) * coef
+                g_shin = _cross(foot, lateral) * coef
                 dx[:, row, it] += g_foot
                 dx[:, row, ik] += g_shin
                 dx[:, row, ia] -= g_foot + g_shin
@@ -459,46 +563,51 @@ class _Problem:
         parts.append(self._global_terms(focal, lengths))
         return np.concatenate(parts)
 
-    def jacobian(self, z: np.ndarray) -> sp.csr_matrix:
-        res, dx, d_logf, d_len, focal, lengths = self._frame_terms(z, True)
-        dfree = (dx.transpose(0, 1, 3, 2) @ A_FREE).transpose(0, 1, 3, 2)  # (T, R, 15, 3)
-        vals = dfree[:, self.r_idx, self.k_idx, :].ravel()
-        rows, cols = [self.jac_rows], [self.jac_cols]
-        data = [vals]
-        if self.free_globals:
-            n = self.n_frame_rows
-            rr = np.arange(n)
-            rows += [rr, np.repeat(rr, len(BONE_NAMES))]
-            cols += [np.zeros(n, int), np.tile(np.arange(1, 1 + len(BONE_NAMES)), n)]
-            data += [d_logf.ravel(), d_len.reshape(-1)]
-        frame_part = sp.csr_matrix(
-            (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(self.n_frame_rows, self.n_vars),
-        )
-        blocks = [frame_part]
+    def _free_jacobian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The frame rows' derivatives: by the free joints ``(T, R, 15, 3)``, by log focal
+        length ``(T, R)`` and by the bone lengths ``(T, R, 9)``."""
+        _, dx, d_logf, d_len, _, _ = self._frame_terms(z, True)
+        return np.einsum("jk,trjc->trkc", A_FREE, dx, optimize=True), d_logf, d_len
+
+    def normal_equations(self, z: np.ndarray, r: np.ndarray) -> tuple[NormalMatrix, np.ndarray]:
+        """``(JᵀJ, Jᵀr)`` at ``z``, ``r = residuals(z)`` (:meth:`_build_band`)."""
+        dfree, d_logf, d_len = self._free_jacobian(z)
+        values = dfree[:, self.band_entry_rows, *self.band_entry_joints]  # (T, E)
+        by_entry = np.ascontiguousarray(values.T)  # (E, T): gathering rows is much faster than columns
+        band = np.zeros((self.bandwidth + 1, self.n_vars - self.n_glob))
+        i, j = self.band_pairs
+        band.flat[self.band_frame_flat] = self.band_sum @ (by_entry[i] * by_entry[j])
+        frame_res = r[:self.n_frame_rows].reshape(self.frames, self.rows_per_frame)
+        gradient = ((values * frame_res[:, self.band_entry_rows]) @ self.band_entry_cols).ravel()
         if self.acc_rows:
-            blocks.append(sp.diags(self._accel_weight(self.acc_matrix @ z)) @ self.acc_matrix)
-        if self.free_globals:
-            g = np.zeros((2, self.n_vars))
-            g[0, 0] = 1.0 / self.p.sigma_log_focal
-            b = dict(zip(BONE_NAMES, range(1, 1 + len(BONE_NAMES))))
-            for name in ("shin", "thigh", "torso", "neck"):
-                g[1, b[name]] = stature_of(np.eye(len(BONE_NAMES))[BONE_NAMES.index(name)]) / 0.001
-            blocks.append(sp.csr_matrix(g))
-        return sp.vstack(blocks, format="csr")
+            w = self._accel_weight(self.acc_matrix @ z)
+            band.flat[self.band_acc_flat] += self.band_acc @ (w * w)
+            gradient += self.acc_matrix[:, self.n_glob:].T @ (w * r[self.n_frame_rows:self.n_frame_rows + self.acc_rows])
+        if not self.free_globals:
+            return NormalMatrix(np.zeros((0, 0)), np.zeros((0, len(gradient))), band), gradient
+        by_globals = np.concatenate([d_logf[..., None], d_len], axis=-1)  # (T, R, G)
+        frames = dfree.reshape(self.frames, self.rows_per_frame, 45)
+        border = (by_globals.transpose(0, 2, 1) @ frames).transpose(1, 0, 2).reshape(self.n_glob, -1)
+        corner = np.einsum("trg,trh->gh", by_globals, by_globals) + self.glob_jac.T @ self.glob_jac
+        head = np.einsum("trg,tr->g", by_globals, frame_res) + self.glob_jac.T @ r[len(r) - self.n_glob_rows:]
+        return NormalMatrix(corner, border, band), np.concatenate([head, gradient])
 
     def solve(self, z0: np.ndarray) -> np.ndarray:
         tolerance = 1e-3 if self.free_globals else self.p.tolerance
-        return levenberg_marquardt(self.residuals, self.jacobian, z0, self.p.max_nfev, tolerance)
+        # the products and factorisations are small: a second OpenBLAS thread only spins
+        # on them (bench/pose3d.py: lifting CPU time a frame ≈ 1.5× with two)
+        with _blas().limit(limits=1, user_api="blas"):
+            return levenberg_marquardt(self.residuals, self.normal_equations, z0, self.p.max_nfev, tolerance)
 
 
-def levenberg_marquardt(fun, jac, z0: np.ndarray, max_iterations: int = 30, tolerance: float = 1e-3) -> np.ndarray:
-    """Minimise ``|fun(z)|²`` by Levenberg–Marquardt with a sparse Cholesky solve.
+def levenberg_marquardt(fun, normal_equations, z0: np.ndarray, max_iterations: int = 30,
+                        tolerance: float = 1e-3) -> np.ndarray:
+    """Minimise ``|fun(z)|²`` by Levenberg–Marquardt with banded Cholesky steps.
 
     Parameters
     ----------
     fun : callable, z (N,) -> residuals (M,)
-    jac : callable, z (N,) -> sparse Jacobian (M, N)
+    normal_equations : callable, (z (N,), fun(z) (M,)) -> (NormalMatrix, Jᵀr (N,))
     z0 : (N,) float
     max_iterations : int, default 30
         Jacobian evaluations.
@@ -511,33 +620,25 @@ def levenberg_marquardt(fun, jac, z0: np.ndarray, max_iterations: int = 30, tole
 
     Notes
     -----
-    Each step solves ``(JᵀJ + λ diag(JᵀJ)) δ = -Jᵀr`` with CHOLMOD (scikit-sparse);
-    without scikit-sparse, SuperLU. The normal matrix of these problems is block-banded (frames
-    couple only through the acceleration term), which a direct factorisation handles in
-    milliseconds where ``scipy.optimize.least_squares(tr_solver="lsmr")`` needs
-    hundreds of matrix products per step (measured 5-10× slower here).
+    Each step solves ``(JᵀJ + λ diag(JᵀJ)) δ = -Jᵀr`` (:meth:`NormalMatrix.solve`).
+    The normal matrix of these problems is block-banded (frames couple only through the
+    acceleration term), which a direct factorisation handles in milliseconds where
+    ``scipy.optimize.least_squares(tr_solver="lsmr")`` needs hundreds of matrix products
+    per step (measured 5-10× slower here). Its band fills in densely (a frame's hips enter
+    every acceleration row of the next two frames), so LAPACK's dense banded Cholesky
+    beats CHOLMOD's sparse one (scikit-sparse, simplicial, as before) on a 64-frame
+    window: 3.7 against 13-20 ms a factorisation (one BLAS thread).
     """
-    try:
-        from sksparse.cholmod import cholesky
-    except ImportError:
-        cholesky = None
     z = np.asarray(z0, dtype=float).copy()
     r = fun(z)
     cost = float(r @ r)
     damping = 1e-3
     for _ in range(max_iterations):
-        j = jac(z)
-        gradient = j.T @ r
-        normal = (j.T @ j).tocsc()
+        normal, gradient = normal_equations(z, r)
         diagonal = normal.diagonal()
-        scale = sp.diags(np.maximum(diagonal, 1e-6 * diagonal.max() + 1e-12), format="csc")
+        scale = np.maximum(diagonal, 1e-6 * diagonal.max() + 1e-12)
         while True:
-            damped = (normal + damping * scale).tocsc()
-            damped.sort_indices()
-            if cholesky is not None:
-                step = cholesky(damped, mode="simplicial")(-gradient)
-            else:
-                step = spla.splu(damped, permc_spec="MMD_AT_PLUS_A").solve(-gradient)
+            step = normal.solve(damping * scale, -gradient)
             trial = z + step
             r_trial = fun(trial)
             cost_trial = float(r_trial @ r_trial)
