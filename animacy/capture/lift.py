@@ -53,7 +53,7 @@ Frames without a detection are filled by the smoothness term (interpolated).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from functools import cache
+from functools import cache, lru_cache
 
 import numpy as np
 import scipy.linalg as la
@@ -270,6 +270,72 @@ class NormalMatrix:
         return np.concatenate([head, solved[:, 0] - solved[:, 1:] @ head])
 
 
+@dataclass(frozen=True)
+class _FrameBand:
+    """One frame's block of the frame rows' Jacobian, ``(R, 45)``, the same pattern in
+    every frame, and its map to that frame's block of ``JᵀJ``: entries (row, column
+    ``3 k + axis``, sorted by row then column) at ``rows`` and ``joints`` (free joint,
+    axis); ``columns`` ``(E, 45)`` sums entries into their columns; each pair of
+    entries ``pairs`` in one row adds its product to one of the ``(high, low)`` entries
+    of the block's lower triangle (summed by ``pair_sum (U, P)``)."""
+
+    rows: np.ndarray
+    joints: tuple[np.ndarray, np.ndarray]
+    columns: sp.csr_matrix
+    pairs: tuple[np.ndarray, np.ndarray]
+    pair_sum: sp.csr_matrix
+    high: np.ndarray
+    low: np.ndarray
+
+
+@lru_cache(maxsize=8)
+def _frame_band(rows: int, row_index: tuple[int, ...], free_index: tuple[int, ...]) -> _FrameBand:
+    """:class:`_FrameBand` of the frame rows whose nonzero (row, free joint) pairs are
+    ``row_index``, ``free_index`` (cached: the pattern is one of two, with or without
+    the 3D prior)."""
+    entry_rows = np.repeat(row_index, 3)
+    entry_cols = (3 * np.array(free_index)[:, None] + np.arange(3)).ravel()
+    columns = sp.csr_matrix((np.ones(len(entry_cols)), (np.arange(len(entry_cols)), entry_cols)),
+                            shape=(len(entry_cols), 45))
+    i, j = _row_pairs(np.searchsorted(entry_rows, np.arange(rows + 1)), entry_cols)
+    key, target = np.unique(entry_cols[i] * 45 + entry_cols[j], return_inverse=True)
+    pair_sum = sp.csr_matrix((np.ones(len(i)), (target, np.arange(len(i)))), shape=(len(key), len(i)))
+    return _FrameBand(entry_rows, np.divmod(entry_cols, 3), columns, (i, j), pair_sum, key // 45, key % 45)
+
+
+@dataclass(frozen=True)
+class _AccelerationRows:
+    """The acceleration rows' constant Jacobian ``matrix (A, 45 T)`` (before the robust
+    weights) and their part of ``JᵀJ``'s lower band: ``band @ w²`` at the flattened
+    positions ``flat`` (``(i - j) · 45 T + j``), for row weights ``w (A,)``."""
+
+    matrix: sp.csr_matrix
+    band: sp.csr_matrix
+    flat: np.ndarray
+    bandwidth: int
+
+
+@lru_cache(maxsize=8)
+def _acceleration_rows(frames: int, sigma_relative: float, sigma_root: float) -> _AccelerationRows:
+    """:class:`_AccelerationRows` of ``frames`` frames: the second differences of the
+    pelvis-relative joints and of the pelvis, over ``sigma_relative`` and ``sigma_root``
+    (metres a frame²). Cached: every full tracking window has the same."""
+    second = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(frames - 2, frames))
+    pelvis = A_FREE[_J["pelvis"]]
+    relative = np.delete(A_FREE - pelvis, _J["pelvis"], axis=0) / sigma_relative
+    root = pelvis[None] / sigma_root
+    per_frame = sp.kron(sp.csr_matrix(np.vstack([relative, root])), sp.identity(3))
+    matrix = sp.kron(second, per_frame).tocsr()
+    matrix.sort_indices()
+    n = matrix.shape[1]
+    i, j = _row_pairs(matrix.indptr, matrix.indices)
+    key, target = np.unique(matrix.indices[i] * n + matrix.indices[j], return_inverse=True)
+    row = np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr))[i]
+    band = sp.csr_matrix((matrix.data[i] * matrix.data[j], (target, row)), shape=(len(key), matrix.shape[0]))
+    offset = key // n - key % n
+    return _AccelerationRows(matrix, band, offset * n + key % n, int(offset.max()))
+
+
 class _Problem:
     """Residuals and analytic Jacobian over T frames of free joints.
 
@@ -277,7 +343,8 @@ class _Problem:
     the free joints ``(T, 15, 3)`` row-major. The frame variables are frame-major and a
     frame couples only to the two after it (the acceleration rows), so their block of
     ``JᵀJ`` is banded: :meth:`normal_equations` assembles it (a :class:`NormalMatrix`)
-    from index maps fixed at construction (:meth:`_build_band`).
+    from index maps that depend only on the problem's layout (:func:`_frame_band`,
+    :func:`_acceleration_rows`, cached).
     """
 
     def __init__(self, obs: np.ndarray, conf: np.ndarray, prior: np.ndarray | None, camera: _Camera,
@@ -334,64 +401,16 @@ class _Problem:
         self.free_mask = (dep_mask.astype(float) @ (A_FREE != 0).astype(float)) > 0  # (R, 15)
         self.r_idx, self.k_idx = np.nonzero(self.free_mask)
         self.n_frame_rows = self.frames * rows
-        # acceleration rows: constant Jacobian
         # acceleration of the pelvis-relative joints and of the pelvis itself (linear)
-        n_acc = max(self.frames - 2, 0) if self.smooth else 0
-        self.acc_rows = 0
-        if n_acc:
-            second = sp.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n_acc, self.frames))
-            pelvis = A_FREE[_J["pelvis"]]
-            relative = np.delete(A_FREE - pelvis, _J["pelvis"], axis=0) / (self.p.sigma_accel / self.fps**2)
-            root = pelvis[None] / (self.p.sigma_root_accel / self.fps**2)
-            per_frame = sp.kron(sp.csr_matrix(np.vstack([relative, root])), sp.identity(3))
-            acc = sp.kron(second, per_frame)
-            self.acc_rows = acc.shape[0]
-            self.acc_matrix = sp.hstack([sp.csr_matrix((acc.shape[0], self.n_glob)), acc], format="csr")
-            self.acc_matrix.sort_indices()
+        self.acc = (_acceleration_rows(self.frames, self.p.sigma_accel / self.fps**2,
+                                       self.p.sigma_root_accel / self.fps**2)
+                    if self.smooth and self.frames > 2 else None)
+        self.acc_rows = 0 if self.acc is None else self.acc.matrix.shape[0]
         self.n_glob_rows = 2 if self.free_globals else 0
-        # the global rows' Jacobian (constant): log focal prior, stature
-        self.glob_jac = np.zeros((self.n_glob_rows, self.n_glob))
-        if self.free_globals:
-            self.glob_jac[0, 0] = 1.0 / self.p.sigma_log_focal
-            for name in ("shin", "thigh", "torso", "neck"):
-                k = BONE_NAMES.index(name)
-                self.glob_jac[1, 1 + k] = stature_of(np.eye(len(BONE_NAMES))[k]) / 0.001
-        self._build_band()
-
-    def _build_band(self) -> None:
-        """Index maps from the Jacobian's values to the frame variables' block of ``JᵀJ``
-        in lower band storage (``band[i - j, j]``, flattened ``(i - j) * n + j`` for ``n``
-        frame variables).
-
-        The frame rows' pattern is the same in every frame: one frame's ``(R, 45)`` block
-        has its entries at ``band_entry_rows`` and ``band_entry_joints``; each pair of them in one row adds its product to one of
-        the frame's ``JᵀJ`` entries (summed by ``band_sum``). The acceleration rows' values
-        are fixed up to their robust weight ``w`` per row, so their part of ``JᵀJ`` is
-        ``band_acc @ w²``.
-        """
-        n, rows = self.n_vars - self.n_glob, self.rows_per_frame
-        entry_rows = np.repeat(self.r_idx, 3)
-        entry_cols = (3 * self.k_idx[:, None] + np.arange(3)).ravel()  # sorted by row, then column
-        self.band_entry_rows = entry_rows
-        self.band_entry_joints = np.divmod(entry_cols, 3)  # (free joint, axis)
-        self.band_entry_cols = sp.csr_matrix((np.ones(len(entry_cols)), (np.arange(len(entry_cols)), entry_cols)),
-                                             shape=(len(entry_cols), 45))
-        i, j = _row_pairs(np.searchsorted(entry_rows, np.arange(rows + 1)), entry_cols)
-        key, pair_target = np.unique(entry_cols[i] * 45 + entry_cols[j], return_inverse=True)
-        self.band_pairs = (i, j)
-        self.band_sum = sp.csr_matrix((np.ones(len(i)), (pair_target, np.arange(len(i)))), shape=(len(key), len(i)))
-        high, low = key // 45, key % 45
-        self.band_frame_flat = ((high - low) * n + low)[:, None] + 45 * np.arange(self.frames)[None]  # (U, T)
-        self.bandwidth = int((high - low).max())
-        if self.acc_rows:
-            acc = self.acc_matrix[:, self.n_glob:]
-            i, j = _row_pairs(acc.indptr, acc.indices)
-            high, low = acc.indices[i], acc.indices[j]
-            key, target = np.unique(high * n + low, return_inverse=True)
-            row = np.repeat(np.arange(acc.shape[0]), np.diff(acc.indptr))[i]
-            self.band_acc = sp.csr_matrix((acc.data[i] * acc.data[j], (target, row)), shape=(len(key), acc.shape[0]))
-            self.band_acc_flat = (key // n - key % n) * n + key % n
-            self.bandwidth = max(self.bandwidth, int((key // n - key % n).max()))
+        self.band = _frame_band(rows, tuple(self.r_idx.tolist()), tuple(self.k_idx.tolist()))
+        self.band_frame_flat = (((self.band.high - self.band.low) * self.frames * 45 + self.band.low)[:, None]
+                                + 45 * np.arange(self.frames)[None])  # (U, T)
+        self.bandwidth = int(max((self.band.high - self.band.low).max(), 0 if self.acc is None else self.acc.bandwidth))
 
     @property
     def n_vars(self) -> int:
@@ -546,6 +565,16 @@ class _Problem:
             (stature_of(lengths) - self.height) / 0.001,
         ])
 
+    def _global_jacobian(self) -> np.ndarray:
+        """``(2, G)`` the global rows' (constant) Jacobian: log focal prior, stature."""
+        jac = np.zeros((self.n_glob_rows, self.n_glob))
+        if self.free_globals:
+            jac[0, 0] = 1.0 / self.p.sigma_log_focal
+            for name in ("shin", "thigh", "torso", "neck"):
+                k = BONE_NAMES.index(name)
+                jac[1, 1 + k] = stature_of(np.eye(len(BONE_NAMES))[k]) / 0.001
+        return jac
+
     def _accel_weight(self, acc: np.ndarray) -> np.ndarray:
         """Huber-like weights ``(n_acc,)`` of the acceleration rows ``acc`` (in sigmas),
         one per joint: its three components share the weight of their norm."""
@@ -558,7 +587,7 @@ class _Problem:
         res, _, _, _, focal, lengths = self._frame_terms(z, False)
         parts = [res.ravel()]
         if self.acc_rows:
-            acc = self.acc_matrix @ z
+            acc = self.acc.matrix @ z[self.n_glob:]
             parts.append(acc * self._accel_weight(acc))
         parts.append(self._global_terms(focal, lengths))
         return np.concatenate(parts)
@@ -570,26 +599,29 @@ class _Problem:
         return np.einsum("jk,trjc->trkc", A_FREE, dx, optimize=True), d_logf, d_len
 
     def normal_equations(self, z: np.ndarray, r: np.ndarray) -> tuple[NormalMatrix, np.ndarray]:
-        """``(JᵀJ, Jᵀr)`` at ``z``, ``r = residuals(z)`` (:meth:`_build_band`)."""
+        """``(JᵀJ, Jᵀr)`` at ``z``, ``r = residuals(z)``: the frame rows' products summed into
+        each frame's block (:class:`_FrameBand`), the acceleration rows' added
+        (:class:`_AccelerationRows`), the globals' border and corner from their columns."""
         dfree, d_logf, d_len = self._free_jacobian(z)
-        values = dfree[:, self.band_entry_rows, *self.band_entry_joints]  # (T, E)
+        values = dfree[:, self.band.rows, *self.band.joints]  # (T, E)
         by_entry = np.ascontiguousarray(values.T)  # (E, T): gathering rows is much faster than columns
         band = np.zeros((self.bandwidth + 1, self.n_vars - self.n_glob))
-        i, j = self.band_pairs
-        band.flat[self.band_frame_flat] = self.band_sum @ (by_entry[i] * by_entry[j])
+        i, j = self.band.pairs
+        band.flat[self.band_frame_flat] = self.band.pair_sum @ (by_entry[i] * by_entry[j])
         frame_res = r[:self.n_frame_rows].reshape(self.frames, self.rows_per_frame)
-        gradient = ((values * frame_res[:, self.band_entry_rows]) @ self.band_entry_cols).ravel()
-        if self.acc_rows:
-            w = self._accel_weight(self.acc_matrix @ z)
-            band.flat[self.band_acc_flat] += self.band_acc @ (w * w)
-            gradient += self.acc_matrix[:, self.n_glob:].T @ (w * r[self.n_frame_rows:self.n_frame_rows + self.acc_rows])
+        gradient = ((values * frame_res[:, self.band.rows]) @ self.band.columns).ravel()
+        if self.acc is not None:
+            w = self._accel_weight(self.acc.matrix @ z[self.n_glob:])
+            band.flat[self.acc.flat] += self.acc.band @ (w * w)
+            gradient += self.acc.matrix.T @ (w * r[self.n_frame_rows:self.n_frame_rows + self.acc_rows])
         if not self.free_globals:
             return NormalMatrix(np.zeros((0, 0)), np.zeros((0, len(gradient))), band), gradient
         by_globals = np.concatenate([d_logf[..., None], d_len], axis=-1)  # (T, R, G)
         frames = dfree.reshape(self.frames, self.rows_per_frame, 45)
         border = (by_globals.transpose(0, 2, 1) @ frames).transpose(1, 0, 2).reshape(self.n_glob, -1)
-        corner = np.einsum("trg,trh->gh", by_globals, by_globals) + self.glob_jac.T @ self.glob_jac
-        head = np.einsum("trg,tr->g", by_globals, frame_res) + self.glob_jac.T @ r[len(r) - self.n_glob_rows:]
+        glob_jac = self._global_jacobian()
+        corner = np.einsum("trg,trh->gh", by_globals, by_globals) + glob_jac.T @ glob_jac
+        head = np.einsum("trg,tr->g", by_globals, frame_res) + glob_jac.T @ r[len(r) - self.n_glob_rows:]
         return NormalMatrix(corner, border, band), np.concatenate([head, gradient])
 
     def solve(self, z0: np.ndarray) -> np.ndarray:
@@ -956,13 +988,12 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
         shape = _detector_prior(detector_shape, obs, camera)
     trans = _fill_gaps(_translations(shape, obs, conf, camera))
     init = shape + trans[:, None]
+    # a known focal length is held by a prior 10⁻⁴ wide around it
     prob = _Problem(obs[calib], conf[calib], shape[calib] if has_prior else None, camera, lengths, sigma_px,
-                    params, track.fps, height, free_globals=True, smooth=False,
-                    log_focal_prior=np.log(params.focal_prior * long_side))
+                    params if known_focal is None else replace(params, sigma_log_focal=1e-4), track.fps, height,
+                    free_globals=True, smooth=False,
+                    log_focal_prior=np.log(params.focal_prior * long_side if known_focal is None else focal))
     z0 = np.concatenate([[np.log(focal)], lengths, init[calib][:, _FREE_IDX].ravel()])
-    if known_focal is not None:
-        prob.p = replace(params, sigma_log_focal=1e-4)
-        prob.log_focal_prior = np.log(focal)
     z = prob.solve(z0) if calibration is None else z0
     focal, lengths = float(np.exp(z[0])), z[1:1 + len(BONE_NAMES)].copy()
     camera = _Camera(focal, cx, cy)
