@@ -33,6 +33,17 @@ else
   echo "warning: apt-get not found; install these yourself: ${SYSTEM_PACKAGES[*]}" >&2
 fi
 
+if command -v blender >/dev/null 2>&1; then
+  # Debian's blender ships its Python scripts without bytecode and Blender never writes any,
+  # so every headless run compiled its start-up modules and add-ons again (0.4 of its 1.0 CPU s
+  # to start, more with the FBX and glTF add-ons: bench/fbx_readers.py --speed). Compile them once.
+  echo "==> compiling Blender's Python scripts to bytecode"
+  compile="import bpy, compileall; compileall.compile_dir(bpy.utils.system_resource('SCRIPTS'), quiet=1, workers=2)"
+  [ "$(id -u)" -eq 0 ] && root="" || root="sudo"
+  $root blender -b --factory-startup --python-expr "$compile" >/dev/null 2>&1 \
+    || echo "warning: could not compile Blender's scripts; FBX conversions start slower" >&2
+fi
+
 PYTHON="${PYTHON:-python3}"
 if ! "$PYTHON" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
   echo "error: animacy needs Python 3.11 (mediapipe 0.10.21 wheels); set PYTHON=/path/to/python3.11" >&2

@@ -21,8 +21,10 @@ reader:
 vertices, materials without textures) and a textured one, ``readyplayer.me.glb`` (67 bones,
 19 textures) written as FBX by ``write_fbx`` with its textures embedded (huesitos.fbx alone
 with ``--quick``), against Blender's own FBX import time, with where the time
-goes: Blender's start-up and quit (an empty scene), its importer and exporter (timed
-inside Blender), and animacy's own glTF reading and writing. Each row gives wall seconds
+goes: Blender's start-up and quit (an empty scene; whether its scripts are compiled to
+bytecode, as setup.sh does), its importer and exporter (timed inside Blender; the
+conversion's exporter leaves out the clips animacy adds from their F-curve keys), and
+animacy's own glTF reading and writing. Each row gives wall seconds
 and CPU seconds (this process and its children: what a busy, shared machine inflates
 least). Target: ``read_asset`` and ``write_fbx`` ≤ 3 s each on 2 cores. Run it alone
 (``flock /tmp/timing.lock``).
@@ -144,16 +146,22 @@ def textured_fbx(work: Path) -> Path:
 def speed(source: Path, work: Path) -> None:
     """Print the ``--speed`` table for one FBX (module docstring)."""
     rows = []  # (what, wall s, CPU s or None, note)
-    _, wall, cpu = timed(lambda: subprocess.run([blender_executable(), "-b", "--factory-startup", "--python-expr", "pass"],
-                                                capture_output=True, check=True))
-    rows.append(("Blender start and quit, empty scene", wall, cpu, "in every Blender call below"))
+    probe = "import bl_ui, os; print('BYTECODE', os.path.exists(bl_ui.__cached__))"  # setup.sh compiles Blender's scripts
+    probed, wall, cpu = timed(lambda: subprocess.run([blender_executable(), "-b", "--factory-startup", "--python-expr", probe],
+                                                      capture_output=True, text=True, check=True))
+    compiled = "BYTECODE True" in probed.stdout
+    rows.append(("Blender start and quit, empty scene", wall, cpu,
+                 f"in every Blender call below; its scripts {'compiled' if compiled else 'NOT compiled (run setup.sh)'}"))
     reference, wall, cpu = timed(lambda: blender_counts(source))
     rows.append(("Blender's own FBX import (baseline, timed inside Blender)", reference["import_s"], None,
                  f"{reference['vertices']} vertices, {reference['bones']} bones, {reference['images']} images; "
                  f"its process {wall:.2f} s"))
-    report, wall, cpu = timed(lambda: run_blender_script(BLENDER_TO_GLB, source, work / "converted.glb"))
+    report, wall, cpu = timed(lambda: run_blender_script(BLENDER_TO_GLB, source, work / "converted.glb", work / "keys.npz"))
+    keyed = report["bone_keys"]
     rows += [("  read: Blender's FBX import", report["import_s"], None, "inside the conversion"),
-             ("  read: Blender's glTF export", report["export_s"], None, "inside the conversion"),
+             ("  read: Blender's glTF export", report["export_s"], None, "inside the conversion; " + (
+                 f"clips from their F-curve keys ({len(keyed)} channels), added by animacy" if keyed is not None
+                 else "clips by the exporter")),
              ("  read: the conversion's Blender process", wall, cpu, "start, import, export, quit")]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -265,3 +265,84 @@ def test_mesh_with_nan_vertices_is_refused_before_the_glb(tmp_path):
         as_gltf(source, tmp_path / "work")
     assert "nan.off" in str(caught.value)
     assert not (tmp_path / "work" / "nan.glb").exists()
+
+
+def animation_channels(document) -> dict[tuple[str, str, str], tuple[np.ndarray, np.ndarray, str]]:
+    """``(clip, node name, path) -> (key times (K,), values (K, 3 | 4), interpolation)`` of a GLB document."""
+    blob = document.binary_blob()
+
+    def accessor(index):
+        item = document.accessors[index]
+        view = document.bufferViews[item.bufferView]
+        width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[item.type]
+        start = (view.byteOffset or 0) + (item.byteOffset or 0)
+        return np.frombuffer(blob, np.float32, item.count * width, start).reshape(item.count, width)
+
+    return {(clip.name, document.nodes[channel.target.node].name, channel.target.path):
+            (accessor(clip.samplers[channel.sampler].input)[:, 0], accessor(clip.samplers[channel.sampler].output),
+             clip.samplers[channel.sampler].interpolation)
+            for clip in document.animations for channel in clip.channels}
+
+
+def test_bone_clips_compose_the_keyed_basis_with_the_nodes_rest():
+    """add_bone_clips: each channel's value is that of ``N · T(l) · R(q) · S(s)`` (``N`` the
+    node's rest local matrix from the GLB, rotated and translated), keyed at frame / fps."""
+    from animacy import rotations
+    from animacy.io.gltf import trs_matrices
+    from animacy.io.interchange import BoneKeys, add_bone_clips
+
+    rng = np.random.default_rng(3)
+    rest_rotation = rotations.normalize(rng.normal(size=4))
+    document = pygltflib.GLTF2(
+        nodes=[pygltflib.Node(name="Armature", children=[1]),
+               pygltflib.Node(name="hips", translation=[0.1, 1.0, -0.2], rotation=rest_rotation.tolist(), children=[2]),
+               pygltflib.Node(name="spine", translation=[0.0, 0.3, 0.0])],
+        buffers=[pygltflib.Buffer(byteLength=0)])
+    document.set_binary_blob(b"")
+    frames = np.array([1.0, 2.0, 5.0])
+    location, scale = rng.normal(size=(3, 3)), rng.uniform(0.5, 2.0, size=(3, 3))
+    turn = rotations.normalize(rng.normal(size=(3, 4)))  # x, y, z, w
+    keys = BoneKeys("Armature", [{"clip": "walk", "bone": "hips", "property": p, "interpolation": "LINEAR"}
+                                 for p in ("location", "rotation_quaternion", "scale")]
+                    + [{"clip": "wave", "bone": "spine", "property": "rotation_quaternion", "interpolation": "STEP"}],
+                    [frames, frames, frames, frames[:2]], [location, turn[:, [3, 0, 1, 2]], scale, turn[:2, [3, 0, 1, 2]]],
+                    1 / 30)
+    add_bone_clips(document, keys)
+    channels = animation_channels(document)
+    assert [a.name for a in document.animations] == ["walk", "wave"]
+    times, translation, interpolation = channels[("walk", "hips", "translation")]
+    np.testing.assert_allclose(times, frames / 30, rtol=1e-6)
+    assert interpolation == "LINEAR" and channels[("wave", "spine", "rotation")][2] == "STEP"
+    rest = trs_matrices([0.1, 1.0, -0.2], rest_rotation, [1.0, 1.0, 1.0])
+    expected = rest @ trs_matrices(location, turn, scale)
+    written = trs_matrices(translation, channels[("walk", "hips", "rotation")][1], channels[("walk", "hips", "scale")][1])
+    np.testing.assert_allclose(written, expected, atol=1e-5)
+    spine = channels[("wave", "spine", "rotation")][1]
+    np.testing.assert_allclose(np.abs(np.sum(spine * turn[:2], axis=1)), 1.0, atol=1e-6)  # unrotated rest: q itself
+
+
+@pytest.mark.slow
+@pytest.mark.blender
+def test_fbx_clips_from_bone_keys_equal_blenders_own_gltf_export(data_dir, tmp_path):
+    """samba_dancing's clip taken from its F-curve keys (the conversion's fast path) against
+    the clip Blender's glTF exporter writes from the same import: the same channels, key
+    times and interpolation, and the same local translations, rotations and scales."""
+    from animacy.eval.blender import run_blender_script
+    from animacy.io.interchange import BLENDER_TO_GLB, BoneKeys, add_bone_clips
+
+    source = data_dir / "characters/fbx/samba_dancing.fbx"
+    exported = run_blender_script(BLENDER_TO_GLB, source, tmp_path / "exporter.glb")
+    report = run_blender_script(BLENDER_TO_GLB, source, tmp_path / "keys.glb", tmp_path / "keys.npz")
+    assert exported["bone_keys"] is None and len(report["bone_keys"]) == 52 * 3  # 52 keyed bones x T, R, S
+    document = glb(tmp_path / "keys.glb")
+    assert not document.animations
+    add_bone_clips(document, BoneKeys.load(report, tmp_path / "keys.npz"))
+    ours, theirs = animation_channels(document), animation_channels(glb(tmp_path / "exporter.glb"))
+    assert ours.keys() == theirs.keys()
+    for key, (times, values, interpolation) in theirs.items():
+        assert interpolation == ours[key][2] and np.array_equal(times, ours[key][0]), key
+        if key[2] == "rotation":  # either sign is the same rotation
+            sign = np.sign(np.sum(values * ours[key][1], axis=1, keepdims=True))
+            np.testing.assert_allclose(ours[key][1] * sign, values, atol=1e-5, err_msg=str(key))
+        else:  # centimetres below the armature's 0.01 scale: 1e-4 relative
+            np.testing.assert_allclose(ours[key][1], values, rtol=1e-4, atol=1e-4, err_msg=str(key))

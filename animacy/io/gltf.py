@@ -849,12 +849,15 @@ def skin_attributes(chunk: BinaryChunk, weights: sp.csr_matrix, max_influences: 
 
 
 def continuous_quaternions(q: np.ndarray) -> np.ndarray:
-    """Flip quaternion signs ``(F, J, 4)`` so consecutive keys are on the same hemisphere
-    (LINEAR then interpolates the short way in every player)."""
+    """Flip quaternion signs ``(F, ..., 4)`` so consecutive keys are on the same hemisphere
+    (LINEAR then interpolates the short way in every player).
+
+    Key ``f`` keeps its sign when its dot product with key ``f - 1`` as given is
+    non-negative and flips otherwise, relative to the sign key ``f - 1`` got: the signs are
+    a running product, so no loop over the keys."""
     q = np.array(q, dtype=np.float64)
-    for f in range(1, len(q)):
-        flip = np.sum(q[f] * q[f - 1], axis=-1) < 0
-        q[f, flip] *= -1.0
+    steps = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0, -1.0, 1.0)
+    q[1:] *= np.cumprod(steps, axis=0)[..., None]
     return q
 
 

@@ -34,6 +34,7 @@ import re
 import shutil
 import struct
 import subprocess
+import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path, PureWindowsPath
@@ -171,19 +172,99 @@ def _fbx_to_glb(source: Path, target: Path, timeout: float) -> None:
 
 
 def _blender_to_glb(source: Path, target: Path, timeout: float) -> None:
-    """Blender imports the FBX (unit and axes converted) or OBJ and exports the GLB."""
+    """Blender imports the FBX (unit and axes converted) or OBJ and exports the GLB; the
+    clips of a bone-keyed armature come as their F-curve keys and are added here
+    (:func:`add_bone_clips`)."""
     from animacy.eval.blender import run_blender_script
 
-    with atomic_output(target) as tmp:
+    with atomic_output(target) as tmp, tempfile.TemporaryDirectory(prefix="animacy-keys-") as folder:
+        keys_file = Path(folder) / "keys.npz"
         try:
-            report = run_blender_script(BLENDER_TO_GLB, source.resolve(), tmp, timeout=timeout)
+            report = run_blender_script(BLENDER_TO_GLB, source.resolve(), tmp, keys_file, timeout=timeout)
         except RuntimeError as err:
             raise InputError(source, f"Blender could not convert it: {_last_error_line(str(err))}") from None
         if report.get("error"):
             raise InputError(source, f"Blender's importer could not read it: {report['error']}")
-        _stamp_unit(tmp, report["unit_metres"] or 0.01)  # no UnitScaleFactor: FBX's default, centimetres
+        _stamp_unit(tmp, report["unit_metres"] or 0.01,  # no UnitScaleFactor: FBX's default, centimetres
+                    bone_keys=None if report["bone_keys"] is None else BoneKeys.load(report, keys_file))
     if report["missing_images"]:
         _warn_missing_images(source, report["missing_images"])
+
+
+@dataclass(frozen=True)
+class BoneKeys:
+    """An armature's clips as Blender's F-curve keys (``blender_to_glb.py`` with a keys
+    file): group ``i`` (``groups[i]``: ``{"clip", "bone", "property", "interpolation"}``,
+    property ``location``, ``rotation_quaternion`` (w, x, y, z) or ``scale`` of a pose
+    bone, interpolation ``LINEAR`` or ``STEP``) has keys at ``frames[i]`` ``(K,)`` (times
+    ``frames · seconds_per_frame``) with values ``values[i]`` ``(K, 3 | 4)``; the bones
+    are the nodes below the node named ``armature``."""
+
+    armature: str
+    groups: list[dict]
+    frames: list[np.ndarray]
+    values: list[np.ndarray]
+    seconds_per_frame: float
+
+    @classmethod
+    def load(cls, report: dict, keys_file: Path) -> "BoneKeys":
+        """From the conversion's RESULT ``report`` and the ``.npz`` it wrote."""
+        with np.load(keys_file) as arrays:
+            count = len(report["bone_keys"])
+            return cls(report["armature"], report["bone_keys"], [arrays[f"frames_{i}"] for i in range(count)],
+                       [arrays[f"values_{i}"] for i in range(count)], report["seconds_per_frame"])
+
+
+def add_bone_clips(document, keys: BoneKeys) -> None:
+    """Append ``keys``' clips to a GLB ``document`` (pygltflib, one binary chunk) as glTF
+    animations, one per clip in order, in place.
+
+    A pose bone's keyed basis (location ``l``, rotation ``q``, scale ``s``, in the bone's
+    rest frame) takes its node from the rest local matrix ``N`` that Blender's glTF
+    exporter wrote (``parent_rest⁻¹ · rest``, and the Z-up to Y-up turn for a root bone)
+    to ``N · T(l) · R(q) · S(s)``. Each property becomes its own channel at its own keys,
+    as that exporter computes it: translation ``N₃ l + N_t``, rotation that of ``N₃ R(q)``
+    (columns normalised), scale the column lengths of ``N₃ diag(s)``
+    (``N₃`` the upper-left 3×3).
+    """
+    import pygltflib
+
+    from animacy import rotations
+    from animacy.io.gltf import BinaryChunk, continuous_quaternions, default_trs, trs_matrices
+
+    nodes = document.nodes
+    armature = next(i for i, node in enumerate(nodes) if node.name == keys.armature)
+    bones, below = {}, list(nodes[armature].children or [])
+    while below:
+        index = below.pop()
+        bones[nodes[index].name] = index
+        below += nodes[index].children or []
+    chunk = BinaryChunk(document.binary_blob() or b"", document.bufferViews, document.accessors)
+    time_accessors: dict[bytes, int] = {}  # groups keyed at the same frames share their times
+    animations: dict[str, pygltflib.Animation] = {}
+    for group, frames, values in zip(keys.groups, keys.frames, keys.values):
+        node = bones[group["bone"]]
+        rest = trs_matrices(*default_trs(nodes[node]))
+        linear = rest[:3, :3]
+        if group["property"] == "location":
+            path, out = "translation", values @ linear.T + rest[:3, 3]
+        elif group["property"] == "scale":
+            path, out = "scale", np.abs(values) * np.linalg.norm(linear, axis=0)
+        else:
+            turned = linear @ rotations.to_matrix(rotations.normalize(values[:, [1, 2, 3, 0]]))
+            path, out = "rotation", continuous_quaternions(rotations.from_matrix(turned / np.linalg.norm(turned, axis=1, keepdims=True)))
+        times = (frames * keys.seconds_per_frame).astype(np.float32)
+        if times.tobytes() not in time_accessors:
+            time_accessors[times.tobytes()] = chunk.add(times.reshape(-1, 1), "SCALAR", 5126, with_bounds=True)
+        animation = animations.setdefault(group["clip"], pygltflib.Animation(name=group["clip"], samplers=[], channels=[]))
+        animation.samplers.append(pygltflib.AnimationSampler(
+            input=time_accessors[times.tobytes()], output=chunk.add(out, "VEC4" if path == "rotation" else "VEC3", 5126),
+            interpolation=group["interpolation"]))
+        animation.channels.append(pygltflib.AnimationChannel(
+            sampler=len(animation.samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node, path=path)))
+    document.animations = [*(document.animations or []), *animations.values()]
+    document.set_binary_blob(bytes(chunk.data))
+    document.buffers[0].byteLength = len(chunk.data)
 
 
 def _ascii_fbx_to_glb(source: Path, target: Path, timeout: float) -> None:
@@ -217,15 +298,18 @@ def fbx_axes_to_gltf(text: str) -> np.ndarray:
     return rotation
 
 
-def _stamp_unit(glb: Path, unit_metres: float, root_matrix: np.ndarray | None = None) -> None:
+def _stamp_unit(glb: Path, unit_metres: float, root_matrix: np.ndarray | None = None,
+                bone_keys: BoneKeys | None = None) -> None:
     """Record the source unit in the GLB's ``asset.extras``, make its normals unit length
-    (Blender 3.4 exports an OBJ's unnormalised ``vn`` as they are, which glTF forbids) and,
-    with ``root_matrix (3, 3)``, put the scene's root nodes under one node with that
-    linear transform."""
+    (Blender 3.4 exports an OBJ's unnormalised ``vn`` as they are, which glTF forbids),
+    with ``root_matrix (3, 3)`` put the scene's root nodes under one node with that
+    linear transform, and add the clips of ``bone_keys`` (:func:`add_bone_clips`)."""
     import pygltflib
 
     document = pygltflib.GLTF2().load_binary(str(glb))
     _normalise_normals(document)
+    if bone_keys is not None:
+        add_bone_clips(document, bone_keys)
     extras = document.asset.extras if isinstance(document.asset.extras, dict) else {}
     document.asset.extras = {**extras, UNIT_KEY: float(unit_metres)}
     if root_matrix is not None and not np.allclose(root_matrix, np.eye(3)):
