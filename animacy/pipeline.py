@@ -184,7 +184,7 @@ def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default
     from animacy.retarget.mapping import limb_pairs, read_map, validate_pairs
     from animacy.retarget.naming import name_pairs, named_forward
 
-    chains = detect_chains(rig.skeleton, rig.vertices)
+    chains = detect_chains(rig.skeleton, rig.vertices, faces=rig.faces)
     named = name_pairs(rig.skeleton)
     if map_path is not None:
         pairs, file_key = read_map(map_path, rig.skeleton)

@@ -10,7 +10,8 @@ for that character is met. Prints a markdown table.
 
     .venv/bin/python bench/body_types.py [--quick]
 
-``--quick``: the Horse, the spider OBJ, CesiumMan and the creature only.
+``--quick``: the Horse, the spider OBJ, CesiumMan, the creature, libigl's horse and
+elephant and the Parrot only.
 """
 from __future__ import annotations
 
@@ -30,8 +31,20 @@ from animacy.skeleton import Skeleton
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 HUMANOIDS = ("Soldier.glb", "Xbot.glb", "readyplayer.me.glb", "CesiumMan.glb", "RobotExpressive.glb",
-             "samba_dancing.fbx")
-QUICK = ("Horse.glb", "spider.obj", "CesiumMan.glb", "creature")
+             "samba_dancing.fbx", "c3d_homer.obj", "libigl_decimated-knight.off")
+QUICK = ("Horse.glb", "spider.obj", "CesiumMan.glb", "creature", "libigl_horse_quad.obj", "libigl_elephant.obj",
+         "Parrot.glb")
+#: Characters checked against what they are, looked at (issue 18's notes): libigl's horse
+#: stands with its head turned; libigl's elephant is a cartoon elephant standing on two
+#: legs with its arms held out (its reference skeleton libigl_elephant.tgf has two legs
+#: and two arms); the Parrot flies, its legs tucked in (none extracted).
+LOOKED_AT = {
+    "libigl_horse_quad.obj": "quadruped", "libigl_elephant.obj": "biped", "Parrot.glb": "bird",
+}
+#: Characters for which "legless" is the honest answer: assimp's test rigs (a straight
+#: tube of two 8-bone chains; a post with one side branch), libigl's arm, a bending bar
+#: and a 2-joint strip.
+LEGLESS = ("animation_with_skeleton.fbx", "huesitos.fbx", "libigl_arm.obj", "RiggedSimple.glb", "SimpleSkin.gltf")
 MESH_SUFFIXES = (".glb", ".gltf", ".vrm", ".obj", ".off", ".fbx")
 
 
@@ -66,6 +79,15 @@ def target(row: Row) -> tuple[str, bool | None]:
                 row.chains.body == "biped" and limbs and row.mapped("chest") and row.mapped("head"))
     if row.name == "creature":
         return "quadruped (procedural)", row.chains.body == "quadruped"
+    if row.name == "libigl_horse_quad.obj":
+        return "quadruped, 4 legs, head", row.chains.body == "quadruped" and legs == 4 and row.mapped("head")
+    if row.name == "libigl_elephant.obj":
+        return "biped, 2 arms, 2 legs, head", (row.chains.body == "biped" and row.count("arm") == row.count("leg") == 2
+                                               and row.mapped("head"))
+    if row.name == "Parrot.glb":
+        return "bird, 2 wings, head", row.chains.body == "bird" and row.count("wing") == 2 and row.mapped("head")
+    if row.name in LEGLESS:
+        return "legless (right)", row.chains.body == "legless"
     return "not legless", None if row.chains.body != "legless" else False
 
 
@@ -76,9 +98,9 @@ def character_files(quick: bool) -> list[Path]:
     return [p for p in files if p.name in QUICK] if quick else files
 
 
-def load_character(path: Path, workdir: Path) -> tuple[str, Skeleton, np.ndarray, np.ndarray | None]:
-    """``(rig, skeleton, vertices, faces)``: a skinned file's own rig (faces None), else
-    the mesh with the skeleton extracted from it."""
+def load_character(path: Path, workdir: Path) -> tuple[str, Skeleton, np.ndarray, np.ndarray]:
+    """``(rig, skeleton, vertices, faces)``: a skinned file's own rig, else the mesh with
+    the skeleton extracted from it."""
     from animacy.io.gltf import read_gltf
     from animacy.io.mesh import load_mesh
     from animacy.rigging.skeleton_extraction import extract_skeleton
@@ -90,7 +112,7 @@ def load_character(path: Path, workdir: Path) -> tuple[str, Skeleton, np.ndarray
     if path.suffix.lower() in (".glb", ".gltf", ".vrm"):
         try:
             rig, _ = read_gltf(path)
-            return "rig", rig.skeleton, rig.vertices, None
+            return "rig", rig.skeleton, rig.vertices, rig.faces
         except InputError as err:
             if "no skin" not in err.problem:
                 raise
@@ -98,8 +120,8 @@ def load_character(path: Path, workdir: Path) -> tuple[str, Skeleton, np.ndarray
     return "extracted", extract_skeleton(vertices, faces), vertices, faces
 
 
-def detect(name: str, rig: str, skeleton: Skeleton, vertices: np.ndarray, started: float) -> Row:
-    chains = detect_chains(skeleton, vertices)
+def detect(name: str, rig: str, skeleton: Skeleton, vertices: np.ndarray, faces: np.ndarray, started: float) -> Row:
+    chains = detect_chains(skeleton, vertices, faces=faces)
     proposed = propose_map(skeleton, vertices, chains)
     pairs = validate_pairs(proposed, skeleton, "proposed map") if proposed else []
     return Row(name, rig, skeleton, chains, pairs, time.perf_counter() - started)
@@ -111,7 +133,7 @@ def creature_row() -> Row:
 
     started = time.perf_counter()
     vertices, faces = make_creature()
-    return detect("creature", "extracted", extract_skeleton(vertices, faces), vertices, started)
+    return detect("creature", "extracted", extract_skeleton(vertices, faces), vertices, faces, started)
 
 
 def pair_summary(row: Row) -> str:
@@ -131,11 +153,11 @@ def main(quick: bool = False) -> list[Row]:
         for path in character_files(quick):
             started = time.perf_counter()
             try:
-                rig, skeleton, vertices, _ = load_character(path, Path(workdir))
+                rig, skeleton, vertices, faces = load_character(path, Path(workdir))
             except InputError as err:
                 print(f"skipped {path.relative_to(DATA)}: {err.problem}")
                 continue
-            rows.append(detect(path.name, rig, skeleton, vertices, started))
+            rows.append(detect(path.name, rig, skeleton, vertices, faces, started))
     rows.append(creature_row())
     print("\n| character | skeleton | joints | body | pairs (left+right) and central chains | mapped human joints | target | met | s |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -150,5 +172,5 @@ def main(quick: bool = False) -> list[Row]:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="Horse, spider OBJ, CesiumMan and the creature only")
+    parser.add_argument("--quick", action="store_true", help="the characters of QUICK only")
     main(parser.parse_args().quick)

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from animacy.io.gltf import read_gltf
 from animacy.io.rignet import read_rig_txt
-from animacy.retarget.chains import detect_chains
+from animacy.retarget.chains import detect_chains, mirror_plane, vertex_areas
 from animacy.retarget.mapping import validate_pairs
 from animacy.skeleton import Skeleton
 
@@ -34,7 +35,8 @@ def quick_rows():
     return {row.name: (row, body_types.target(row)) for row in body_types.main(quick=True)}
 
 
-@pytest.mark.parametrize("name", ["Horse.glb", "spider.obj", "CesiumMan.glb", "creature"])
+@pytest.mark.parametrize("name", ["Horse.glb", "spider.obj", "CesiumMan.glb", "creature", "libigl_horse_quad.obj",
+                                  "libigl_elephant.obj", "Parrot.glb"])
 def test_quick_targets(quick_rows, name):
     row, (goal, met) = quick_rows[name]
     assert met, f"{name}: {row.chains.body}, {[(c.kind, c.side) for c in row.chains.chains]} (target {goal})"
@@ -60,6 +62,67 @@ def test_horse_faces_its_head_with_fore_legs_first(quick_rows):
     rest = row.skeleton.rest_positions
     for left, right in row.chains.pairs:  # left legs on the horse's left (+x when facing +z)
         assert rest[left.joints[1:], 0].mean() > rest[right.joints[1:], 0].mean()
+
+
+def test_turned_horse_faces_its_head_with_fore_legs_first(quick_rows):
+    """libigl's horse (head turned to its left) faces -x: fore legs at -x, driven by the
+    wrists, its left legs on +z; the turned neck is its head chain, not a lone limb."""
+    row, _ = quick_rows["libigl_horse_quad.obj"]
+    assert row.chains.forward[0] < -0.95
+    rest = row.skeleton.rest_positions
+    front, hind = (np.mean([rest[c.end, 0] for c in row.chains.of_kind(k)]) for k in ("front_leg", "hind_leg"))
+    assert front < hind
+    for left, right in row.chains.pairs:
+        assert rest[left.end, 2] > rest[right.end, 2]
+    head = row.chains.of_kind("head")[0]
+    assert rest[head.end, 0] < rest[:, 0].min() + 0.1 * np.ptp(rest[:, 0])  # at the front end
+    assert not row.chains.notes
+
+
+def test_a_turned_neck_stays_the_head(quick_rows):
+    """The creature with its neck turned 50° to one side from the neck's base (the mesh
+    left symmetric, so the plane is the same): the neck is still its head chain and the
+    creature still faces its head (a lone side limb before: the tail was taken for the
+    head and the creature faced backwards)."""
+    from animacy.retarget.creature import make_creature
+
+    row, _ = quick_rows["creature"]
+    vertices, faces = make_creature()
+    head = row.chains.of_kind("head")[0]
+    base = row.skeleton.rest_positions[head.joints[1]]
+    turn = Rotation.from_euler("y", 50, degrees=True).as_matrix()
+    rest = row.skeleton.rest_positions.copy()
+    rest[head.joints[2:]] = base + (rest[head.joints[2:]] - base) @ turn.T
+    turned = detect_chains(Skeleton(row.skeleton.names, row.skeleton.parents, rest), vertices, faces=faces)
+    assert turned.of_kind("head")[0].end == head.end
+    assert turned.forward @ row.chains.forward > 0.99
+    assert [(c.kind, c.joints) for c in turned.chains if c.kind != "head"] == [
+        (c.kind, c.joints) for c in row.chains.chains if c.kind != "head"]
+
+
+def test_parrot_wings_are_driven_by_the_wrists(quick_rows):
+    row, _ = quick_rows["Parrot.glb"]
+    driver = {c: h for h, c in row.pairs}
+    for wing in row.chains.of_kind("wing"):
+        assert driver[row.skeleton.names[wing.end]] == f"{wing.side}_wrist"
+        assert np.sign(row.skeleton.rest_positions[wing.end] @ np.cross([0, 1.0, 0], row.chains.forward)) == (
+            1 if wing.side == "left" else -1)
+
+
+def test_mirror_plane_weighs_the_surface_not_the_vertices(data_dir):
+    """libigl's horse has its vertices crowded on its turned head: counted per vertex the
+    best plane is 20° off the body's (normal z); weighted by area it is within 5°."""
+    mesh = trimesh.load(data_dir / "meshes" / "libigl_horse_quad.obj", process=False)
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    off = lambda normal: np.degrees(np.arccos(abs(normal[2])))  # noqa: E731
+    assert off(mirror_plane(vertices, vertex_areas(vertices, faces))[0]) < 5.0
+    assert off(mirror_plane(vertices)[0]) > 10.0
+
+
+def test_vertex_areas_sum_to_the_surface():
+    box = trimesh.creation.box((1.0, 2.0, 3.0))
+    areas = vertex_areas(box.vertices, box.faces)
+    assert areas.shape == (8,) and np.isclose(areas.sum(), box.area)
 
 
 @pytest.mark.parametrize("ident, body", sorted(RIGNET_BODIES.items()))

@@ -8,11 +8,13 @@ mesh's mirror symmetry alone, in a way that survives rest poses that are not sym
 parts and low-poly meshes:
 
 1. **Mirror plane, from the mesh.** The plane contains the up axis; its normal is the
-   horizontal direction (searched every 5°, and along the mesh's principal axes) whose
-   reflection best maps the surface onto itself in a *trimmed* sense (the mean of the
-   closest 60 % of nearest-point distances, so posed limbs that have no mirror image do
-   not count), refined by a trimmed ICP of the mirrored surface (:func:`mirror_plane`).
-   Joint positions of a posed skeleton are never used for the plane.
+   horizontal direction (searched every 5°, and along the mesh's principal axes, each at
+   several offsets) whose reflection best maps the surface onto itself in a *trimmed*
+   sense (the mean of the closest 60 % of nearest-point distances, by surface area when
+   the faces are given, so posed limbs that have no mirror image do not count and a
+   finely modelled head does not outweigh the body), refined by a trimmed ICP of the
+   mirrored surface (:func:`mirror_plane`). Joint positions of a posed skeleton are
+   never used for the plane.
 2. **Pairs, from the topology.** Joints are grouped into *clusters* (RigNet's
    ``NAME_dup_N`` copies and zero-length links join their parent's cluster). Walking
    down from the root, the child subtrees of each cluster that lie on one side of the
@@ -23,7 +25,8 @@ parts and low-poly meshes:
    with its right fore leg whatever their swing). Side subtrees left over are paired
    across nearby attachments (a junction the skeleton split in two). A pair's chain is
    the subtree's longest path, from its attachment joint. Subtrees on both sides are
-   the body: walked into further.
+   the body: walked into further, and so is a one-sided subtree without a partner that
+   leaves the body on the plane (a turned neck, a head with one ear rigged).
 3. **Legs** are pairs whose limb reaches the ground: the lowest mesh point around the
    chain's end and its extension (the end joint sits inside the foot) is within 12 %
    of the height above the ground, and the limb descends (more down than sideways, or a
@@ -37,8 +40,9 @@ parts and low-poly meshes:
 4. **Body type**: ``multiped`` (three or more leg pairs), ``quadruped`` (two), ``biped``
    (one, upright torso, or a horizontal one on legs longer than a quarter of the body),
    ``bird`` (one leg pair, a torso more horizontal than vertical and a side pair
-   spanning wider than the legs: wings), ``legless`` (no leg pair, or a horizontal body
-   on one short pair: a seal's flippers).
+   spanning wider than the legs: wings; or no leg pair on a body longer than it is high
+   with a side pair longer than a quarter of it: a bird in flight, legs tucked in),
+   ``legless`` (no leg pair, or a horizontal body on one short pair: a seal's flippers).
    Leg pairs are ordered front to back. The character faces the head end (quadrupeds,
    multipeds, birds) or its toes (bipeds); otherwise the head when it lies well along
    the body axis; +z failing all. Left is ``up × forward``.
@@ -188,7 +192,26 @@ def to_y_up(up) -> np.ndarray:
     return Rotation.align_vectors([UP], [up])[0].as_matrix()
 
 
-def mirror_plane(points: np.ndarray, trim: float = 0.6, iterations: int = 6) -> tuple[np.ndarray, np.ndarray, float]:
+def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The surface area each vertex stands for ``(V,)``: a third of the area of every
+    triangle ``faces (T, 3)`` it is a corner of (0 for loose vertices)."""
+    triangles = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    corner = np.asarray(vertices, dtype=np.float64)[triangles]
+    area = 0.5 * np.linalg.norm(np.cross(corner[:, 1] - corner[:, 0], corner[:, 2] - corner[:, 0]), axis=1)
+    weights = np.zeros(len(vertices))
+    np.add.at(weights, triangles.reshape(-1), np.repeat(area / 3.0, 3))
+    return weights
+
+
+def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
+    """The median of ``values (N,)``, each counted by its weight ``(N,)``."""
+    order = np.argsort(values)
+    total = np.cumsum(weights[order])
+    return float(values[order][np.searchsorted(total, 0.5 * total[-1])])
+
+
+def mirror_plane(points: np.ndarray, weights: np.ndarray | None = None, trim: float = 0.6,
+                 iterations: int = 6) -> tuple[np.ndarray, np.ndarray, float]:
     """The vertical mirror plane (containing +y) that best maps a point set onto itself,
     robust to parts posed without a mirror image.
 
@@ -196,13 +219,17 @@ def mirror_plane(points: np.ndarray, trim: float = 0.6, iterations: int = 6) -> 
     ----------
     points : (N, 3) float, y up
         Mesh vertices (or joints).
+    weights : (N,) float, optional
+        The surface area each point stands for (:func:`vertex_areas`); equal otherwise.
+        A mesh's vertices crowd its detailed parts (a horse's turned head), which would
+        otherwise pull the plane towards them.
     trim : float, default 0.6
-        Fraction of the closest reflected points that scores a plane (the rest are
-        posed limbs, a raised wing).
+        Fraction (of the weight) of the closest reflected points that scores a plane
+        (the rest are posed limbs, a raised wing).
     iterations : int, default 6
-        Trimmed ICP steps refining the best candidate: matched point pairs ``p, q``
-        give the normal (the principal direction of ``p − q``) and the offset (the
-        median of their midpoints).
+        Trimmed ICP steps refining each of the best candidates: matched point pairs
+        ``p, q`` give the normal (the principal direction of ``p − q``) and the offset
+        (the median of their midpoints).
 
     Returns
     -------
@@ -210,37 +237,62 @@ def mirror_plane(points: np.ndarray, trim: float = 0.6, iterations: int = 6) -> 
     center : (3,) a point on the plane
     error : float
         Trimmed mean nearest-point distance of the reflection, divided by the bbox diagonal.
+
+    Candidate normals (every 5°, and the principal axes) are each tried at offsets of up
+    to a tenth of the diagonal from the weighted median point, on 1000 points; the three
+    best are refined on 4000 and the one with the least error is kept. A plane through
+    the median point alone can miss by the offset that a turned head puts into the median
+    (libigl's horse came out 20° off), and ICP from there does not recover it: its
+    matched midpoints lie on the plane it starts from.
     """
     pts = np.asarray(points, dtype=np.float64)
+    weight = np.ones(len(pts)) if weights is None or np.sum(weights) <= 0 else np.asarray(weights, dtype=np.float64)
     tree = cKDTree(pts)
-    sample = pts[:: max(1, len(pts) // 4000)]
     diag = max(_extent(pts), 1e-12)
-    keep = max(1, int(trim * len(sample)))
+    cap = 0.05 * diag  # a reflected point farther than this counts as this far: far queries are slow
 
-    def matches(normal: np.ndarray, center: np.ndarray):
-        reflected = sample - 2.0 * np.outer((sample - center) @ normal, normal)
-        dist, idx = tree.query(reflected)
-        best = np.argpartition(dist, keep - 1)[:keep]
-        return float(dist[best].mean()) / diag, sample[best], pts[idx[best]]
+    def scorer(count: int):
+        step = max(1, len(pts) // count)
+        sample, share = pts[::step], weight[::step]
+        share = share / share.sum() if share.sum() > 0 else np.full(len(sample), 1.0 / len(sample))
 
-    center = np.median(pts, axis=0)
-    rel = sample - center
-    _, _, vt = np.linalg.svd(rel, full_matrices=False)
+        def matches(normal: np.ndarray, center: np.ndarray):
+            reflected = sample - 2.0 * np.outer((sample - center) @ normal, normal)
+            dist, idx = tree.query(reflected, distance_upper_bound=cap)
+            far = ~np.isfinite(dist)
+            dist[far], idx[far] = cap, 0
+            order = np.argsort(dist, kind="stable")
+            best = order[: int(np.searchsorted(np.cumsum(share[order]), trim)) + 1]
+            return float(np.average(dist[best], weights=share[best] + 1e-300)) / diag, sample[best], pts[idx[best]]
+
+        return sample, matches
+
+    sample, rough = scorer(1000)
+    _, matches = scorer(4000)
+    start = np.array([_weighted_median(pts[:, d], weight) for d in range(3)])
+    _, _, vt = np.linalg.svd(sample - start, full_matrices=False)
     angles = np.radians(np.arange(0.0, 180.0, 5.0))
     options = [np.array([np.sin(a), 0.0, np.cos(a)]) for a in angles] + [v * [1.0, 0.0, 1.0] for v in vt]
     options = [n / np.linalg.norm(n) for n in options if np.linalg.norm(n) > 0.3]
-    error, normal = min(((matches(n, center)[0], n) for n in options), key=lambda t: t[0])
-    for _ in range(iterations):
-        err, p, q = matches(normal, center)
-        if err > error + 1e-12:
-            break
-        error = err
-        diff = (p - q) * [1.0, 0.0, 1.0]
-        if np.linalg.norm(diff) > 1e-12 * diag:
-            direction = np.linalg.svd(diff, full_matrices=False)[2][0]
-            normal = direction * (np.sign(direction @ normal) or 1.0)
-        center = center + normal * float(np.median(((p + q) / 2 - center) @ normal))
-    error = matches(normal, center)[0]
+    shifts = np.linspace(-0.1, 0.1, 9) * diag
+    placed = [min(((rough(n, start + s * n)[0], n, start + s * n) for s in shifts), key=lambda t: t[0]) for n in options]
+
+    def refine(normal: np.ndarray, center: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        error = np.inf
+        for _ in range(iterations):
+            err, p, q = matches(normal, center)
+            if err > error + 1e-12:
+                break
+            error = err
+            diff = (p - q) * [1.0, 0.0, 1.0]
+            if np.linalg.norm(diff) > 1e-12 * diag:
+                direction = np.linalg.svd(diff, full_matrices=False)[2][0]
+                normal = direction * (np.sign(direction @ normal) or 1.0)
+            center = center + normal * float(np.median(((p + q) / 2 - center) @ normal))
+        return matches(normal, center)[0], normal, center
+
+    best = sorted(placed, key=lambda t: t[0])[:3]
+    error, normal, center = min((refine(n, c) for _, n, c in best), key=lambda t: t[0])
     return normal, center, error
 
 
@@ -367,7 +419,8 @@ def _descends(chain: list[int], rest: np.ndarray, height: float) -> bool:
     return bool(steep and drop > 0.25 * height)
 
 
-def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP) -> CharacterChains:
+def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP,
+                  faces: np.ndarray | None = None) -> CharacterChains:
     """Find a character's limb pairs, spine, head and tail chains and its body type.
 
     Parameters
@@ -380,6 +433,9 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP)
     up : (3,) float, default +y
         The up axis the asset declares; every returned direction is in the skeleton's
         own coordinates.
+    faces : (T, 3) int, optional
+        The mesh's triangles: the mirror plane then weighs each vertex by its surface
+        area (:func:`vertex_areas`), not by how densely the mesh is modelled there.
 
     Returns
     -------
@@ -388,7 +444,8 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP)
     to_y = to_y_up(up)
     rest = skeleton.rest_positions @ to_y.T
     shape = rest if vertices is None or len(vertices) == 0 else np.asarray(vertices, float) @ to_y.T
-    normal, center, sym_err = mirror_plane(shape)
+    areas = None if shape is rest or faces is None or len(faces) == 0 else vertex_areas(shape, faces)
+    normal, center, sym_err = mirror_plane(shape, areas)
     ground = float(shape[:, 1].min())
     height = max(float(shape[:, 1].max()) - ground, 1e-12)
     size = max(float(np.max(np.ptp(shape, axis=0))), 1e-12)  # a flat spider's legs lie far apart
@@ -444,36 +501,43 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP)
                 return True
         return False
 
-    # Walk down from the root cluster; one-sided child subtrees are limbs.
+    # Walk down from the root cluster; one-sided child subtrees are limbs. A subtree that
+    # finds no partner, even across nearby attachments, and leaves the body on the
+    # mirror plane is the body itself turned aside (a horse's neck turned, a head with
+    # one ear rigged): it is walked into too, and inside it a one-sided subtree that is
+    # its joint's only child goes on with it (the turned neck, joint after joint).
     grouped: set[int] = set()
     pairs: list[tuple[_SideSubtree, _SideSubtree]] = []
     lone: list[_SideSubtree] = []
-    queue = [int(cluster[skeleton.root])]
+    queue = [(int(cluster[skeleton.root]), False)]
     while queue:
-        c = queue.pop()
-        members = np.flatnonzero(cluster == c)
-        kids = [int(k) for m in members for k in skeleton.children(int(m)) if cluster[k] != c]
-        sides = []
-        for k in kids:
-            found = side_subtree(k)
-            if found is not None and several_limbs(k, found.length):
-                grouped |= found.members  # a side of a spider: its legs are paired one by one
-                found = None
-            if found is None:
-                queue.append(int(cluster[k]))
-            else:
-                sides.append(found)
-        matched = _match([s for s in sides if s.side > 0], [s for s in sides if s.side < 0], sibling_cost, 2.0)
-        pairs += matched
-        paired = {id(s) for p in matched for s in p}
-        lone += [s for s in sides if id(s) not in paired]
-    across = _match([s for s in lone if s.side > 0], [s for s in lone if s.side < 0], nearby_cost, 2.5)
-    pairs += across
-    paired = {id(s) for p in across for s in p}
+        while queue:
+            c, turned = queue.pop()
+            members = np.flatnonzero(cluster == c)
+            kids = [int(k) for m in members for k in skeleton.children(int(m)) if cluster[k] != c]
+            sides = []
+            for k in kids:
+                found = side_subtree(k)
+                if found is not None and several_limbs(k, found.length):
+                    grouped |= found.members  # a side of a spider: its legs are paired one by one
+                    found = None
+                if found is None or (turned and len(kids) == 1):
+                    queue.append((int(cluster[k]), turned))
+                else:
+                    sides.append(found)
+            matched = _match([s for s in sides if s.side > 0], [s for s in sides if s.side < 0], sibling_cost, 2.0)
+            pairs += matched
+            paired = {id(s) for p in matched for s in p}
+            lone += [s for s in sides if id(s) not in paired]
+        across = _match([s for s in lone if s.side > 0], [s for s in lone if s.side < 0], nearby_cost, 2.5)
+        pairs += across
+        paired = {id(s) for p in across for s in p}
+        lone = [s for s in lone if id(s) not in paired]
+        queue = [(int(cluster[s.chain[1]]), True) for s in lone if abs(signed[s.chain[1]]) <= 0.02 * height]
+        lone = [s for s in lone if abs(signed[s.chain[1]]) > 0.02 * height]
     notes: list[str] = []
-    unpaired = [s for s in lone if id(s) not in paired]
-    if unpaired:
-        notes.append(f"{len(unpaired)} side chain(s) without a mirror partner left unmapped")
+    if lone:
+        notes.append(f"{len(lone)} side chain(s) without a mirror partner left unmapped")
     central = np.ones(skeleton.num_joints, dtype=bool)
     central[sorted(grouped)] = False
     for s in lone + [s for p in pairs for s in p]:
@@ -512,16 +576,18 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP)
 
     head_lead = 0.0 if head_path is None else float((rest[head_path[-1]] - rest[root]) @ axis)
     span = lambda p: 0.5 * (p[0].length + p[1].length)  # noqa: E731
+    extent = float(np.ptp(shape @ axis))  # the body's length along the mirror plane
     if len(leg_pairs) == 1:
         legs_top = 0.5 * (rest[leg_pairs[0][0].chain[0]] + rest[leg_pairs[0][1].chain[0]])
         torso = (rest[head_path[-1]] - legs_top) if head_path is not None else UP
         upright = torso[1] > np.linalg.norm(torso * [1.0, 0.0, 1.0])
         winged = any(span(p) > span(leg_pairs[0]) for p in other_pairs)
         # A horizontal body on one short pair (a seal's flippers) does not stand on legs.
-        extent = float(np.ptp(shape @ axis))
         body = "biped" if upright else "bird" if winged else "biped" if span(leg_pairs[0]) > 0.25 * extent else "legless"
         if body == "legless":
             other_pairs, leg_pairs = leg_pairs + other_pairs, []
+    elif not leg_pairs and extent > height and any(span(p) > 0.25 * extent for p in other_pairs):
+        body = "bird"  # wings spread from a horizontal body, its legs tucked in (a parrot in flight)
     else:
         body = {0: "legless", 2: "quadruped"}.get(len(leg_pairs), "multiped")
 
@@ -565,8 +631,9 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP)
             add("front_leg" if i == 0 else "hind_leg" if i == len(leg_pairs) - 1 else "mid_leg", p, i)
         for p in other_pairs:
             add("extra", p)
-    elif len(leg_pairs) == 1:
-        add("leg", leg_pairs[0])
+    elif len(leg_pairs) == 1 or body == "bird":
+        if leg_pairs:
+            add("leg", leg_pairs[0])
         other_pairs.sort(key=span, reverse=True)
         for i, p in enumerate(other_pairs):
             add(("arm" if body == "biped" else "wing") if i == 0 else "extra", p)
@@ -633,7 +700,7 @@ def human_end(chain: Chain) -> str | None:
 
 
 def propose_map(skeleton: Skeleton, vertices: np.ndarray | None = None,
-                chains: CharacterChains | None = None, up=UP) -> list[tuple[str, str]]:
+                chains: CharacterChains | None = None, up=UP, faces: np.ndarray | None = None) -> list[tuple[str, str]]:
     """An automatic correspondence map: ``[(human joint, character joint), …]``.
 
     Parameters
@@ -645,6 +712,8 @@ def propose_map(skeleton: Skeleton, vertices: np.ndarray | None = None,
         A previous :func:`detect_chains` result.
     up : (3,) float, default +y
         The asset's up axis, when ``chains`` is not given.
+    faces : (T, 3) int, optional
+        The mesh's triangles, when ``chains`` is not given (:func:`detect_chains`).
 
     Returns
     -------
@@ -655,7 +724,7 @@ def propose_map(skeleton: Skeleton, vertices: np.ndarray | None = None,
         chains); the head chain's end → ``head``; the joint where the arms attach to the
         spine → ``chest``.
     """
-    found = detect_chains(skeleton, vertices, up) if chains is None else chains
+    found = detect_chains(skeleton, vertices, up, faces) if chains is None else chains
     names = skeleton.names
     pairs: list[tuple[str, str]] = []
     for chain in found.chains:
