@@ -112,6 +112,18 @@ def _with_derived(joints: np.ndarray) -> np.ndarray:
     return out
 
 
+def resize_bones(world: np.ndarray, group: dict[str, np.ndarray]) -> np.ndarray:
+    """``world (B, ..., 19, 3)`` with every bone of :data:`RESIZE` scaled about its parent
+    (parents first, from the pelvis) by its group's factor ``group[g] (B,)``; spine and
+    chest re-derived."""
+    shape = (-1,) + (1,) * (world.ndim - 2)
+    resized = world.copy()
+    for child, parent, g in RESIZE:
+        bone = world[..., J[child], :] - world[..., J[parent], :]
+        resized[..., J[child], :] = resized[..., J[parent], :] + np.reshape(group[g], shape) * bone
+    return _with_derived(resized)
+
+
 def load_takes() -> tuple[list[np.ndarray], list[np.ndarray]]:
     """(training takes, validation takes), each ``(F, 19, 3)``; cached under ``bench/out``."""
     paths = sorted(DATA.glob("*.bvh"))
@@ -165,14 +177,8 @@ def sample_batch(rng: np.random.Generator, takes: list[np.ndarray], count: int, 
     if mirror:
         flip = rng.random(count) < 0.5
         world[flip] = world[flip][:, :, human.MIRROR] * [-1.0, 1.0, 1.0]
-    # resize bone groups about the pelvis, parents first
     factor = rng.uniform(0.85, 1.15, count)
-    group = {g: factor * rng.uniform(0.92, 1.08, count) for g in GROUPS}
-    resized = world.copy()
-    for child, parent, g in RESIZE:
-        bone = world[:, :, J[child]] - world[:, :, J[parent]]
-        resized[:, :, J[child]] = resized[:, :, J[parent]] + group[g][:, None, None] * bone
-    world = _with_derived(resized)
+    world = resize_bones(world, {g: factor * rng.uniform(0.92, 1.08, count) for g in GROUPS})
     centre_frame = window if causal else window // 2 + 1
     rot, origin, focal = _camera(rng, world[:, centre_frame, J["pelvis"]], 1.7 * factor)
     cam = np.einsum("bij,bwkj->bwki", rot, world - origin[:, None, None])

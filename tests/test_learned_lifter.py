@@ -118,3 +118,20 @@ def test_training_quick_run_writes_loadable_weights(tmp_path):
     assert "validation MPJPE" in run.stdout and "shipped vs trained" in run.stdout
     trained = learned_lifter.load_weights(out)
     assert trained.window == 27 and len(trained.layers) == len(learned_lifter.load_weights().layers)
+
+
+def test_ceiling_quick_run_measures_distances_to_the_training_poses():
+    from conftest import load_bench
+
+    bench = load_bench("lifter_ceiling")
+    rng = np.random.default_rng(0)
+    poses, truth = rng.normal(size=(6, 19, 3)), rng.normal(size=(19, 3))
+    assert bench.pa_errors(poses, truth) == pytest.approx([pa_mpjpe(p, truth) for p in poses], rel=1e-9)
+    result = bench.main(["--quick", "--check", "10"])
+    assert result["self"].max() < 1e-9  # a training frame is its own nearest pose
+    assert result["check"]["agree"] == result["check"]["frames"] == 10
+    row = result["rows"][0]
+    assert len(row["nearest"]) == 60 and (row["nearest"] > 0).all()
+    # the clip has the training takes' own proportions (one character, 1 % off): resizing to them moves little
+    assert np.mean(row["resized"]) < np.mean(row["nearest"]) + 1.0
+    assert np.isfinite(row["net MP 2D"]).all() and np.isfinite(row["net true 2D"]).all()
