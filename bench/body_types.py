@@ -34,13 +34,6 @@ HUMANOIDS = ("Soldier.glb", "Xbot.glb", "readyplayer.me.glb", "CesiumMan.glb", "
              "samba_dancing.fbx", "c3d_homer.obj", "libigl_decimated-knight.off")
 QUICK = ("Horse.glb", "spider.obj", "CesiumMan.glb", "creature", "libigl_horse_quad.obj", "libigl_elephant.obj",
          "Parrot.glb")
-#: Characters checked against what they are, looked at (issue 18's notes): libigl's horse
-#: stands with its head turned; libigl's elephant is a cartoon elephant standing on two
-#: legs with its arms held out (its reference skeleton libigl_elephant.tgf has two legs
-#: and two arms); the Parrot flies, its legs tucked in (none extracted).
-LOOKED_AT = {
-    "libigl_horse_quad.obj": "quadruped", "libigl_elephant.obj": "biped", "Parrot.glb": "bird",
-}
 #: Characters for which "legless" is the honest answer: assimp's test rigs (a straight
 #: tube of two 8-bone chains; a post with one side branch), libigl's arm, a bending bar
 #: and a 2-joint strip.
@@ -69,7 +62,8 @@ class Row:
 def target(row: Row) -> tuple[str, bool | None]:
     """The issue's target for this character and whether it is met (None: no target)."""
     legs = row.count("leg", "front_leg", "mid_leg", "hind_leg")
-    if row.name == "Horse.glb":
+    # libigl's horse stands with its head turned, the Horse is modelled mid-gallop.
+    if row.name in ("Horse.glb", "libigl_horse_quad.obj"):
         return "quadruped, 4 legs, head", row.chains.body == "quadruped" and legs == 4 and row.mapped("head")
     if row.name.startswith("spider"):
         return "multiped, ≥ 6 legs", row.chains.body == "multiped" and legs >= 6
@@ -79,8 +73,9 @@ def target(row: Row) -> tuple[str, bool | None]:
                 row.chains.body == "biped" and limbs and row.mapped("chest") and row.mapped("head"))
     if row.name == "creature":
         return "quadruped (procedural)", row.chains.body == "quadruped"
-    if row.name == "libigl_horse_quad.obj":
-        return "quadruped, 4 legs, head", row.chains.body == "quadruped" and legs == 4 and row.mapped("head")
+    # Looked at: libigl's elephant is a cartoon elephant standing on two legs with its arms
+    # held out (as its reference skeleton libigl_elephant.tgf: two legs, two arms); the
+    # Parrot flies, its legs tucked in (none extracted).
     if row.name == "libigl_elephant.obj":
         return "biped, 2 arms, 2 legs, head", (row.chains.body == "biped" and row.count("arm") == row.count("leg") == 2
                                                and row.mapped("head"))

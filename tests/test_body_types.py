@@ -100,6 +100,18 @@ def test_a_turned_neck_stays_the_head(quick_rows):
         (c.kind, c.joints) for c in row.chains.chains if c.kind != "head"]
 
 
+def test_elephant_limbs_end_at_mirrored_hands_and_feet(quick_rows):
+    """libigl's elephant stands on two legs, arms out; its extracted right arm runs on
+    into the ear: each pair's chains end where the other's mirror image ends."""
+    row, _ = quick_rows["libigl_elephant.obj"]
+    rest, chains = row.skeleton.rest_positions, row.chains
+    normal, center = chains.mirror_normal, chains.center
+    for left, right in chains.pairs:
+        mirrored = rest[left.end] - 2.0 * ((rest[left.end] - center) @ normal) * normal
+        length = np.linalg.norm(np.diff(rest[right.joints], axis=0), axis=1).sum()
+        assert np.linalg.norm(mirrored - rest[right.end]) < 0.25 * length, (left.kind, left.joints, right.joints)
+
+
 def test_parrot_wings_are_driven_by_the_wrists(quick_rows):
     row, _ = quick_rows["Parrot.glb"]
     driver = {c: h for h, c in row.pairs}

@@ -24,7 +24,9 @@ parts and low-poly meshes:
    mirrored position of their proximal part (so a galloping horse's left fore leg pairs
    with its right fore leg whatever their swing). Side subtrees left over are paired
    across nearby attachments (a junction the skeleton split in two). A pair's chain is
-   the subtree's longest path, from its attachment joint. Subtrees on both sides are
+   the subtree's longest path, from its attachment joint (or, where the two longest
+   paths do not end at mirror images, the two long paths that do: an arm that runs on
+   into an ear ends at the hand). Subtrees on both sides are
    the body: walked into further, and so is a one-sided subtree without a partner that
    leaves the body on the plane (a turned neck, a head with one ear rigged).
 3. **Legs** are pairs whose limb reaches the ground: the lowest mesh point around the
@@ -472,10 +474,39 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP,
         side = float(np.sign(off.sum()))
         if np.mean(np.sign(off) == side) < 0.8:
             return None
-        chain = [int(parents[top])] + _longest_path(skeleton, top, members)
+        return along([int(parents[top])] + _longest_path(skeleton, top, members), members, side, float(s.mean()))
+
+    def along(chain: list[int], members: set[int], side: float, lateral: float) -> _SideSubtree:
         length = float(np.linalg.norm(np.diff(rest[chain], axis=0), axis=1).sum())
-        return _SideSubtree(chain, members, side, float(s.mean()), length,
-                            int(bone[chain[1:]].sum()), _chain_point(rest[chain], 0.3))
+        return _SideSubtree(chain, members, side, lateral, length, int(bone[chain[1:]].sum()),
+                            _chain_point(rest[chain], 0.3))
+
+    def mirrored(pair: tuple[_SideSubtree, _SideSubtree]) -> tuple[_SideSubtree, _SideSubtree]:
+        """The pair with its chains ending at the two leaves (of paths at least half the
+        longest) that mirror each other best, when the longest paths' ends do not (an
+        elephant's arm whose longest path runs on into its ear)."""
+        reach = 0.125 * (pair[0].length + pair[1].length)
+        if np.linalg.norm(reflect(rest[pair[0].chain[-1]]) - rest[pair[1].chain[-1]]) <= reach:
+            return pair
+
+        def long_paths(s: _SideSubtree) -> list[list[int]]:
+            found = []
+            for leaf in s.members:
+                if any(k in s.members for k in skeleton.children(leaf)):
+                    continue
+                path = [leaf]
+                while path[-1] != s.chain[1]:
+                    path.append(int(parents[path[-1]]))
+                chain = [s.chain[0]] + path[::-1]
+                if np.linalg.norm(np.diff(rest[chain], axis=0), axis=1).sum() >= 0.5 * s.length:
+                    found.append(chain)
+            return found
+
+        apart, first, second = min(((np.linalg.norm(reflect(rest[x[-1]]) - rest[y[-1]]), x, y)
+                                    for x in long_paths(pair[0]) for y in long_paths(pair[1])), key=lambda t: t[0])
+        if apart > reach:
+            return pair
+        return tuple(along(c, s.members, s.side, s.lateral) for c, s in zip((first, second), pair))
 
     def sibling_cost(a: _SideSubtree, b: _SideSubtree) -> float:
         return _pair_cost(a, b, reflect, height)
@@ -535,6 +566,7 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP,
         lone = [s for s in lone if id(s) not in paired]
         queue = [(int(cluster[s.chain[1]]), True) for s in lone if abs(signed[s.chain[1]]) <= 0.02 * height]
         lone = [s for s in lone if abs(signed[s.chain[1]]) > 0.02 * height]
+    pairs = [mirrored(p) for p in pairs]
     notes: list[str] = []
     if lone:
         notes.append(f"{len(lone)} side chain(s) without a mirror partner left unmapped")
