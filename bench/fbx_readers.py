@@ -163,6 +163,10 @@ def speed(source: Path, work: Path) -> None:
                  f"clips from their F-curve keys ({len(keyed)} channels), added by animacy" if keyed is not None
                  else "clips by the exporter")),
              ("  read: the conversion's Blender process", wall, cpu, "start, import, export, quit")]
+    if keyed is not None:  # the same conversion with the clips through the exporter, as before
+        report, wall, cpu = timed(lambda: run_blender_script(BLENDER_TO_GLB, source, work / "exporter.glb"))
+        rows += [("  read: Blender's glTF export with the clips", report["export_s"], None, "the exporter's own clips, for comparison"),
+                 ("  read: that conversion's Blender process", wall, cpu, "start, import, export, quit")]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         asset, read_wall, read_cpu = timed(lambda: read_asset(source))
