@@ -5,7 +5,8 @@ subdivided (then decimated) to 500k; each is timed with ``extract_skeleton`` (be
 ``--repeat``), for the default method and the paper's: wall-clock seconds and CPU
 seconds of this process (all threads; steadier than wall time on a shared machine).
 The ratio columns compare each wall time with the 5k-face run and with what n·log n
-growth from it would predict.
+growth from it would predict. ``keep gaps`` is the default method without reopening
+narrow gaps (``gap_winding=0``: one grid thinned instead of two), for that step's cost.
 
     .venv/bin/python bench/rig_speed.py [--repeat 3]
 """
@@ -39,20 +40,21 @@ def main() -> None:
     args = parser.parse_args()
     meshes = {n: armadillo(n) for n in SIZES}
     print(f"{'method':<9}{'faces':>9}{'seconds':>10}{'cpu s':>8}{'x 5k':>8}{'n log n':>9}{'joints':>8}")
-    for method in ("default", "paper"):
+    for label, method, params in (("default", "default", {}), ("keep gaps", "default", {"gap_winding": 0}),
+                                  ("paper", "paper", {})):
         base = None
         for n, (vertices, faces) in meshes.items():
             best, best_cpu = np.inf, np.inf
             for _ in range(args.repeat):
                 start, start_cpu = time.perf_counter(), time.process_time()
-                skeleton = extract_skeleton(vertices, faces, method=method)
+                skeleton = extract_skeleton(vertices, faces, method=method, **params)
                 best = min(best, time.perf_counter() - start)
                 best_cpu = min(best_cpu, time.process_time() - start_cpu)
             if base is None:
                 base = (len(faces), best)
             ratio = best / base[1]
             nlogn = len(faces) * np.log(len(faces)) / (base[0] * np.log(base[0]))
-            print(f"{method:<9}{len(faces):>9}{best:>10.3f}{best_cpu:>8.2f}{ratio:>8.2f}{nlogn:>9.2f}{skeleton.num_joints:>8}")
+            print(f"{label:<9}{len(faces):>9}{best:>10.3f}{best_cpu:>8.2f}{ratio:>8.2f}{nlogn:>9.2f}{skeleton.num_joints:>8}")
 
 
 if __name__ == "__main__":

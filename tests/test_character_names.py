@@ -172,9 +172,20 @@ def test_rig_command_names_an_extracted_skeleton_rooted_at_its_hips(data_dir, tm
 
 def test_rig_command_refuses_a_legless_mesh(data_dir, tmp_path, capsys):
     out = tmp_path / "rig.glb"
-    assert main(["rig", str(data_dir / "meshes" / "c3d_homer.obj"), "-o", str(out), "--names", "vrm"]) == 2
+    assert main(["rig", str(data_dir / "meshes" / "libigl_arm.obj"), "-o", str(out), "--names", "vrm"]) == 2
     assert "error: --names: the character is not a humanoid biped (its body: legless)" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_rig_command_names_homer_whose_legs_stand_close(data_dir, tmp_path):
+    # Homer's extracted skeleton had no legs (bridged into one slab) until narrow gaps
+    # were reopened; he is now a biped with every VRM limb bone.
+    from animacy.io.skeleton_files import read_skeleton
+
+    out = tmp_path / "homer.json"
+    assert main(["rig", str(data_dir / "meshes" / "c3d_homer.obj"), "-o", str(out), "--names", "vrm"]) == 0
+    names = set(read_skeleton(out)[0].names)
+    assert {"hips", "leftUpperLeg", "rightUpperLeg", "leftFoot", "rightFoot", "leftHand", "rightHand", "head"} <= names
 
 
 @pytest.mark.blender

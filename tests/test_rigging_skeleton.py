@@ -400,3 +400,70 @@ def test_very_large_mesh_is_clustered_then_decimated(stick_figure):
     _check_valid(skeleton, vertices, faces)
     near_tip = np.linalg.norm(skeleton.rest_positions[None] - TIPS[:, None], axis=-1).min(axis=1)
     assert np.all(near_tip < 0.25), near_tip
+
+
+def _leaves_by_height(skeleton: Skeleton, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Leaf joints, their heights above the mesh's lowest point and sideways offsets from
+    its middle, both as fractions of its height (y up)."""
+    degree = np.bincount(np.r_[skeleton.parents[skeleton.parents >= 0], np.flatnonzero(skeleton.parents >= 0)],
+                         minlength=skeleton.num_joints)
+    leaves = np.flatnonzero(degree == 1)
+    height = np.ptp(vertices[:, 1])
+    up = (skeleton.rest_positions[leaves, 1] - vertices[:, 1].min()) / height
+    side = (skeleton.rest_positions[leaves, 0] - (vertices[:, 0].min() + vertices[:, 0].max()) / 2) / height
+    return leaves, up, side
+
+
+def _path(skeleton: Skeleton, a: int, b: int) -> list[int]:
+    """Joints on the tree path from joint ``a`` to joint ``b``."""
+    def to_root(j: int) -> list[int]:
+        chain = [j]
+        while skeleton.parents[chain[-1]] >= 0:
+            chain.append(int(skeleton.parents[chain[-1]]))
+        return chain
+    up_a, up_b = to_root(a), to_root(b)
+    common = next(j for j in up_a if j in up_b)
+    return up_a[: up_a.index(common) + 1] + up_b[: up_b.index(common)][::-1]
+
+
+def test_legs_standing_close_get_a_leg_each(data_dir):
+    # Homer's legs stand 0.02 apart (1.8 voxels of the default grid): surface voxels and
+    # closing bridged them into one slab that thinned to nothing below the hips (the
+    # lowest joint was 0.30 of his height up, no leg bones).
+    from animacy.io.mesh import load_mesh
+
+    vertices, faces = load_mesh(data_dir / "meshes" / "c3d_homer.obj")
+    skeleton = extract_skeleton(vertices, faces)
+    _check_valid(skeleton, vertices, faces)
+    _, up, side = _leaves_by_height(skeleton, vertices)
+    feet, hands = (up < 0.2), (np.abs(side) > 0.15)
+    assert (feet & (side < 0)).sum() == 1 and (feet & (side > 0)).sum() == 1, (up, side)  # measured 0.13–0.14 up
+    assert (hands & (side < 0)).sum() == 1 and (hands & (side > 0)).sum() == 1, (up, side)
+
+
+def test_decimated_knight_gets_two_separate_legs(data_dir):
+    # The knight's feet and knee guards come within 2–3 voxels of each other; bridged,
+    # the legs made loops that the spanning tree cut anywhere: one leg hung from the
+    # other foot and one from a hand.
+    from animacy.io.mesh import load_mesh
+
+    vertices, faces = load_mesh(data_dir / "meshes" / "libigl_decimated-knight.off")
+    skeleton = extract_skeleton(vertices, faces)
+    _check_valid(skeleton, vertices, faces)
+    leaves, up, side = _leaves_by_height(skeleton, vertices)
+    left, right = leaves[(up < 0.2) & (side < 0)], leaves[(up < 0.2) & (side > 0)]
+    assert len(left) == 1 and len(right) == 1, (up, side)
+    # From foot to foot the tree goes up through the hips (0.45 of the height), not across below them.
+    path = _path(skeleton, int(left[0]), int(right[0]))
+    crossing = (skeleton.rest_positions[path, 1].max() - vertices[:, 1].min()) / np.ptp(vertices[:, 1])
+    assert crossing > 0.4, crossing
+
+
+def test_skeleton_views_bench_draws_each_mesh(stick_figure, tmp_path):
+    from conftest import load_bench
+
+    vertices, faces = stick_figure
+    skeleton = extract_skeleton(vertices, faces)
+    out = tmp_path / "views.png"
+    load_bench("skeleton_views").draw([("stick", vertices, faces, skeleton)], out)
+    assert out.stat().st_size > 10_000

@@ -7,7 +7,11 @@ Two methods share the mesh clean-up, the paper's node-merging cost and the final
        a fixed voxel budget: voxel centres with generalised winding number > 0.5 plus
        every voxel the surface passes through, so thin sheets (wings, ears, fins)
        survive; closed, cavities filled, and, for a mirror-symmetric character, made
-       symmetric (:func:`symmetrize`);
+       symmetric (:func:`symmetrize`). Surface voxels and closing also bridge narrow
+       gaps between limbs of one mesh part (legs standing close, knee guards, arms
+       along the body): a second grid reopens such through-gaps (:func:`through_gaps`),
+       and its skeleton is taken where it has fewer loops or runs less outside the
+       mesh than the first's;
     2. the grid is thinned to a one-voxel curve skeleton (Lee's 3-D thinning,
        :func:`skimage.morphology.skeletonize`); voxels become graph nodes, 26-neighbours
        edges; short cycles are cut by a minimum spanning tree, spurs shorter than the
@@ -336,9 +340,10 @@ def tree_skeleton(positions: np.ndarray, edges: np.ndarray) -> Skeleton:
 
 # ---------------------------------------------------------------------------- default method
 def occupancy_grid(
-    vertices: np.ndarray, faces: np.ndarray, voxels: int = 100_000, max_resolution: int = 160, closing: int = 1
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Voxels inside or on the mesh.
+    vertices: np.ndarray, faces: np.ndarray, voxels: int = 100_000, max_resolution: int = 160, closing: int = 1,
+    gap_winding: float = 0.25,
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray, float]:
+    """Voxels inside or on the mesh, the same with narrow gaps reopened, and those inside.
 
     Parameters
     ----------
@@ -353,10 +358,16 @@ def occupancy_grid(
     closing : int, default 1
         Iterations of morphological closing (joins double-sided sheets and slits);
         enclosed cavities are always filled.
+    gap_winding : float, default 0.25
+        Surface and closing voxels whose centre's winding number is below this, in a
+        narrow through-gap between two stretches of one mesh part's interior
+        (:func:`through_gaps`), are left out of ``opened``; 0: no ``opened`` grid.
 
     Returns
     -------
     occupied : (X, Y, Z) bool, padded by one empty voxel on every side
+    opened : (X, Y, Z) bool, ``occupied`` with such gaps reopened; None when there are none
+    interior : (X, Y, Z) bool, voxels whose centre is inside the mesh (winding number > 0.5)
     origin : (3,) float, centre of voxel (0, 0, 0)
     pitch : float, voxel edge length
     """
@@ -367,20 +378,105 @@ def occupancy_grid(
     origin = (low + high) / 2 - pitch * (shape - 1) / 2
     axes = [origin[d] + pitch * np.arange(shape[d]) for d in range(3)]
     centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    occupied = (inside_volume(vertices, faces, centres) > 0.5).reshape(shape)
+    winding = inside_volume(vertices, faces, centres).reshape(shape)
+    interior = winding > 0.5
     # Surface voxels: sample each triangle densely enough that no voxel it crosses is skipped.
     mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
     count = int(min(4.0 * mesh.area / pitch**2 + len(vertices), 4_000_000))
-    samples, _ = trimesh.sample.sample_surface(mesh, count, seed=0)
+    samples, sample_faces = trimesh.sample.sample_surface(mesh, count, seed=0)
+    part_of_vertex = vertex_parts(faces, len(vertices))
+    sample_part = np.concatenate([part_of_vertex[faces[sample_faces, 0]], part_of_vertex])
     samples = np.concatenate([samples, vertices])
-    cells = np.clip(np.round((samples - origin) / pitch).astype(int), 0, shape - 1)
-    occupied[cells[:, 0], cells[:, 1], cells[:, 2]] = True
+    cells = tuple(np.clip(np.round((samples - origin) / pitch).astype(int), 0, shape - 1).T)
+    surface = np.zeros(tuple(shape), dtype=bool)
+    surface[cells] = True
+    occupied = interior | surface
     # Inner shells (eyes, mouths, clothes layers) leave cavities whose walls would thin
     # to surfaces; closing and filling makes the volume solid.
     if closing:
         occupied = ndimage.binary_closing(occupied, structure=np.ones((3, 3, 3)), iterations=closing)
-    occupied = ndimage.binary_fill_holes(occupied)
-    return occupied, origin, pitch
+    opened = None
+    if gap_winding:
+        # Closing and surface voxels also bridge the narrow gap between two limbs of one
+        # part (legs standing close, arms along the body), which thins to a slab or a
+        # loop instead of two limbs; what joins separate parts (a robot's pieces, a
+        # held prop) is kept.
+        lowest = np.full(tuple(shape), sample_part.max() + 1, dtype=np.int32)  # no surface voxel: no part
+        highest = np.full(tuple(shape), -1, dtype=np.int32)
+        np.minimum.at(lowest, cells, sample_part)
+        np.maximum.at(highest, cells, sample_part)
+        window = 2 * closing + 3
+        one_part = ndimage.minimum_filter(lowest, window) == ndimage.maximum_filter(highest, window)
+        gaps = through_gaps(occupied, interior, surface, closing) & (winding < gap_winding) & one_part
+        if gaps.any():
+            opened = ndimage.binary_fill_holes(occupied & ~gaps)
+    return ndimage.binary_fill_holes(occupied), opened, interior, origin, pitch
+
+
+def _shifted(grid: np.ndarray, axis: int, step: int) -> np.ndarray:
+    """``out[v] = grid[v + step·e_axis]`` of a bool grid (False beyond it)."""
+    out = np.zeros_like(grid)
+    src, dst = [slice(None)] * grid.ndim, [slice(None)] * grid.ndim
+    src[axis], dst[axis] = (slice(step, None), slice(None, -step)) if step > 0 else (slice(None, step), slice(-step, None))
+    out[tuple(dst)] = grid[tuple(src)]
+    return out
+
+
+def _opens(occupied: np.ndarray, shell: np.ndarray, axis: int, sign: int) -> np.ndarray:
+    """Whether the straight walk from each voxel along ``sign·e_axis``, through ``shell``
+    voxels only, first meets an empty voxel (rather than a filled non-shell one)."""
+    opens = np.ones_like(occupied)  # beyond the grid is empty
+    order = range(occupied.shape[axis] - 1, -1, -1) if sign > 0 else range(occupied.shape[axis])
+    ahead = None
+    for k in order:
+        index = [slice(None)] * occupied.ndim
+        index[axis] = k
+        here = tuple(index)
+        if ahead is not None:
+            opens[here] = ~occupied[ahead] | (shell[ahead] & opens[ahead])
+        ahead = here
+    return opens
+
+
+def through_gaps(occupied: np.ndarray, interior: np.ndarray, surface: np.ndarray, closing: int) -> np.ndarray:
+    """Shell voxels (filled, centre outside: surface or closing voxels) that fill a
+    narrow through-gap of the volume.
+
+    A surface voxel fills a narrow gap along a grid axis when interior voxels lie within
+    ``closing + 2`` voxels on both sides along it (two facing sides' surface voxels and
+    closing join across such a gap); a voxel that closing filled, when originally filled
+    voxels lie within ``closing + 1`` on both sides. The gap goes through when, along
+    another axis, the straight walks both ways through shell voxels end in empty
+    space: the slot between two legs or between an arm and the body opens at the front
+    and at the back, while a mouth, a dent or a groove ends in the body on one side
+    (closing is meant to fill those).
+
+    Parameters
+    ----------
+    occupied, interior, surface : (X, Y, Z) bool (after closing; centre inside; surface voxels)
+    closing : int, iterations of closing that made ``occupied``
+
+    Returns
+    -------
+    (X, Y, Z) bool
+    """
+    shell = occupied & ~interior
+    closed = shell & ~surface
+    opens = {(axis, sign): _opens(occupied, shell, axis, sign) for axis in range(3) for sign in (-1, 1)}
+    gaps = np.zeros_like(shell)
+    for axis in range(3):
+        across = np.zeros_like(shell)
+        for other in {0, 1, 2} - {axis}:
+            across |= opens[other, -1] & opens[other, 1]
+        for walls, reach, cells in ((interior, closing + 2, shell & surface), (occupied & ~closed, closing + 1, closed)):
+            sides = []
+            for sign in (-1, 1):
+                near = np.zeros_like(walls)
+                for k in range(1, reach + 1):
+                    near |= _shifted(walls, axis, sign * k)
+                sides.append(near)
+            gaps |= cells & sides[0] & sides[1] & across
+    return gaps
 
 
 def voxel_curve_graph(skeleton_voxels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -680,6 +776,56 @@ def place_chain_joints(points: np.ndarray, count: int, spacing_weight: float = 3
     return cand[np.array(chosen[::-1], dtype=np.int64)]
 
 
+def pruned_curve_forest(
+    occupied: np.ndarray,
+    symmetry: float,
+    min_part_fraction: float,
+    spur_factor: float,
+    min_branch_length: float,
+    thin_branch: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The curve skeleton of an occupancy grid, as a pruned forest in voxel units:
+    symmetrised (:func:`symmetrize`), small grid parts dropped, thinned, made a forest
+    by a minimum spanning tree and pruned (:func:`prune_spurs`, ``min_branch_length``
+    in voxels). Other parameters as in :func:`extract_skeleton`.
+
+    Returns
+    -------
+    positions : (N, 3) float, edges : (E, 2) int, radius : (N,) float (distance to the surface)
+    loops : int, edges the spanning tree cut that closed a cycle longer than twice ``min_branch_length``
+    """
+    from skimage.morphology import skeletonize
+
+    if symmetry:
+        occupied = symmetrize(occupied, symmetry)
+    labels, _ = ndimage.label(occupied, structure=np.ones((3, 3, 3)))
+    sizes = np.bincount(labels.ravel())[1:]
+    occupied = occupied & np.isin(labels, 1 + np.flatnonzero(sizes >= min_part_fraction * sizes.max()))
+    radius_grid = ndimage.distance_transform_edt(occupied)
+    thin = skeletonize(occupied).astype(bool)
+    cells, edges = voxel_curve_graph(thin)
+    positions = cells.astype(np.float64)
+    radius = radius_grid[tuple(cells.T)]
+    lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
+    forest = minimum_spanning_tree(_graph_matrix(len(cells), edges, lengths))
+    tree = (forest + forest.T).tocsr()
+    cut = edges[np.asarray(tree[edges[:, 0], edges[:, 1]]).ravel() == 0]
+    loops = 0
+    if len(cut):
+        sources = np.unique(cut[:, 0])
+        around = dijkstra(tree, indices=sources, limit=2 * min_branch_length)
+        loops = int(np.sum(np.isinf(around[np.searchsorted(sources, cut[:, 0]), cut[:, 1]])))
+    forest = forest.tocoo()
+    edges = np.stack([forest.row, forest.col], axis=1)
+    keep = prune_spurs(positions, edges, radius, spur_factor, min_branch_length, thin_branch)
+    # Single-voxel specks (parts that thin to a point) carry no bone.
+    keep &= np.bincount(edges.ravel(), minlength=len(keep)) > 0
+    index = -np.ones(len(keep), dtype=np.int64)
+    index[keep] = np.arange(int(keep.sum()))
+    edges = index[edges]
+    return positions[keep], edges[(edges >= 0).all(axis=1)], radius[keep], loops
+
+
 def curve_skeleton_graph(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -694,6 +840,8 @@ def curve_skeleton_graph(
     thin_branch: float = 0.24,
     midline_length: float = 0.25,
     midline_thin: float = 0.4,
+    gap_winding: float = 0.25,
+    gap_outside: int = 3,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """The pruned, smoothed curve skeleton of the volume (steps 1–2 of the default
     method), in voxel units. Parameters as in :func:`extract_skeleton`.
@@ -708,30 +856,21 @@ def curve_skeleton_graph(
     radius : (N,) float, distance to the surface in voxels
     origin : (3,) float, pitch : float (mesh position = origin + pitch·position)
     """
-    from skimage.morphology import skeletonize
-
-    occupied, origin, pitch = occupancy_grid(vertices, faces, voxels, max_resolution, closing)
-    if symmetry:
-        occupied = symmetrize(occupied, symmetry)
-    labels, _ = ndimage.label(occupied, structure=np.ones((3, 3, 3)))
-    sizes = np.bincount(labels.ravel())[1:]
-    occupied &= np.isin(labels, 1 + np.flatnonzero(sizes >= min_part_fraction * sizes.max()))
-    radius_grid = ndimage.distance_transform_edt(occupied)
-    thin = skeletonize(occupied).astype(bool)
-    cells, edges = voxel_curve_graph(thin)
-    positions = cells.astype(np.float64)
-    radius = radius_grid[tuple(cells.T)]
-    lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
-    forest = minimum_spanning_tree(_graph_matrix(len(cells), edges, lengths)).tocoo()
-    edges = np.stack([forest.row, forest.col], axis=1)
-    keep = prune_spurs(positions, edges, radius, spur_factor, min_branch_length / pitch, thin_branch)
-    # Single-voxel specks (parts that thin to a point) carry no bone.
-    keep &= np.bincount(edges.ravel(), minlength=len(keep)) > 0
-    index = -np.ones(len(keep), dtype=np.int64)
-    index[keep] = np.arange(int(keep.sum()))
-    edges = index[edges]
-    edges = edges[(edges >= 0).all(axis=1)]
-    positions, radius = smooth_chains(positions[keep], edges, smoothing), radius[keep]
+    occupied, opened, inside, origin, pitch = occupancy_grid(vertices, faces, voxels, max_resolution, closing, gap_winding)
+    prune = (symmetry, min_part_fraction, spur_factor, min_branch_length / pitch, thin_branch)
+    positions, edges, radius, loops = pruned_curve_forest(occupied, *prune)
+    if opened is not None:
+        # The reopened grid's skeleton wins where it mends what bridged gaps break: a
+        # loop through two limbs, or a skeleton that runs through the bridged gap,
+        # outside the mesh (two legs bridged into one slab fork at the knees).
+        # Reopening can also cut tunnels through thin walls (fingers, a mouth's
+        # corners) and add loops; where it mends neither, the closed grid's skeleton
+        # stands (the defaults were tuned on it).
+        candidate = pruned_curve_forest(opened, *prune)
+        outside = [int(np.sum(~inside[tuple(np.round(p).astype(int).T)])) for p in (positions, candidate[0])]
+        if candidate[3] < loops or (candidate[3] == loops and outside[1] <= outside[0] - gap_outside):
+            positions, edges, radius, loops = candidate
+    positions = smooth_chains(positions, edges, smoothing)
     if midline_length:
         # The grid is centred on the mesh's bounding box, so mirror planes pass its centre.
         centre = (np.array(occupied.shape) - 1) / 2
@@ -884,15 +1023,20 @@ def _volume_skeleton(vertices: np.ndarray, faces: np.ndarray, **params) -> tuple
     return origin + pitch * positions, edges
 
 
-def mesh_parts(faces: np.ndarray, count: int) -> np.ndarray:
-    """Connected part ``(T,)`` of every face (faces sharing a vertex are connected);
-    ``count`` is the number of vertices."""
+def vertex_parts(faces: np.ndarray, count: int) -> np.ndarray:
+    """Connected part ``(V,)`` of every one of the ``count`` vertices (faces sharing a
+    vertex are connected; an unused vertex is a part of its own)."""
     corners = np.asarray(faces, dtype=np.int64)
     rows = np.repeat(corners[:, 0], 2)
     cols = corners[:, 1:].ravel()
     graph = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(count, count))
-    _, labels = connected_components(graph, directed=False)
-    return labels[corners[:, 0]]
+    return connected_components(graph, directed=False)[1]
+
+
+def mesh_parts(faces: np.ndarray, count: int) -> np.ndarray:
+    """Connected part ``(T,)`` of every face (faces sharing a vertex are connected);
+    ``count`` is the number of vertices."""
+    return vertex_parts(faces, count)[np.asarray(faces, dtype=np.int64)[:, 0]]
 
 
 def lost_parts(
@@ -1117,7 +1261,11 @@ def extract_skeleton(
         ``max_interior`` (3 joints a chain), ``trunk_bone_length`` (0.06) and
         ``trunk_max_interior`` (4) for chains between two junctions, ``spacing_weight`` (3),
         ``min_bone_length`` (0.04), ``tip_retraction`` (1.0 × limb radius),
-        ``min_part_fraction`` (0.01 of the largest part's voxels), ``part_size`` (0.3:
+        ``min_part_fraction`` (0.01 of the largest part's voxels), ``gap_winding``
+        (0.25: shell voxels whose centre's winding number is below this may be
+        reopened as a narrow gap; 0 keeps every bridge), ``gap_outside`` (3: the
+        reopened grid's skeleton is taken when, with no more loops, it has at least
+        this many fewer voxels outside the mesh), ``part_size`` (0.3:
         lost mesh parts at least this across get skeletons of their own) and
         ``part_voxels`` (20000, each such part's grid).
         Paper: ``n_regions`` (40), ``contact_distance`` (0.01). The defaults were tuned
