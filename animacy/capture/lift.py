@@ -40,7 +40,8 @@ length and bones fixed (poses only, smoothness on; overlaps cross-faded). Both a
 solved by :func:`levenberg_marquardt` (banded Cholesky steps): on a 120-frame CMU walk
 ``scipy.optimize.least_squares(method="trf", tr_solver="lsmr")`` with the same
 residuals and sparse Jacobian took 26-60 ms per frame against 5-8 ms for this solver
-(same machine and load), for the same MPJPE within 0.1 mm.
+with CHOLMOD's sparse steps (same machine and load), for the same MPJPE within 0.1 mm;
+the banded steps take it to 2-3 ms (``bench/pose3d.py``, process CPU).
 
 The joints are then expressed y-up on the ground plane found from foot contacts
 (:mod:`animacy.capture.ground`; contacts are detected from the feet being still in the
