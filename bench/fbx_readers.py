@@ -176,7 +176,8 @@ def speed(source: Path, work: Path) -> None:
     clips = {"animate": next(iter(asset.clips.values()))} if asset.clips else {}
     _, wall, cpu = timed(lambda: write_asset_glb(work / "animated.glb", asset, asset.rig, clips))
     rows.append(("  write: the GLB with the clip added", wall, cpu, "animacy, in this process"))
-    report, wall, cpu = timed(lambda: glb_to_fbx(work / "animated.glb", work / "animated.fbx"))
+    fps = max((clip.fps for clip in clips.values()), default=None)  # as write_fbx keys and bakes them
+    report, wall, cpu = timed(lambda: glb_to_fbx(work / "animated.glb", work / "animated.fbx", fps=fps))
     rows += [("  write: Blender's glTF import", report["import_s"], None, "inside the conversion"),
              ("  write: Blender's FBX export", report["export_s"], None, "inside the conversion"),
              ("  write: the conversion's Blender process", wall, cpu, "start, import, export, quit")]
