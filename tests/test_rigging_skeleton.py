@@ -467,3 +467,17 @@ def test_skeleton_views_bench_draws_each_mesh(stick_figure, tmp_path):
     out = tmp_path / "views.png"
     load_bench("skeleton_views").draw([("stick", vertices, faces, skeleton)], out)
     assert out.stat().st_size > 10_000
+
+
+def test_pruned_curve_forest_of_a_speck_and_of_a_ring():
+    from animacy.rigging.skeleton_extraction import pruned_curve_forest
+
+    speck = np.zeros((7, 7, 7), dtype=bool)
+    speck[3, 3, 3] = True  # one voxel: no edges
+    positions, edges, radius, loops = pruned_curve_forest(speck, 0, 0.01, 1.5, 2.0, 0)
+    assert len(edges) == 0 and loops == 0
+    ring = np.zeros((40, 40, 7), dtype=bool)
+    x, y = np.meshgrid(np.arange(40) - 19.5, np.arange(40) - 19.5, indexing="ij")
+    ring[(np.hypot(x, y) > 12) & (np.hypot(x, y) < 16), 2:5] = True  # a loop 88 voxels round
+    assert pruned_curve_forest(ring, 0, 0.01, 1.5, 20.0, 0)[3] == 1
+    assert pruned_curve_forest(ring, 0, 0.01, 1.5, 50.0, 0)[3] == 0  # not longer than 2 × 50

@@ -807,15 +807,15 @@ def pruned_curve_forest(
     positions = cells.astype(np.float64)
     radius = radius_grid[tuple(cells.T)]
     lengths = np.linalg.norm(positions[edges[:, 0]] - positions[edges[:, 1]], axis=1)
-    forest = minimum_spanning_tree(_graph_matrix(len(cells), edges, lengths))
-    tree = (forest + forest.T).tocsr()
-    cut = edges[np.asarray(tree[edges[:, 0], edges[:, 1]]).ravel() == 0]
+    forest = minimum_spanning_tree(_graph_matrix(len(cells), edges, lengths)).tocoo()
+    count = len(cells)
+    kept = np.r_[forest.row * count + forest.col, forest.col * count + forest.row]
+    cut = edges[~np.isin(edges[:, 0] * count + edges[:, 1], kept)]
     loops = 0
     if len(cut):
         sources = np.unique(cut[:, 0])
-        around = dijkstra(tree, indices=sources, limit=2 * min_branch_length)
+        around = dijkstra(forest, directed=False, indices=sources, limit=2 * min_branch_length)
         loops = int(np.sum(np.isinf(around[np.searchsorted(sources, cut[:, 0]), cut[:, 1]])))
-    forest = forest.tocoo()
     edges = np.stack([forest.row, forest.col], axis=1)
     keep = prune_spurs(positions, edges, radius, spur_factor, min_branch_length, thin_branch)
     # Single-voxel specks (parts that thin to a point) carry no bone.
