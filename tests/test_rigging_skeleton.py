@@ -426,14 +426,20 @@ def _path(skeleton: Skeleton, a: int, b: int) -> list[int]:
     return up_a[: up_a.index(common) + 1] + up_b[: up_b.index(common)][::-1]
 
 
-def test_legs_standing_close_get_a_leg_each(data_dir):
+@pytest.fixture(scope="module")
+def unrigged_humanoids(data_dir) -> dict[str, tuple[np.ndarray, np.ndarray, Skeleton]]:
+    """``{name: (vertices, faces, extracted skeleton)}`` of Homer and libigl's knight."""
+    from animacy.io.mesh import load_mesh
+
+    meshes = {name: load_mesh(data_dir / "meshes" / name) for name in ("c3d_homer.obj", "libigl_decimated-knight.off")}
+    return {name: (v, f, extract_skeleton(v, f)) for name, (v, f) in meshes.items()}
+
+
+def test_legs_standing_close_get_a_leg_each(unrigged_humanoids):
     # Homer's legs stand 0.02 apart (1.8 voxels of the default grid): surface voxels and
     # closing bridged them into one slab that thinned to nothing below the hips (the
     # lowest joint was 0.30 of his height up, no leg bones).
-    from animacy.io.mesh import load_mesh
-
-    vertices, faces = load_mesh(data_dir / "meshes" / "c3d_homer.obj")
-    skeleton = extract_skeleton(vertices, faces)
+    vertices, faces, skeleton = unrigged_humanoids["c3d_homer.obj"]
     _check_valid(skeleton, vertices, faces)
     _, up, side = _leaves_by_height(skeleton, vertices)
     feet, hands = (up < 0.2), (np.abs(side) > 0.15)
@@ -441,14 +447,11 @@ def test_legs_standing_close_get_a_leg_each(data_dir):
     assert (hands & (side < 0)).sum() == 1 and (hands & (side > 0)).sum() == 1, (up, side)
 
 
-def test_decimated_knight_gets_two_separate_legs(data_dir):
+def test_decimated_knight_gets_two_separate_legs(unrigged_humanoids):
     # The knight's feet and knee guards come within 2–3 voxels of each other; bridged,
     # the legs made loops that the spanning tree cut anywhere: one leg hung from the
     # other foot and one from a hand.
-    from animacy.io.mesh import load_mesh
-
-    vertices, faces = load_mesh(data_dir / "meshes" / "libigl_decimated-knight.off")
-    skeleton = extract_skeleton(vertices, faces)
+    vertices, faces, skeleton = unrigged_humanoids["libigl_decimated-knight.off"]
     _check_valid(skeleton, vertices, faces)
     leaves, up, side = _leaves_by_height(skeleton, vertices)
     left, right = leaves[(up < 0.2) & (side < 0)], leaves[(up < 0.2) & (side > 0)]
@@ -457,6 +460,18 @@ def test_decimated_knight_gets_two_separate_legs(data_dir):
     path = _path(skeleton, int(left[0]), int(right[0]))
     crossing = (skeleton.rest_positions[path, 1].max() - vertices[:, 1].min()) / np.ptp(vertices[:, 1])
     assert crossing > 0.4, crossing
+
+
+@pytest.mark.parametrize("name", ["c3d_homer.obj", "libigl_decimated-knight.off"])
+def test_unrigged_humanoids_are_bipeds_with_every_limb(unrigged_humanoids, name):
+    # bench/body_types.py's humanoid target: both were "legless" before gaps were reopened.
+    from conftest import load_bench
+
+    body_types = load_bench("body_types")
+    vertices, faces, skeleton = unrigged_humanoids[name]
+    row = body_types.detect(name, "extracted", skeleton, vertices, faces, 0.0)
+    goal, met = body_types.target(row)
+    assert met, (goal, row.chains.body, body_types.pair_summary(row))
 
 
 def test_skeleton_views_bench_draws_each_mesh(stick_figure, tmp_path):
