@@ -267,8 +267,9 @@ def test_mesh_with_nan_vertices_is_refused_before_the_glb(tmp_path):
     assert not (tmp_path / "work" / "nan.glb").exists()
 
 
-def animation_channels(document) -> dict[tuple[str, str, str], tuple[np.ndarray, np.ndarray, str]]:
-    """``(clip, node name, path) -> (key times (K,), values (K, 3 | 4), interpolation)`` of a GLB document."""
+def animation_channels(path) -> dict[tuple[str, str, str], tuple[np.ndarray, np.ndarray, str]]:
+    """``(clip, node name, path) -> (key times (K,), values (K, 3 | 4), interpolation)`` of a GLB."""
+    document = glb(path)
     blob = document.binary_blob()
 
     def accessor(index):
@@ -284,21 +285,21 @@ def animation_channels(document) -> dict[tuple[str, str, str], tuple[np.ndarray,
             for clip in document.animations for channel in clip.channels}
 
 
-def test_bone_clips_compose_the_keyed_basis_with_the_nodes_rest():
+def test_bone_clips_compose_the_keyed_basis_with_the_nodes_rest(tmp_path):
     """add_bone_clips: each channel's value is that of ``N · T(l) · R(q) · S(s)`` (``N`` the
-    node's rest local matrix from the GLB, rotated and translated), keyed at frame / fps."""
+    node's rest local matrix from the GLB, rotated and translated), keyed at frame / fps;
+    the GLB written back reads as glTF."""
     from animacy import rotations
     from animacy.io.gltf import trs_matrices
-    from animacy.io.interchange import BoneKeys, add_bone_clips
+    from animacy.io.interchange import BoneKeys, add_bone_clips, write_glb_chunks
 
     rng = np.random.default_rng(3)
     rest_rotation = rotations.normalize(rng.normal(size=4))
-    document = pygltflib.GLTF2(
-        nodes=[pygltflib.Node(name="Armature", children=[1]),
-               pygltflib.Node(name="hips", translation=[0.1, 1.0, -0.2], rotation=rest_rotation.tolist(), children=[2]),
-               pygltflib.Node(name="spine", translation=[0.0, 0.3, 0.0])],
-        buffers=[pygltflib.Buffer(byteLength=0)])
-    document.set_binary_blob(b"")
+    document = {"asset": {"version": "2.0"}, "buffers": [{"byteLength": 0}], "scenes": [{"nodes": [0]}],
+                "nodes": [{"name": "Armature", "children": [1]},
+                          {"name": "hips", "translation": [0.1, 1.0, -0.2], "rotation": rest_rotation.tolist(), "children": [2]},
+                          {"name": "spine", "translation": [0.0, 0.3, 0.0]}]}
+    blob = bytearray()
     frames = np.array([1.0, 2.0, 5.0])
     location, scale = rng.normal(size=(3, 3)), rng.uniform(0.5, 2.0, size=(3, 3))
     turn = rotations.normalize(rng.normal(size=(3, 4)))  # x, y, z, w
@@ -307,9 +308,10 @@ def test_bone_clips_compose_the_keyed_basis_with_the_nodes_rest():
                     + [{"clip": "wave", "bone": "spine", "property": "rotation_quaternion", "interpolation": "STEP"}],
                     [frames, frames, frames, frames[:2]], [location, turn[:, [3, 0, 1, 2]], scale, turn[:2, [3, 0, 1, 2]]],
                     1 / 30)
-    add_bone_clips(document, keys)
-    channels = animation_channels(document)
-    assert [a.name for a in document.animations] == ["walk", "wave"]
+    add_bone_clips(document, blob, keys)
+    write_glb_chunks(tmp_path / "clips.glb", document, blob)
+    channels = animation_channels(tmp_path / "clips.glb")
+    assert [a.name for a in glb(tmp_path / "clips.glb").animations] == ["walk", "wave"]
     times, translation, interpolation = channels[("walk", "hips", "translation")]
     np.testing.assert_allclose(times, frames / 30, rtol=1e-6)
     assert interpolation == "LINEAR" and channels[("wave", "spine", "rotation")][2] == "STEP"
@@ -328,16 +330,17 @@ def test_fbx_clips_from_bone_keys_equal_blenders_own_gltf_export(data_dir, tmp_p
     the clip Blender's glTF exporter writes from the same import: the same channels, key
     times and interpolation, and the same local translations, rotations and scales."""
     from animacy.eval.blender import run_blender_script
-    from animacy.io.interchange import BLENDER_TO_GLB, BoneKeys, add_bone_clips
+    from animacy.io.interchange import BLENDER_TO_GLB, BoneKeys, add_bone_clips, read_glb_chunks, write_glb_chunks
 
     source = data_dir / "characters/fbx/samba_dancing.fbx"
     exported = run_blender_script(BLENDER_TO_GLB, source, tmp_path / "exporter.glb")
     report = run_blender_script(BLENDER_TO_GLB, source, tmp_path / "keys.glb", tmp_path / "keys.npz")
     assert exported["bone_keys"] is None and len(report["bone_keys"]) == 52 * 3  # 52 keyed bones x T, R, S
-    document = glb(tmp_path / "keys.glb")
-    assert not document.animations
-    add_bone_clips(document, BoneKeys.load(report, tmp_path / "keys.npz"))
-    ours, theirs = animation_channels(document), animation_channels(glb(tmp_path / "exporter.glb"))
+    document, blob = read_glb_chunks(tmp_path / "keys.glb")
+    assert not document.get("animations")
+    add_bone_clips(document, blob, BoneKeys.load(report, tmp_path / "keys.npz"))
+    write_glb_chunks(tmp_path / "keys.glb", document, blob)
+    ours, theirs = animation_channels(tmp_path / "keys.glb"), animation_channels(tmp_path / "exporter.glb")
     assert ours.keys() == theirs.keys()
     for key, (times, values, interpolation) in theirs.items():
         assert interpolation == ours[key][2] and np.array_equal(times, ours[key][0]), key

@@ -29,6 +29,7 @@ colour, or a grey one).
 """
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -215,56 +216,87 @@ class BoneKeys:
                        [arrays[f"values_{i}"] for i in range(count)], report["seconds_per_frame"])
 
 
-def add_bone_clips(document, keys: BoneKeys) -> None:
-    """Append ``keys``' clips to a GLB ``document`` (pygltflib, one binary chunk) as glTF
-    animations, one per clip in order, in place.
+def add_bone_clips(document: dict, blob: bytearray, keys: BoneKeys) -> None:
+    """Append ``keys``' clips to a GLB (its JSON ``document`` and binary chunk ``blob``, see
+    :func:`read_glb_chunks`) as glTF animations, one per clip in order, in place.
 
     A pose bone's keyed basis (location ``l``, rotation ``q``, scale ``s``, in the bone's
     rest frame) takes its node from the rest local matrix ``N`` that Blender's glTF
-    exporter wrote (``parent_rest⁻¹ · rest``, and the Z-up to Y-up turn for a root bone)
-    to ``N · T(l) · R(q) · S(s)``. Each property becomes its own channel at its own keys,
-    as that exporter computes it: translation ``N₃ l + N_t``, rotation that of ``N₃ R(q)``
-    (columns normalised), scale the column lengths of ``N₃ diag(s)``
-    (``N₃`` the upper-left 3×3).
+    exporter wrote as the node's TRS (``parent_rest⁻¹ · rest``, and the Z-up to Y-up turn
+    for a root bone) to ``N · T(l) · R(q) · S(s)``. Each property becomes its own channel
+    at its own keys, as that exporter computes it: translation ``N₃ l + N_t``, rotation
+    that of ``N₃ R(q)`` (for a bone's rigid rest, the rest rotation times ``q``), scale the
+    column lengths of ``N₃ diag(s)`` (``N₃`` the upper-left 3×3).
     """
-    import pygltflib
-
     from animacy import rotations
-    from animacy.io.gltf import BinaryChunk, continuous_quaternions, default_trs, trs_matrices
+    from animacy.io.gltf import continuous_quaternions
 
-    nodes = document.nodes
-    armature = next(i for i, node in enumerate(nodes) if node.name == keys.armature)
-    bones, below = {}, list(nodes[armature].children or [])
+    nodes = document["nodes"]
+    armature = next(i for i, node in enumerate(nodes) if node.get("name") == keys.armature)
+    bones, below = {}, list(nodes[armature].get("children", []))
     while below:
         index = below.pop()
-        bones[nodes[index].name] = index
-        below += nodes[index].children or []
-    chunk = BinaryChunk(document.binary_blob() or b"", document.bufferViews, document.accessors)
+        bones[nodes[index].get("name")] = index
+        below += nodes[index].get("children", [])
+
+    def add_floats(array: np.ndarray, kind: str, bounds: bool = False) -> int:
+        """``array`` ``(count, width)`` as float32 in a new buffer view and accessor; its index."""
+        raw = np.ascontiguousarray(array, np.float32)
+        blob.extend(b"\0" * (-len(blob) % 4))
+        document.setdefault("bufferViews", []).append({"buffer": 0, "byteOffset": len(blob), "byteLength": raw.nbytes})
+        blob.extend(raw.tobytes())
+        accessor = {"bufferView": len(document["bufferViews"]) - 1, "componentType": 5126, "count": len(raw), "type": kind}
+        if bounds:
+            accessor.update(min=raw.min(axis=0).tolist(), max=raw.max(axis=0).tolist())
+        document.setdefault("accessors", []).append(accessor)
+        return len(document["accessors"]) - 1
+
     time_accessors: dict[bytes, int] = {}  # groups keyed at the same frames share their times
-    animations: dict[str, pygltflib.Animation] = {}
+    animations: dict[str, dict] = {}
     for group, frames, values in zip(keys.groups, keys.frames, keys.values):
         node = bones[group["bone"]]
-        rest = trs_matrices(*default_trs(nodes[node]))
-        linear = rest[:3, :3]
+        turn = rotations.normalize(np.asarray(nodes[node].get("rotation", [0.0, 0.0, 0.0, 1.0]), float))
+        linear = rotations.to_matrix(turn) * np.asarray(nodes[node].get("scale", [1.0, 1.0, 1.0]), float)
         if group["property"] == "location":
-            path, out = "translation", values @ linear.T + rest[:3, 3]
+            path, out = "translation", values @ linear.T + np.asarray(nodes[node].get("translation", [0.0, 0.0, 0.0]), float)
         elif group["property"] == "scale":
             path, out = "scale", np.abs(values) * np.linalg.norm(linear, axis=0)
-        else:
-            turned = linear @ rotations.to_matrix(rotations.normalize(values[:, [1, 2, 3, 0]]))
-            path, out = "rotation", continuous_quaternions(rotations.from_matrix(turned / np.linalg.norm(turned, axis=1, keepdims=True)))
+        else:  # a bone's rest is rigid (Blender's edit bones have no scale): N₃ R(q) is the turn times q
+            path, out = "rotation", continuous_quaternions(rotations.multiply(turn, rotations.normalize(values[:, [1, 2, 3, 0]])))
         times = (frames * keys.seconds_per_frame).astype(np.float32)
         if times.tobytes() not in time_accessors:
-            time_accessors[times.tobytes()] = chunk.add(times.reshape(-1, 1), "SCALAR", 5126, with_bounds=True)
-        animation = animations.setdefault(group["clip"], pygltflib.Animation(name=group["clip"], samplers=[], channels=[]))
-        animation.samplers.append(pygltflib.AnimationSampler(
-            input=time_accessors[times.tobytes()], output=chunk.add(out, "VEC4" if path == "rotation" else "VEC3", 5126),
-            interpolation=group["interpolation"]))
-        animation.channels.append(pygltflib.AnimationChannel(
-            sampler=len(animation.samplers) - 1, target=pygltflib.AnimationChannelTarget(node=node, path=path)))
-    document.animations = [*(document.animations or []), *animations.values()]
-    document.set_binary_blob(bytes(chunk.data))
-    document.buffers[0].byteLength = len(chunk.data)
+            time_accessors[times.tobytes()] = add_floats(times.reshape(-1, 1), "SCALAR", bounds=True)
+        animation = animations.setdefault(group["clip"], {"name": group["clip"], "samplers": [], "channels": []})
+        animation["samplers"].append({"input": time_accessors[times.tobytes()], "interpolation": group["interpolation"],
+                                      "output": add_floats(out, "VEC4" if path == "rotation" else "VEC3")})
+        animation["channels"].append({"sampler": len(animation["samplers"]) - 1, "target": {"node": node, "path": path}})
+    document["animations"] = [*document.get("animations", []), *animations.values()]
+
+
+def read_glb_chunks(path: Path) -> tuple[dict, bytearray]:
+    """A GLB's JSON chunk, parsed, and its binary chunk (empty without one): what the
+    conversions edit (pygltflib's dataclasses take 0.15 s to load samba_dancing's)."""
+    data = path.read_bytes()
+    document, blob, offset = {}, bytearray(), 12
+    while offset + 8 <= len(data):
+        length, kind = struct.unpack_from("<I4s", data, offset)
+        if kind == b"JSON":
+            document = json.loads(data[offset + 8:offset + 8 + length])
+        elif kind == b"BIN\0":
+            blob = bytearray(data[offset + 8:offset + 8 + length])
+        offset += 8 + length
+    return document, blob
+
+
+def write_glb_chunks(path: Path, document: dict, blob: bytes) -> None:
+    """Write a GLB of ``document`` (JSON) and ``blob`` (buffer 0, its length recorded)."""
+    if blob:
+        document.setdefault("buffers", [{}])[0]["byteLength"] = len(blob)
+    text = json.dumps(document, separators=(",", ":")).encode()
+    chunks = struct.pack("<I4s", len(text) + -len(text) % 4, b"JSON") + text + b" " * (-len(text) % 4)
+    if blob:
+        chunks += struct.pack("<I4s", len(blob) + -len(blob) % 4, b"BIN\0") + bytes(blob) + b"\0" * (-len(blob) % 4)
+    path.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(chunks)) + chunks)
 
 
 def _ascii_fbx_to_glb(source: Path, target: Path, timeout: float) -> None:
@@ -304,40 +336,35 @@ def _stamp_unit(glb: Path, unit_metres: float, root_matrix: np.ndarray | None = 
     (Blender 3.4 exports an OBJ's unnormalised ``vn`` as they are, which glTF forbids),
     with ``root_matrix (3, 3)`` put the scene's root nodes under one node with that
     linear transform, and add the clips of ``bone_keys`` (:func:`add_bone_clips`)."""
-    import pygltflib
-
-    document = pygltflib.GLTF2().load_binary(str(glb))
-    _normalise_normals(document)
+    document, blob = read_glb_chunks(glb)
+    _normalise_normals(document, blob)
     if bone_keys is not None:
-        add_bone_clips(document, bone_keys)
-    extras = document.asset.extras if isinstance(document.asset.extras, dict) else {}
-    document.asset.extras = {**extras, UNIT_KEY: float(unit_metres)}
+        add_bone_clips(document, blob, bone_keys)
+    asset = document.setdefault("asset", {"version": "2.0"})
+    asset["extras"] = {**(asset.get("extras") if isinstance(asset.get("extras"), dict) else {}), UNIT_KEY: float(unit_metres)}
     if root_matrix is not None and not np.allclose(root_matrix, np.eye(3)):
-        scene = document.scenes[document.scene or 0]
+        scene = document["scenes"][document.get("scene", 0)]
         matrix = np.eye(4)
         matrix[:3, :3] = root_matrix
-        document.nodes.append(pygltflib.Node(name="animacy_axes_and_unit", children=list(scene.nodes),
-                                             matrix=matrix.T.reshape(-1).tolist()))  # glTF is column-major
-        scene.nodes = [len(document.nodes) - 1]
-    document.save_binary(str(glb))
+        document["nodes"].append({"name": "animacy_axes_and_unit", "children": list(scene.get("nodes", [])),
+                                  "matrix": matrix.T.reshape(-1).tolist()})  # glTF is column-major
+        scene["nodes"] = [len(document["nodes"]) - 1]
+    write_glb_chunks(glb, document, blob)
 
 
-def _normalise_normals(document) -> None:
-    """Scale every float ``NORMAL`` accessor of a GLB ``document`` to unit length, in place
-    (zero vectors become +Y)."""
-    blob = bytearray(document.binary_blob() or b"")
-    normal_accessors = {p.attributes.NORMAL for m in document.meshes for p in m.primitives} - {None}
+def _normalise_normals(document: dict, blob: bytearray) -> None:
+    """Scale every float ``NORMAL`` accessor of a GLB (``document``, ``blob``, see
+    :func:`read_glb_chunks`) to unit length, in place (zero vectors become +Y)."""
+    normal_accessors = {p["attributes"].get("NORMAL") for m in document.get("meshes", []) for p in m["primitives"]} - {None}
     for index in normal_accessors:
-        accessor = document.accessors[index]
-        if accessor.componentType != 5126 or accessor.bufferView is None or accessor.sparse is not None:
+        accessor = document["accessors"][index]
+        if accessor["componentType"] != 5126 or "bufferView" not in accessor or "sparse" in accessor:
             continue
-        view = document.bufferViews[accessor.bufferView]
-        start = (view.byteOffset or 0) + (accessor.byteOffset or 0)
-        stride = view.byteStride or 12
-        rows = np.ndarray((accessor.count, 3), np.float32, blob, start, (stride, 4))
+        view = document["bufferViews"][accessor["bufferView"]]
+        start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
+        rows = np.ndarray((accessor["count"], 3), np.float32, blob, start, (view.get("byteStride", 12), 4))
         lengths = np.linalg.norm(rows, axis=1, keepdims=True)
         rows[:] = np.where(lengths > 0, rows / np.maximum(lengths, 1e-30), [0.0, 1.0, 0.0])
-    document.set_binary_blob(bytes(blob))
 
 
 def _last_error_line(output: str) -> str:
