@@ -349,3 +349,50 @@ def test_fbx_clips_from_bone_keys_equal_blenders_own_gltf_export(data_dir, tmp_p
             np.testing.assert_allclose(ours[key][1] * sign, values, atol=1e-5, err_msg=str(key))
         else:  # centimetres below the armature's 0.01 scale: 1e-4 relative
             np.testing.assert_allclose(ours[key][1], values, rtol=1e-4, atol=1e-4, err_msg=str(key))
+
+
+def binary_fbx(version: int, settings: dict[str, float]) -> bytes:
+    """A binary FBX of ``version`` with a ``FBXHeaderExtension`` record, then ``GlobalSettings``
+    holding ``Version`` and a ``Properties70`` list of ``P`` records
+    (name, type, label, flags, double value): the layout of Blender's and Autodesk's files."""
+    import struct
+
+    head = struct.Struct("<QQQB" if version >= 7500 else "<IIIB")
+    null = b"\0" * head.size
+
+    def record(offset: int, name: bytes, properties: bytes, count: int, children: list) -> bytes:
+        body = offset + head.size + len(name) + len(properties)
+        nested = b""
+        for child in children:
+            nested += child(body + len(nested))
+        if children:
+            nested += null
+        return head.pack(body + len(nested), count, len(properties), len(name)) + name + properties + nested
+
+    def text(value: str) -> bytes:
+        return b"S" + struct.pack("<I", len(value)) + value.encode()
+
+    def p(name: str, value: float):
+        props = text(name) + text("double") + text("Number") + text("") + b"D" + struct.pack("<d", value)
+        return lambda offset: record(offset, b"P", props, 5, [])
+
+    start = b"Kaydara FBX Binary  \x00\x1a\x00" + struct.pack("<I", version)
+    extension = record(len(start), b"FBXHeaderExtension", b"I" + struct.pack("<i", 1003), 1, [])
+    settings_at = len(start) + len(extension)
+    global_settings = record(settings_at, b"GlobalSettings", b"", 0, [
+        lambda offset: record(offset, b"Version", b"I" + struct.pack("<i", 1000), 1, []),
+        lambda offset: record(offset, b"Properties70", b"", 0, [p(k, v) for k, v in settings.items()])])
+    return start + extension + global_settings + null
+
+
+@pytest.mark.parametrize("version", [7400, 7500])
+def test_binary_fbx_unit_setting_is_read_from_its_global_settings(tmp_path, version):
+    from animacy.io.interchange import binary_fbx_setting, check_fbx_complete, fbx_header
+
+    source = tmp_path / "settings.fbx"
+    source.write_bytes(binary_fbx(version, {"UpAxis": 2.0, "UnitScaleFactor": 2.54}))
+    assert fbx_header(source).version == version
+    check_fbx_complete(source, version)  # the test file is well formed
+    assert binary_fbx_setting(source, version, "UnitScaleFactor") == 2.54
+    assert binary_fbx_setting(source, version, "UpAxis") == 2.0
+    assert binary_fbx_setting(source, version, "FrontAxis") is None

@@ -6,15 +6,15 @@ export it as GLB.
 Meshes, materials with their textures (embedded in the GLB), UVs, vertex colours, the
 skin and every action (one glTF animation each) are exported; Blender's FBX importer
 converts the file's unit and axes to metres, Y-up. Prints ``RESULT {json}`` with the
-file's own unit in metres (``unit_metres``), the texture files Blender could not find
-(``missing_images``) and the import and export seconds, or ``{"error": …}`` when the
-importer refuses the file.
+texture files Blender could not find (``missing_images``) and the import and export
+seconds, or ``{"error": …}`` when the importer refuses the file.
 
 With ``KEYS.npz``, the clips of an armature animated by its bones' F-curve keys alone
 (what Blender's FBX importer makes) are not exported by the glTF exporter, which builds
 Python objects for every key (samba_dancing's 596-frame clip: 2.7 of its 3.5 s, profiled): the
-keys are written to ``KEYS.npz`` as they are (``frames_I`` ``(K,)`` and ``values_I``
-``(K, 3 | 4)`` for group ``I``) and ``RESULT["bone_keys"]`` lists the groups
+keys are written to ``KEYS.npz`` as they are (group after group: ``counts`` ``(G,)``
+keys each, ``frames`` ``(ΣK,)``, ``values`` flattened ``(ΣK·width,)``, width 3 or 4 by
+property) and ``RESULT["bone_keys"]`` lists the groups
 (``{"clip", "bone", "property", "interpolation"}``), for
 :func:`animacy.io.interchange.add_bone_clips`. ``bone_keys`` is None when the exporter
 wrote the clips (a shape-key, object or constrained animation, Bézier keys…).
@@ -42,16 +42,6 @@ except RuntimeError as err:  # the importer's report ("Version 6100 unsupported"
     print("RESULT " + json.dumps({"error": str(err).replace("Error: ", "").strip()}))
     sys.exit(0)
 imported = time.perf_counter()
-
-from io_scene_fbx import parse_fbx  # noqa: E402  (Blender's own FBX parser, the importer's first stage)
-
-unit_metres = None if is_fbx else 1.0  # OBJ has no unit; animacy reads it as metres
-for element in parse_fbx.parse(source)[0].elems if is_fbx else ():
-    if element.id == b"GlobalSettings":
-        for props in element.elems:
-            for prop in props.elems:
-                if prop.props and prop.props[0] == b"UnitScaleFactor":
-                    unit_metres = float(prop.props[-1]) / 100.0  # FBX units are centimetres × factor
 
 # Every armature action becomes its own glTF animation: the FBX importer assigns one
 # take and leaves the others unassigned, and the glTF exporter sees only NLA strips.
@@ -158,9 +148,10 @@ def bone_key_groups() -> list[tuple[dict, numpy.ndarray, numpy.ndarray]] | None:
 
 
 groups = bone_key_groups() if keys_path else None
-if groups is not None:
-    numpy.savez(keys_path[0], **{f"frames_{i}": frames for i, (_, frames, _) in enumerate(groups)},
-                **{f"values_{i}": values for i, (_, _, values) in enumerate(groups)})
+if groups is not None:  # three arrays, not two per group: an .npz member costs 0.2 ms to read
+    numpy.savez(keys_path[0], counts=numpy.array([len(frames) for _, frames, _ in groups], numpy.int64),
+                frames=numpy.concatenate([frames for _, frames, _ in groups] or [numpy.empty(0)]),
+                values=numpy.concatenate([values.ravel() for _, _, values in groups] or [numpy.empty(0)]))
 
 # An image Blender could not load has no pixels (size 0 x 0); asking for the size loads it.
 missing = sorted({image.filepath.replace("\\", "/").rsplit("/", 1)[-1] for image in bpy.data.images
@@ -171,7 +162,7 @@ bpy.ops.export_scene.gltf(filepath=target, export_format="GLB", export_image_for
                           export_force_sampling=False, export_optimize_animation_size=False)
 exported = time.perf_counter()
 print("RESULT " + json.dumps({
-    "unit_metres": unit_metres, "missing_images": missing, "import_s": imported - started, "export_s": exported - imported,
+    "missing_images": missing, "import_s": imported - started, "export_s": exported - imported,
     "bone_keys": None if groups is None else [group for group, _, _ in groups],
     "armature": armatures[0].name if armatures else None,
     "seconds_per_frame": 1.0 / bpy.context.scene.render.fps,  # the exporter's time base (it leaves fps_base out)

@@ -163,19 +163,69 @@ def check_fbx_complete(source: Path, version: int) -> None:
             offset = end
 
 
+def binary_fbx_setting(source: Path, version: int, name: str) -> float | None:
+    """A number from a binary FBX's ``GlobalSettings`` (its ``Properties70`` record ``P``
+    whose first property is ``name``; the value is the last), or None when it has none.
+
+    A record is its end offset, property count and property bytes (uint32, uint64 from
+    FBX 7.5), a name length (uint8) and name, the properties (a type code each: ``S``/``R``
+    length-prefixed bytes, ``D``/``F``/``L``/``I``/``Y``/``C`` numbers), then its nested
+    records up to the end offset, closed by a null record. Only the records on the way are
+    read: Blender's parser reads the whole file (samba_dancing: 0.08 s).
+    """
+    head = struct.Struct("<QQQB" if version >= 7500 else "<IIIB")
+    numbers = {b"D": "<d", b"F": "<f", b"L": "<q", b"I": "<i", b"Y": "<h", b"C": "<?"}
+    data = source.read_bytes()
+
+    def records(offset: int, stop: int):
+        """``(name, property count, first property offset, first child offset, end offset)``."""
+        while offset + head.size <= stop:
+            end, count, length, name_length = head.unpack_from(data, offset)
+            if end == 0:
+                return
+            properties = offset + head.size + name_length
+            yield data[offset + head.size:properties], count, properties, properties + length, end
+            offset = end
+
+    def first_and_last(offset: int, count: int) -> tuple:
+        values = []
+        for _ in range(count):
+            code, offset = data[offset:offset + 1], offset + 1
+            if code in (b"S", b"R"):
+                size = struct.unpack_from("<I", data, offset)[0]
+                values.append(data[offset + 4:offset + 4 + size])
+                offset += 4 + size
+            elif code in numbers:
+                values.append(struct.unpack_from(numbers[code], data, offset)[0])
+                offset += struct.calcsize(numbers[code])
+            else:  # an array: not a setting
+                return None, None
+        return (values[0], values[-1]) if values else (None, None)
+
+    wanted = name.encode()
+    for top, _, _, children, end in records(27, len(data)):  # after the 23-byte magic and the version
+        for group, _, _, entries, group_end in (records(children, end) if top == b"GlobalSettings" else ()):
+            for _, count, properties, _, _ in (records(entries, group_end) if group == b"Properties70" else ()):
+                key, value = first_and_last(properties, count)
+                if key == wanted and isinstance(value, (int, float)):
+                    return float(value)
+    return None
+
+
 def _fbx_to_glb(source: Path, target: Path, timeout: float) -> None:
     header = fbx_header(source)
     if header.binary:
         check_fbx_complete(source, header.version)
-        _blender_to_glb(source, target, timeout)
+        factor = binary_fbx_setting(source, header.version, "UnitScaleFactor")
+        _blender_to_glb(source, target, timeout, 0.01 * (1.0 if factor is None else factor))  # FBX units: cm × factor
     else:
         _ascii_fbx_to_glb(source, target, timeout)
 
 
-def _blender_to_glb(source: Path, target: Path, timeout: float) -> None:
-    """Blender imports the FBX (unit and axes converted) or OBJ and exports the GLB; the
-    clips of a bone-keyed armature come as their F-curve keys and are added here
-    (:func:`add_bone_clips`)."""
+def _blender_to_glb(source: Path, target: Path, timeout: float, unit_metres: float) -> None:
+    """Blender imports the FBX (unit and axes converted) or OBJ and exports the GLB, stamped
+    with the file's ``unit_metres``; the clips of a bone-keyed armature come as their
+    F-curve keys and are added here (:func:`add_bone_clips`)."""
     from animacy.eval.blender import run_blender_script
 
     with atomic_output(target) as tmp, tempfile.TemporaryDirectory(prefix="animacy-keys-") as folder:
@@ -186,8 +236,7 @@ def _blender_to_glb(source: Path, target: Path, timeout: float) -> None:
             raise InputError(source, f"Blender could not convert it: {_last_error_line(str(err))}") from None
         if report.get("error"):
             raise InputError(source, f"Blender's importer could not read it: {report['error']}")
-        _stamp_unit(tmp, report["unit_metres"] or 0.01,  # no UnitScaleFactor: FBX's default, centimetres
-                    bone_keys=None if report["bone_keys"] is None else BoneKeys.load(report, keys_file))
+        _stamp_unit(tmp, unit_metres, bone_keys=None if report["bone_keys"] is None else BoneKeys.load(report, keys_file))
     if report["missing_images"]:
         _warn_missing_images(source, report["missing_images"])
 
@@ -211,9 +260,12 @@ class BoneKeys:
     def load(cls, report: dict, keys_file: Path) -> "BoneKeys":
         """From the conversion's RESULT ``report`` and the ``.npz`` it wrote."""
         with np.load(keys_file) as arrays:
-            count = len(report["bone_keys"])
-            return cls(report["armature"], report["bone_keys"], [arrays[f"frames_{i}"] for i in range(count)],
-                       [arrays[f"values_{i}"] for i in range(count)], report["seconds_per_frame"])
+            counts, frames, values = arrays["counts"], arrays["frames"], arrays["values"]
+        widths = [4 if group["property"] == "rotation_quaternion" else 3 for group in report["bone_keys"]]
+        frame_parts = np.split(frames, np.cumsum(counts)[:-1]) if len(counts) else []
+        value_parts = np.split(values, np.cumsum(counts * widths)[:-1]) if len(counts) else []
+        return cls(report["armature"], report["bone_keys"], frame_parts,
+                   [part.reshape(-1, width) for part, width in zip(value_parts, widths)], report["seconds_per_frame"])
 
 
 def add_bone_clips(document: dict, blob: bytearray, keys: BoneKeys) -> None:
@@ -270,7 +322,8 @@ def add_bone_clips(document: dict, blob: bytearray, keys: BoneKeys) -> None:
         animation["samplers"].append({"input": time_accessors[times.tobytes()], "interpolation": group["interpolation"],
                                       "output": add_floats(out, "VEC4" if path == "rotation" else "VEC3")})
         animation["channels"].append({"sampler": len(animation["samplers"]) - 1, "target": {"node": node, "path": path}})
-    document["animations"] = [*document.get("animations", []), *animations.values()]
+    if animations:  # glTF allows no empty arrays
+        document["animations"] = [*document.get("animations", []), *animations.values()]
 
 
 def read_glb_chunks(path: Path) -> tuple[dict, bytearray]:
@@ -383,7 +436,7 @@ def _mesh_to_glb(source: Path, target: Path, timeout: float) -> None:
         warnings.warn(f"{source}: material library {', '.join(missing)} not found beside it; "
                       "the character is written with a grey material")
     if libraries and not missing:
-        _blender_to_glb(source, target, timeout)
+        _blender_to_glb(source, target, timeout, 1.0)  # OBJ has no unit; animacy reads it as metres
     else:
         _trimesh_to_glb(source, target)
 
