@@ -10,6 +10,7 @@ Prints ``RESULT {json}`` with the bone, mesh-vertex, action, image and material 
 exported and the glTF import and FBX export seconds.
 """
 import json
+import os
 import sys
 import time
 
@@ -20,7 +21,7 @@ numpy.bool = bool  # Blender 3.4's glTF importer uses the alias removed in numpy
 import bpy  # noqa: E402
 
 source, target, *rate = sys.argv[sys.argv.index("--") + 1:]
-bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # an empty scene (read_factory_settings: 8x slower)
 if rate:
     fps = float(rate[0])
     bpy.context.scene.render.fps = max(1, round(fps))
@@ -56,3 +57,7 @@ print("RESULT " + json.dumps({
     "import_s": imported - started,
     "export_s": exported - imported,
 }))
+sys.stdout.flush()
+# The files are written and closed; Blender's own exit would first free every mesh and
+# F-curve one by one (0.15-0.2 s for samba_dancing).
+os._exit(0)

@@ -20,6 +20,7 @@ property) and ``RESULT["bone_keys"]`` lists the groups
 wrote the clips (a shape-key, object or constrained animation, Bézier keys…).
 """
 import json
+import os
 import sys
 import time
 
@@ -30,7 +31,7 @@ numpy.bool = bool  # Blender 3.4's glTF add-on uses the alias removed in numpy 1
 import bpy  # noqa: E402
 
 source, target, *keys_path = sys.argv[sys.argv.index("--") + 1:]
-bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # an empty scene (read_factory_settings: 8x slower)
 started = time.perf_counter()
 is_fbx = source.lower().endswith(".fbx")
 try:
@@ -167,3 +168,7 @@ print("RESULT " + json.dumps({
     "armature": armatures[0].name if armatures else None,
     "seconds_per_frame": 1.0 / bpy.context.scene.render.fps,  # the exporter's time base (it leaves fps_base out)
 }))
+sys.stdout.flush()
+# The files are written and closed; Blender's own exit would first free every mesh and
+# F-curve one by one (0.15-0.2 s for samba_dancing).
+os._exit(0)
