@@ -1480,7 +1480,7 @@ def rig_mesh_file(
         from animacy.retarget.chains import detect_chains
         from animacy.retarget.naming import character_naming
 
-        naming = character_naming(skeleton, detect_chains(skeleton, vertices), names)
+        naming = character_naming(skeleton, detect_chains(skeleton, vertices, faces=faces), names)
     if suffix in (".json", ".tgf"):
         from animacy.io.skeleton_files import write_skeleton
 
