@@ -176,11 +176,12 @@ def load_human_motion(path: str | os.PathLike, height: float = 1.70, clip: str |
 def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default_keyframe: int | None = None):
     """``(pairs, keyframe, chains)``: the map file's pairs, else the pairs the joint names
     give (:func:`~animacy.retarget.naming.name_pairs`, the character then a biped facing
-    the way its names say), else the automatic proposal; the key frame is ``keyframe``, else the
+    the way its names say), else the automatic proposal, else (nothing proposed) the longest
+    chain as the trunk (:func:`~animacy.retarget.chains.trunk_map`); the key frame is ``keyframe``, else the
     map file's, else ``default_keyframe`` (None: the caller picks one)."""
     from dataclasses import replace
 
-    from animacy.retarget.chains import detect_chains, propose_map
+    from animacy.retarget.chains import detect_chains, propose_map, trunk_map
     from animacy.retarget.mapping import limb_pairs, read_map, validate_pairs
     from animacy.retarget.naming import name_pairs, named_forward
 
@@ -193,9 +194,11 @@ def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default
         pairs = validate_pairs(named, rig.skeleton, "named map")
     else:
         proposed = limb_pairs(rig.skeleton, propose_map(rig.skeleton, rig.vertices, chains), chains)
-        if not proposed:  # a tube, a strip: nothing that a human joint could drive
-            raise InputError("character", f"no limbs, spine or head found among its {rig.skeleton.num_joints} joints "
-                                          "to pair with the human's; give the pairs with --map MAP.json")
+        if not proposed:  # a tube, a strip, a prop: its longest chain follows the performer's trunk
+            proposed, chains = trunk_map(rig.skeleton, chains, rig.vertices, rig.weights)
+        if not proposed:  # a map could not help: no joint but the root has a bone to turn
+            raise InputError("character", f"no limbs, spine or head found among its {rig.skeleton.num_joints} joints, "
+                                          "and no bone to bend (a single joint, or joints on one point with no skin apart)")
         pairs = validate_pairs(proposed, rig.skeleton, "proposed map")
     if named is not None and set(named) <= set(pairs):  # a humanoid naming scheme: a biped
         chains = replace(chains, forward=named_forward(rig.skeleton, named), body="biped")

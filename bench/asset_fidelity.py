@@ -1,6 +1,6 @@
 """Asset fidelity: does a user's character come out of animacy whole?
 
-    .venv/bin/python bench/asset_fidelity.py [--quick] [DATA_DIR]
+    .venv/bin/python bench/asset_fidelity.py [--quick] [--only TEXT ...] [DATA_DIR]
 
 For every character in ``DATA_DIR/characters/`` (gltf, fbx, obj, vrm) and ``DATA_DIR/rigged/``
 (default ``../shared/data``), through ``convert`` (→ ``.glb``) and through ``animate`` with
@@ -17,7 +17,9 @@ coverage: the fraction of the character panel the character covers, least over t
 Writes the outputs and the contact sheet ``bench/out/assets.png`` (input, converted and
 animated output per row at the file's bind or default pose, rendered with their
 base-colour textures sampled per vertex).
-``--quick``: two characters and the video's first 12 frames.
+``--quick``: two characters and the video's first 12 frames. ``--only TEXT``: the characters
+whose path (relative to DATA_DIR) contains TEXT (repeatable); their contact sheet is
+``bench/out/assets_only.png``, so the whole run's sheet stays.
 """
 from __future__ import annotations
 
@@ -141,7 +143,7 @@ def animate_character(path: Path, asset: CharacterAsset, track, human, video: Pa
     return rig is asset.rig
 
 
-def run(data: Path, quick: bool) -> list[dict]:
+def run(data: Path, quick: bool, only: list[str] | None = None) -> list[dict]:
     OUT.mkdir(parents=True, exist_ok=True)
     video = data / "video" / "openpose_video.avi"
     if quick:
@@ -150,6 +152,8 @@ def run(data: Path, quick: bool) -> list[dict]:
     results, sheet = [], []
     for path in characters(data, quick):
         name = path.relative_to(data).as_posix()
+        if only and not any(text in name for text in only):
+            continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             asset = read_asset(path)
@@ -179,7 +183,7 @@ def run(data: Path, quick: bool) -> list[dict]:
             images.append(still(written))
             results.append(row)
         sheet.append((name, images))
-    contact_sheet(sheet, ROOT / "out" / "assets.png")
+    contact_sheet(sheet, ROOT / "out" / ("assets_only.png" if only else "assets.png"))
     return results
 
 
@@ -204,8 +208,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data", nargs="?", type=Path, default=ROOT.parents[1] / "shared" / "data")
     parser.add_argument("--quick", action="store_true", help="two characters, the video's first 12 frames")
+    parser.add_argument("--only", action="append", metavar="TEXT", help="only the characters whose path contains TEXT")
     args = parser.parse_args(argv)
-    results = run(args.data, args.quick)
+    results = run(args.data, args.quick, args.only)
     print(markdown(results))
     return results
 

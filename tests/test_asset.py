@@ -234,10 +234,44 @@ def test_motion_sources_bench_quick():
         assert abs(result["duration"] - row["duration"]) < 1e-3
 
 
-def test_a_character_with_nothing_to_pair_is_one_clear_error(data_dir):
-    """SimpleSkin (2 joints on a strip): no proposal, so the refusal says so and how to go on."""
+def _bend_degrees(motion: Motion, joints: list[int]) -> float:
+    """The largest turn (degrees) of any of ``joints`` relative to its parent, over the frames."""
+    w = np.abs(motion.rotations[:, joints, 3]).clip(0.0, 1.0)
+    return float(np.degrees(2 * np.arccos(w)).max())
+
+
+@pytest.mark.parametrize("path, pairs, bending", [
+    # two joints on one point: the leaf's bone is where its skin lies (up the strip)
+    ("rigged/SimpleSkin.gltf", [("chest", "node_2")], ["node_2"]),
+    # a post forking into a horizontal branch (the longest path) and a shorter upright one
+    pytest.param("characters/fbx/huesitos.fbx", [("chest", "Bone.004"), ("head", "Bone.006_end")],
+                 ["Bone.001", "Bone.002", "Bone.004", "Bone.005", "Bone.006"], marks=pytest.mark.blender),
+])
+def test_a_body_with_nothing_found_moves_its_longest_chain_as_the_trunk(data_dir, path, pairs, bending):
+    """Before, both were refused ("no limbs, spine or head found ... give the pairs with
+    --map"); now the longest chain from the root follows the performer's spine and bends."""
+    from animacy.pipeline import describe_map
+    from animacy.retarget.transfer import retarget
+
+    rig = load_character(data_dir / path)
+    found, key, chains = correspondence(rig)
+    assert found == pairs
+    assert "the longest chain" in describe_map(found, chains, rig.skeleton)
+    side = np.cross([0, 1.0, 0], chains.forward)
+    assert np.std(rig.vertices @ chains.forward) < np.std(rig.vertices @ side)  # it shows its broad side
+    human = load_human_motion(data_dir / "mocap" / "cmu_131_01_scaled.bvh").slice(0, 120)
+    out = retarget(human, None, rig.skeleton, found, key, chains)
+    # the chain's joints that own a bone turn against their parents, not the root alone
+    assert _bend_degrees(out, [rig.skeleton.index(c) for c in bending]) > 5.0
+
+
+def test_a_body_with_no_bone_to_bend_is_one_clear_error(data_dir):
+    """SimpleSkin's strip with its skin taken away from the leaf: two joints on one point
+    and nothing that says which way the leaf's bone runs."""
     from animacy.errors import InputError
 
     rig = read_asset(data_dir / "rigged" / "SimpleSkin.gltf").rig
-    with pytest.raises(InputError, match=r"no limbs, spine or head found among its 2 joints.*--map"):
-        correspondence(rig)
+    on_root = sp.csr_matrix(np.c_[np.ones(rig.num_vertices), np.zeros(rig.num_vertices)])
+    rootbound = Rig(rig.vertices, rig.faces, rig.skeleton, on_root)
+    with pytest.raises(InputError, match=r"no limbs, spine or head found among its 2 joints, and no bone to bend"):
+        correspondence(rootbound)

@@ -77,6 +77,8 @@ UP = np.array([0.0, 1.0, 0.0])
 
 #: Body types :func:`detect_chains` reports.
 BODY_TYPES = ("biped", "quadruped", "multiped", "bird", "legless")
+#: How :func:`detect_chains`'s note on a facing it had to assume begins.
+FACING_ASSUMED = "facing direction not evident from the skeleton"
 
 
 @dataclass(frozen=True)
@@ -98,12 +100,17 @@ class Chain:
         chain) to the end joint, parents first.
     index : int
         For leg pairs, the pair's place front to back (0 the front legs); 0 otherwise.
+    tip : (3,) float, optional
+        Where the end joint's own bone ends, for an end joint that sits on its parent
+        and is known from its skin alone (:func:`trunk_map`); None: the chain's bones
+        end at its joints.
     """
 
     kind: str
     side: str
     joints: list[int]
     index: int = 0
+    tip: tuple[float, float, float] | None = None
 
     @property
     def end(self) -> int:
@@ -636,7 +643,7 @@ def detect_chains(skeleton: Skeleton, vertices: np.ndarray | None = None, up=UP,
         forward = axis * np.sign(head_lead)
     if forward is None:
         forward = axis * (np.sign(axis[2]) or 1.0)
-        notes.append(f"facing direction not evident from the skeleton; assumed {np.round(to_y.T @ forward, 2).tolist()}")
+        notes.append(f"{FACING_ASSUMED}; assumed {np.round(to_y.T @ forward, 2).tolist()}")
     left = np.cross(UP, forward)
 
     chains: list[Chain] = []
@@ -768,3 +775,101 @@ def propose_map(skeleton: Skeleton, vertices: np.ndarray | None = None,
         elif chain.kind == "head":
             pairs.append(("head", names[chain.end]))
     return pairs
+
+
+def longest_chain(skeleton: Skeleton, up=UP) -> list[int]:
+    """The skeleton's longest root-to-leaf path by bone length, root first; of paths
+    within 0.1 % of the longest, the one whose leaf stands highest along ``up``."""
+    parents = skeleton.parents
+    lengths = np.linalg.norm(skeleton.offsets(), axis=1)
+    reach = np.zeros(skeleton.num_joints)  # bone length from the root to each joint
+    for j in skeleton.order:
+        if parents[j] >= 0:
+            reach[j] = reach[parents[j]] + lengths[j]
+    leaves = [j for j in range(skeleton.num_joints) if not skeleton.children(j)]
+    longest = max(reach[leaves])
+    height = skeleton.rest_positions @ np.asarray(up, float)
+    leaf = max((j for j in leaves if reach[j] >= 0.999 * longest), key=lambda j: height[j])
+    path = [int(leaf)]
+    while parents[path[-1]] >= 0:
+        path.append(int(parents[path[-1]]))
+    return path[::-1]
+
+
+def trunk_map(skeleton: Skeleton, chains: CharacterChains, vertices: np.ndarray, weights,
+              up=UP) -> tuple[list[tuple[str, str]], CharacterChains]:
+    """Pairs for a body in which :func:`detect_chains` found no limbs, spine or head (a
+    tube, a strip, a prop): its :func:`longest_chain` follows the performer's trunk, so
+    it bends and leans as the performer does (the root turns and travels as for every body).
+
+    The chain's leaf → ``head`` and its joint nearest half its length → ``chest`` (the
+    chain then split into a ``spine`` and a ``head`` chain, as :func:`detect_chains`
+    splits a head path at the arms); a chain of one bone → ``chest`` alone (the lean of
+    the performer's pelvis → chest). Zero-length links (:func:`is_link`) are not bones;
+    a chain of links alone (a strip's two joints on one point) gets its leaf's bone from
+    the skin: it ends at the centre of the vertices the leaf moves (weighted), the chain's
+    :attr:`Chain.tip`. With no face to go by, the body faces the way its mesh is thinnest
+    across (a strip shows its broad side, not its edge, where the performer faces the
+    viewer), the side of the previous ``forward``; a round body keeps that ``forward``.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    chains : CharacterChains
+        :func:`detect_chains` of ``skeleton``.
+    vertices : (V, 3) float
+    weights : (V, J) scipy.sparse matrix
+        Skin weights of ``vertices`` (:class:`animacy.rig.Rig`'s).
+    up : (3,) float, default +y
+
+    Returns
+    -------
+    pairs : list of (str, str)
+        Empty when the chain has no bone (a single joint, or joints on one point with no
+        skin apart from them).
+    chains : CharacterChains
+        ``chains`` with the chain(s) added, its forward and a note saying so.
+    """
+    from dataclasses import replace
+
+    path = longest_chain(skeleton, up)
+    rest = skeleton.rest_positions
+    names = skeleton.names
+    bones = [i for i in range(1, len(path)) if not is_link(skeleton, path[i])]  # path indices ending a bone
+    tip = None
+    if not bones and len(path) > 1:
+        moved = np.asarray(weights[:, path[-1]].todense(), float).ravel()
+        centre = moved @ np.asarray(vertices, float) / max(moved.sum(), 1e-300)
+        size = max(float(np.max(np.ptp(vertices, axis=0))), 1e-12)
+        if moved.sum() > 0 and np.linalg.norm(centre - rest[path[-1]]) > 1e-6 * size:
+            tip = tuple(float(x) for x in centre)
+    if not bones and tip is None:
+        return [], chains
+    if len(bones) <= 1:
+        added = [Chain("spine", "center", path, tip=tip)]
+        pairs = [("chest", names[path[-1]])]
+    else:
+        along = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(rest[path], axis=0), axis=1))]
+        # the split leaves a bone on either side: it ends one of the first bones, not the last
+        cut = min(bones[:-1], key=lambda i: abs(along[i] - 0.5 * along[-1]))
+        added = [Chain("spine", "center", path[: cut + 1]), Chain("head", "center", path[cut:])]
+        pairs = [("chest", names[path[cut]]), ("head", names[path[-1]])]
+    bent = f"{len(bones)} bones" if tip is None else "its leaf's bone from the skin"
+    forward = _thinnest_across(vertices, chains.forward, up)
+    notes = [n for n in chains.notes if forward is chains.forward or not n.startswith(FACING_ASSUMED)]
+    notes.append(f"no limbs, spine or head found: the longest chain ({names[path[0]]} → {names[path[-1]]}, {bent}) "
+                 f"follows the spine" + ("" if forward is chains.forward else
+                                         f"; it faces {(np.round(forward, 2) + 0.0).tolist()}, the way it is thinnest across"))
+    return pairs, replace(chains, chains=chains.chains + added, forward=forward, notes=notes)
+
+
+def _thinnest_across(vertices: np.ndarray, forward: np.ndarray, up=UP) -> np.ndarray:
+    """The unit horizontal direction ``(3,)`` across which the mesh ``(V, 3)`` spreads least
+    (its side facing ``forward``), or ``forward`` when it spreads alike every way (within 20 %)."""
+    to_y = to_y_up(up)
+    flat = (np.asarray(vertices, float) @ to_y.T)[:, [0, 2]]
+    spread, axes = np.linalg.eigh(np.cov(flat - flat.mean(axis=0), rowvar=False))  # ascending
+    if spread[0] > 0.8 * spread[1]:
+        return forward
+    across = to_y.T @ np.array([axes[0, 0], 0.0, axes[1, 0]])
+    return across * (np.sign(across @ forward) or 1.0)

@@ -90,6 +90,9 @@ class BoneLink:
         Human joint whose rotation change (twist) the bone follows.
     pair : tuple of str
         The (human joint, character joint) pair of the chain.
+    tip : (3,) float, optional
+        The bone's rest end when it is not a joint: a leaf's bone known from its skin
+        (:attr:`~animacy.retarget.chains.Chain.tip`); ``owner == child`` then.
     """
 
     owner: int
@@ -98,6 +101,13 @@ class BoneLink:
     end_weights: np.ndarray
     source: int
     pair: tuple[str, str]
+    tip: tuple[float, float, float] | None = None
+
+
+def rest_bones(skeleton: Skeleton, links: list[BoneLink]) -> np.ndarray:
+    """``(L, 3)``: each link's bone in the rest pose, from its owner to its child (or tip)."""
+    rest = skeleton.rest_positions
+    return np.stack([(rest[l.child] if l.tip is None else np.asarray(l.tip)) - rest[l.owner] for l in links])
 
 
 def _human_chain(end: int, stop: set[int]) -> list[int]:
@@ -164,18 +174,22 @@ def plan_transfer(skeleton: Skeleton, pairs: list[tuple[str, str]], human_key: n
     for h, c in pairs:
         hchain = _human_chain(_J[h], human_stop - {_J[h]})
         leaf = mapped.get(hchain[0])
+        tip = next((d.tip for d in chains.chains if d.end == skeleton.index(c)), None)
         if leaf is not None and ik_target(skeleton, leaf, skeleton.index(c)):
             bones = [(leaf, skeleton.index(c))]  # the leaf's bone ends at its IK target (place_ik_targets)
         else:
             cchain = _character_chain(skeleton, skeleton.index(c), char_stop - {skeleton.index(c)}, chains)
             bones = [(cchain[i - 1], cchain[i]) for i in range(1, len(cchain)) if not is_link(skeleton, cchain[i])]
+        if tip is not None:  # the end joint's own bone, to its tip
+            bones.append((skeleton.index(c), skeleton.index(c)))
         if not bones:
             raise InputError("map", f"character joint {c!r} ends a chain with no bones (it sits on its parent)")
         n, m = len(hchain) - 1, len(bones)
         if n == m:
             spans = [(float(i), float(i + 1)) for i in range(m)]  # in human bone units
         else:
-            clen = np.array([np.linalg.norm(rest[b] - rest[a]) for a, b in bones])
+            ends = [rest[b] if a != b else np.asarray(tip) for a, b in bones]
+            clen = np.array([np.linalg.norm(e - rest[a]) for (a, _), e in zip(bones, ends)])
             hlen = np.linalg.norm(np.diff(human_key[hchain], axis=0), axis=1)
             u = np.r_[0.0, np.cumsum(clen)] / max(clen.sum(), 1e-12)
             s = np.r_[0.0, np.cumsum(hlen)] / max(hlen.sum(), 1e-12)
@@ -190,7 +204,7 @@ def plan_transfer(skeleton: Skeleton, pairs: list[tuple[str, str]], human_key: n
 
         for (a, b), (x0, x1) in zip(bones, spans):
             mid = min(int(np.floor(0.5 * (x0 + x1))), n - 1)
-            links.append(BoneLink(a, b, point(x0), point(x1), hchain[mid], (h, c)))
+            links.append(BoneLink(a, b, point(x0), point(x1), hchain[mid], (h, c), tip if a == b else None))
     return links
 
 
@@ -279,9 +293,8 @@ def rest_keyframe(positions: np.ndarray, character: Skeleton, pairs: list[tuple[
     chains = detect_chains(character) if chains is None else chains
     body = body_positions(positions, chains.forward)
     links = plan_transfer(character, validate_pairs(pairs, character, "map"), body[0], chains)
-    rest = character.rest_positions
     chords = np.einsum("fjd,lj->fld", body, np.stack([l.end_weights - l.start_weights for l in links]))
-    rest_dirs = np.stack([rest[l.child] - rest[l.owner] for l in links])
+    rest_dirs = rest_bones(character, links)
     lengths = np.linalg.norm(rest_dirs, axis=1)
     cos = np.einsum("fld,ld->fl", chords, rest_dirs) / np.maximum(
         np.linalg.norm(chords, axis=-1) * lengths, 1e-12)
@@ -384,10 +397,9 @@ class Retargeter:
         body_key = rotations.apply(to_body, key - self._pelvis_key)  # (19, 3)
 
         self.links = plan_transfer(character, self.pairs, body_key, self.chains)
-        rest = character.rest_positions
         self._chord_weights = np.stack([l.end_weights - l.start_weights for l in self.links])  # (L, 19)
         self._chord_key = self._chord_weights @ body_key  # (L, 3)
-        rest_dirs = np.stack([rest[l.child] - rest[l.owner] for l in self.links])  # (L, 3)
+        rest_dirs = rest_bones(character, self.links)  # (L, 3)
         self._q = rotations.between(self._chord_key, rest_dirs)  # key-frame stretch → rest bone
         lengths = np.linalg.norm(rest_dirs, axis=1)
         unit_rest = rest_dirs / np.maximum(lengths, 1e-12)[:, None]
@@ -729,12 +741,12 @@ def bone_direction_errors(result: Motion, links: list[BoneLink], human_positions
         One column per BoneLink.
     """
     pos = np.asarray(human_positions, float)
-    char = result.world_positions()
-    rest = result.skeleton.rest_positions
+    world_rotations, char = result.world()
     psi = heading(pos)
     human_dirs = np.stack([np.einsum("fjd,j->fd", pos, l.end_weights - l.start_weights) for l in links], axis=1)  # (F, L, 3)
-    char_dirs = np.stack([char[:, l.child] - char[:, l.owner] for l in links], axis=1)
-    rest_dirs = np.stack([rest[l.child] - rest[l.owner] for l in links])
+    rest_dirs = rest_bones(result.skeleton, links)
+    char_dirs = np.stack([char[:, l.child] - char[:, l.owner] if l.tip is None else  # a tip turns with its owner
+                          rotations.apply(world_rotations[:, l.owner], rest_dirs[k]) for k, l in enumerate(links)], axis=1)
     # Undo the heading change on both, then bring the key-frame human direction to rest.
     phi = np.arctan2(forward[0], forward[2])
     h = rotations.apply(yaw_rotation(phi - psi)[:, None], human_dirs)
