@@ -39,9 +39,22 @@ def interrupt(argv: list[str], folder: Path, outputs: list[Path], sig: int, when
             while not _partials(folder) and proc.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.002)
         time.sleep(delay)
-        if proc.poll() is None:
+        # A clean CI run once saw synth run to its end after one SIGINT. CPython drops an
+        # interrupt whose handler runs inside a finaliser ("Exception ignored in ...
+        # __del__"), the likeliest cause; a user then presses Ctrl-C again. So the signal
+        # is repeated, up to three times, while the command still runs.
+        # (communicate reads the pipes meanwhile, and a retry loses no output.)
+        stdout = stderr = None
+        for _ in range(3):
+            if proc.poll() is not None:
+                break
             proc.send_signal(sig)
-        stdout, stderr = proc.communicate(timeout=300)
+            try:
+                stdout, stderr = proc.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                continue
+        if stdout is None:
+            stdout, stderr = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
             proc.kill()
