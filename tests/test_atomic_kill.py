@@ -25,13 +25,20 @@ def _partials(folder: Path) -> list[Path]:
     return [p for p in folder.rglob(".*") if ".partial" in p.name]
 
 
+#: ``python -m animacy.cli`` as a terminal runs it, Ctrl-C raising KeyboardInterrupt: a test
+#: run started in the background by a non-interactive shell inherits SIGINT ignored, and
+#: Python then installs no handler for it (the command would run to its end).
+_CLI_WITH_CTRL_C = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                    "sys.argv[0] = 'animacy'; runpy.run_module('animacy.cli', run_name='__main__', alter_sys=True)")
+
+
 def interrupt(argv: list[str], folder: Path, outputs: list[Path], sig: int, when: str, delay: float) -> subprocess.CompletedProcess:
     """Run ``animacy argv`` and send ``sig`` after ``delay`` s (``when="random"``) or
     ``delay`` s after a temporary output appears (``when="writing"``); returns the run."""
     for path in outputs:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(PREVIOUS)
-    proc = subprocess.Popen([sys.executable, "-m", "animacy.cli", *argv], cwd=ROOT, stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-c", _CLI_WITH_CTRL_C, *argv], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
     try:
         if when == "writing":
@@ -39,22 +46,9 @@ def interrupt(argv: list[str], folder: Path, outputs: list[Path], sig: int, when
             while not _partials(folder) and proc.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.002)
         time.sleep(delay)
-        # A clean CI run once saw synth run to its end after one SIGINT. CPython drops an
-        # interrupt whose handler runs inside a finaliser ("Exception ignored in ...
-        # __del__"), the likeliest cause; a user then presses Ctrl-C again. So the signal
-        # is repeated, up to three times, while the command still runs.
-        # (communicate reads the pipes meanwhile, and a retry loses no output.)
-        stdout = stderr = None
-        for _ in range(3):
-            if proc.poll() is not None:
-                break
+        if proc.poll() is None:
             proc.send_signal(sig)
-            try:
-                stdout, stderr = proc.communicate(timeout=10)
-            except subprocess.TimeoutExpired:
-                continue
-        if stdout is None:
-            stdout, stderr = proc.communicate(timeout=300)
+        stdout, stderr = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
             proc.kill()
