@@ -71,15 +71,30 @@ def contact_sheet(entries: list[tuple[str, np.ndarray, dict]], methods: list[str
             ax = axes[(n // per_row) * rows + r, n % per_row]
             ax.scatter(vertices[:, u], vertices[:, v], s=0.2, c="0.75", linewidths=0)
             skel = skeletons[label]
-            pos = skel.rest_positions
-            for p, c in skel.bones():
-                ax.plot(pos[[p, c], u], pos[[p, c], v], "-", color=colours[label], lw=1.5)
-            ax.scatter(pos[:, u], pos[:, v], s=6, c="k", zorder=3)
-            ax.set_aspect("equal")
-            ax.set_title(f"{name} {label} ({skel.num_joints})", fontsize=8)
+            draw_skeleton(ax, skel, u, v, f"{name} {label} ({skel.num_joints})", colours[label], 1.5, 6, 8)
+    save_figure(fig, path, 80)
+
+
+def draw_skeleton(ax, skeleton, u: int, v: int, title: str, colour: str, width: float, size: float,
+                  fontsize: float) -> None:
+    """``skeleton``'s rest pose on the axes ``ax`` (over what is drawn there), seen along
+    the axis that is neither ``u`` (across) nor ``v`` (up): bones as ``colour`` lines
+    ``width`` wide, joints as black dots of area ``size``; equal scales and ``title``."""
+    pos = skeleton.rest_positions
+    for p, c in skeleton.bones():
+        ax.plot(pos[[p, c], u], pos[[p, c], v], "-", color=colour, lw=width)
+    ax.scatter(pos[:, u], pos[:, v], s=size, c="k", zorder=3)
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize=fontsize)
+
+
+def save_figure(fig, path: Path, dpi: int) -> None:
+    """Lay ``fig`` out, write it to ``path`` (its folder made) and close it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
 
 

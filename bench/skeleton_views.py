@@ -11,16 +11,21 @@ height range against the mesh's is printed per mesh.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from animacy.io.mesh import load_mesh
-from animacy.rigging.skeleton_extraction import extract_skeleton
-from animacy.skeleton import Skeleton
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-OUT = Path(__file__).resolve().parent / "out"
+from animacy.io.mesh import load_mesh  # noqa: E402
+from animacy.rigging.skeleton_extraction import extract_skeleton  # noqa: E402
+from animacy.skeleton import Skeleton  # noqa: E402
+from rig_accuracy import draw_skeleton, save_figure  # noqa: E402
+
+DATA = HERE.parents[1] / "shared" / "data"
+OUT = HERE / "out"
 MESHES = (DATA / "meshes" / "c3d_homer.obj", DATA / "meshes" / "libigl_decimated-knight.off")
 #: (title, horizontal axis, vertical axis)
 VIEWS = (("front", 0, 1), ("side", 2, 1), ("top", 0, 2))
@@ -28,7 +33,8 @@ VIEWS = (("front", 0, 1), ("side", 2, 1), ("top", 0, 2))
 
 def draw(rows: list[tuple[str, np.ndarray, np.ndarray, Skeleton]], path: Path) -> None:
     """One row per ``(name, vertices (V, 3), faces (T, 3), skeleton)``: the mesh's
-    triangles in light grey, bones in red, joints in black, in each of :data:`VIEWS`."""
+    triangles in light grey, bones in red, joints in black (:func:`rig_accuracy.draw_skeleton`),
+    in each of :data:`VIEWS`."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -37,21 +43,13 @@ def draw(rows: list[tuple[str, np.ndarray, np.ndarray, Skeleton]], path: Path) -
 
     fig, axes = plt.subplots(len(rows), len(VIEWS), figsize=(4 * len(VIEWS), 4.5 * len(rows)), squeeze=False)
     for (name, vertices, faces, skeleton), row in zip(rows, axes):
-        joints = skeleton.rest_positions
         for ax, (title, u, v) in zip(row, VIEWS):
             triangles = vertices[faces][:, :, [u, v]]
             ax.add_collection(PolyCollection(triangles, facecolors="0.85", edgecolors="0.7", linewidths=0.1))
-            for parent, child in skeleton.bones():
-                ax.plot(joints[[parent, child], u], joints[[parent, child], v], "-", color="tab:red", lw=1.8)
-            ax.scatter(joints[:, u], joints[:, v], s=8, c="k", zorder=3)
+            draw_skeleton(ax, skeleton, u, v, f"{name} {title} ({skeleton.num_joints} joints)", "tab:red", 1.8, 8, 9)
             ax.set_xlim(vertices[:, u].min(), vertices[:, u].max())
             ax.set_ylim(vertices[:, v].min(), vertices[:, v].max())
-            ax.set_aspect("equal")
-            ax.set_title(f"{name} {title} ({skeleton.num_joints} joints)", fontsize=9)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, 90)
 
 
 def main() -> None:
