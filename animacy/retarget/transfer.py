@@ -110,6 +110,15 @@ def rest_bones(skeleton: Skeleton, links: list[BoneLink]) -> np.ndarray:
     return np.stack([(rest[l.child] if l.tip is None else np.asarray(l.tip)) - rest[l.owner] for l in links])
 
 
+def _pelvis_directions(body: np.ndarray) -> np.ndarray:
+    """Unit directions ``(..., K, 3)`` from the pelvis to its K children in schema
+    positions relative to the pelvis ``(..., 19, 3)``. A child at the pelvis (a live pose
+    with a hip not yet seen) has no direction: zero, so it takes no part in the root's fit
+    instead of making it NaN."""
+    dirs = body[..., _HUMAN_CHILDREN[_J["pelvis"]], :]
+    return dirs / np.maximum(np.linalg.norm(dirs, axis=-1, keepdims=True), 1e-12)
+
+
 def _human_chain(end: int, stop: set[int]) -> list[int]:
     """Human joints from the nearest ancestor in ``stop`` (or a branching joint) to ``end``."""
     path = [end]
@@ -409,10 +418,7 @@ class Retargeter:
             self._source_key_inverse = rotations.inverse(body_rot_key[self._sources])  # (L, 4)
             self._pelvis_key_inverse = rotations.inverse(body_rot_key[_J["pelvis"]])
         else:
-            dirs = body_key[_HUMAN_CHILDREN[_J["pelvis"]]]
-            # a child at the pelvis (a live pose with a hip not yet seen) has no direction:
-            # zero, so it takes no part in the root's fit instead of making it NaN
-            self._pelvis_dirs_key = dirs / np.maximum(np.linalg.norm(dirs, axis=-1, keepdims=True), 1e-12)
+            self._pelvis_dirs_key = _pelvis_directions(body_key)
 
         # Each joint's world rotation is one column of the candidates [link rotations (L),
         # Kabsch fits of joints owning several links (K), root rotation]: its own, or its
@@ -476,9 +482,7 @@ class Retargeter:
             root_world = rotations.multiply(body_rot[:, _J["pelvis"]], self._pelvis_key_inverse)
         else:
             change = rotations.between(self._chord_key, chord)
-            dirs = body[:, _HUMAN_CHILDREN[_J["pelvis"]]]
-            root_world = _kabsch(self._pelvis_dirs_key, dirs / np.maximum(np.linalg.norm(dirs, axis=-1, keepdims=True), 1e-12),
-                                 np.ones(len(self._pelvis_dirs_key)))
+            root_world = _kabsch(self._pelvis_dirs_key, _pelvis_directions(body), np.ones(len(self._pelvis_dirs_key)))
         link_world = rotations.multiply(change, rotations.inverse(self._q))  # (F, L, 4): D Q⁻¹
         if self.transfer == "keyframe":
             link_world = rotations.multiply(self._q, link_world)  # Q D Q⁻¹
