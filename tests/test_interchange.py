@@ -396,3 +396,24 @@ def test_binary_fbx_unit_setting_is_read_from_its_global_settings(tmp_path, vers
     assert binary_fbx_setting(source, version, "UnitScaleFactor") == 2.54
     assert binary_fbx_setting(source, version, "UpAxis") == 2.0
     assert binary_fbx_setting(source, version, "FrontAxis") is None
+
+
+def test_binary_fbx_setting_stops_at_a_corrupt_nested_record(tmp_path):
+    """A nested record whose end offset is its own start (a corrupt file that
+    check_fbx_complete's top-level walk passes) ends that list: the setting is not found,
+    where the walk looped on it for ever; a property running past its record too."""
+    import struct
+
+    from animacy.io.interchange import binary_fbx_setting, check_fbx_complete
+
+    data = bytearray(binary_fbx(7400, {"UnitScaleFactor": 2.54}))
+    version = data.index(b"\x07Version") - 12  # the Version record inside GlobalSettings
+    struct.pack_into("<I", data, version, version)
+    source = tmp_path / "looping.fbx"
+    source.write_bytes(data)
+    check_fbx_complete(source, 7400)
+    assert binary_fbx_setting(source, 7400, "UnitScaleFactor") is None
+    data = bytearray(binary_fbx(7400, {"UnitScaleFactor": 2.54}))
+    struct.pack_into("<I", data, data.index(b"UnitScaleFactor") - 4, 1 << 30)  # the name's length runs past the file
+    source.write_bytes(data)
+    assert binary_fbx_setting(source, 7400, "UnitScaleFactor") is None

@@ -178,35 +178,38 @@ def binary_fbx_setting(source: Path, version: int, name: str) -> float | None:
     data = source.read_bytes()
 
     def records(offset: int, stop: int):
-        """``(name, property count, first property offset, first child offset, end offset)``."""
+        """``(name, property count, first property offset, first child offset, end offset)``
+        of the records from ``offset``; a record not ending after its start and by ``stop``
+        (a corrupt file: check_fbx_complete checks the top level only) ends the list."""
         while offset + head.size <= stop:
             end, count, length, name_length = head.unpack_from(data, offset)
-            if end == 0:
+            if end == 0 or not offset < end <= stop:
                 return
             properties = offset + head.size + name_length
             yield data[offset + head.size:properties], count, properties, properties + length, end
             offset = end
 
-    def first_and_last(offset: int, count: int) -> tuple:
+    def first_and_last(offset: int, stop: int, count: int) -> tuple:
+        """The first and last of ``count`` properties from ``offset``, which end by ``stop``."""
         values = []
         for _ in range(count):
             code, offset = data[offset:offset + 1], offset + 1
-            if code in (b"S", b"R"):
+            if code in (b"S", b"R") and offset + 4 <= stop:
                 size = struct.unpack_from("<I", data, offset)[0]
                 values.append(data[offset + 4:offset + 4 + size])
                 offset += 4 + size
-            elif code in numbers:
+            elif code in numbers and offset + struct.calcsize(numbers[code]) <= stop:
                 values.append(struct.unpack_from(numbers[code], data, offset)[0])
                 offset += struct.calcsize(numbers[code])
-            else:  # an array: not a setting
+            else:  # an array (not a setting) or a property running past the record's
                 return None, None
-        return (values[0], values[-1]) if values else (None, None)
+        return (values[0], values[-1]) if values and offset <= stop else (None, None)
 
     wanted = name.encode()
     for top, _, _, children, end in records(27, len(data)):  # after the 23-byte magic and the version
         for group, _, _, entries, group_end in (records(children, end) if top == b"GlobalSettings" else ()):
-            for _, count, properties, _, _ in (records(entries, group_end) if group == b"Properties70" else ()):
-                key, value = first_and_last(properties, count)
+            for _, count, properties, values_end, _ in (records(entries, group_end) if group == b"Properties70" else ()):
+                key, value = first_and_last(properties, values_end, count)
                 if key == wanted and isinstance(value, (int, float)):
                     return float(value)
     return None
