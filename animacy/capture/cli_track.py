@@ -40,7 +40,7 @@ def run_track(source: Path | None, output: Path | None, camera: int | None = Non
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from animacy.capture.lift import LIFTERS
+    from animacy.capture.lift import check_lifter
     from animacy.capture.tracking import (
         IMAGE_SUFFIXES, FrameResult, TrackStream, camera_frames, image_stream, track_frames, video_stream)
 
@@ -61,8 +61,7 @@ def run_track(source: Path | None, output: Path | None, camera: int | None = Non
         raise InputError("--vmc", "streams live from --camera N; for a video file use `animacy stream VIDEO --vmc HOST:PORT`")
     if not height > 0:
         raise InputError("--height", "must be positive")
-    if lifter not in LIFTERS:
-        raise InputError("--lifter", f"{lifter!r} is not one of {', '.join(LIFTERS)}")
+    check_lifter(lifter)
     point = parse_point(person)
     name = source if camera is None else f"--camera {camera}"
 

@@ -64,7 +64,7 @@ from threadpoolctl import ThreadpoolController
 
 from animacy import human, rotations
 from animacy.capture import ground
-from animacy.capture.learned_lifter import LEARNED_SHARE, blend_priors
+from animacy.capture.learned_lifter import LEARNED_SHARE, blend_priors, load_weights, predict
 from animacy.capture.rotations_from_joints import (
     BONE_NAMES, bone_lengths_from_positions, bone_pairs, human_skeleton, motion_from_positions, stature_of,
 )
@@ -912,9 +912,7 @@ def learned_prior(kp: np.ndarray, good: np.ndarray, world: np.ndarray | None, sh
     present (:func:`blend_priors`; the two err differently, and their mean beats either on
     held-out takes, ``bench/lifter_blend.py``); NaN in the frames that are not ``good
     (F,)``, which the caller interpolates."""
-    from animacy.capture import learned_lifter
-
-    joints = learned_lifter.predict(learned_lifter.load_weights(), kp)
+    joints = predict(load_weights(), kp)
     joints = blend_priors(joints, None if world is None else world - world[:, :1], share)
     joints[~good] = np.nan
     return joints
@@ -1035,6 +1033,12 @@ def lift_joints(track: PoseTrack, height: float = 1.70, params: LiftParams = Lif
     return {"joints": joints, "focal": focal, "cx": cx, "cy": cy, "lengths": lengths}
 
 
+def check_lifter(lifter: str) -> None:
+    """An :class:`~animacy.errors.InputError` (``--lifter``) unless ``lifter`` is one of :data:`LIFTERS`."""
+    if lifter not in LIFTERS:
+        raise InputError("--lifter", f"{lifter!r} is not one of {', '.join(LIFTERS)}")
+
+
 def lift_settings(params: dict) -> tuple[bool, LiftParams]:
     """``(lock_feet, LiftParams)`` from :func:`lift_track`'s keyword arguments: ``lock_feet``
     (default True) and overrides of :class:`LiftParams` fields; any other name is an
@@ -1044,8 +1048,7 @@ def lift_settings(params: dict) -> tuple[bool, LiftParams]:
     unknown = set(fields) - set(LiftParams.__dataclass_fields__)
     if unknown:
         raise InputError("lift_track", f"unknown parameter(s): {', '.join(sorted(unknown))}")
-    if fields.get("lifter", LIFTERS[0]) not in LIFTERS:
-        raise InputError("--lifter", f"{fields['lifter']!r} is not one of {', '.join(LIFTERS)}")
+    check_lifter(fields.get("lifter", LIFTERS[0]))
     return lock, LiftParams(**fields)
 
 

@@ -28,7 +28,6 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from animacy import human
-from animacy.capture.lift import LIFTERS
 from animacy.capture.rotations_from_joints import bone_lengths_from_positions, human_skeleton, motion_from_positions, stature_of
 from animacy.capture.tracking import FrameResult
 from animacy.io.vmc import VmcSender
@@ -199,12 +198,12 @@ def run_stream(video: Path, address: str, allow_remote: bool = False, person: tu
                height: float = 1.70, console=None, lifter: str = "learned") -> StreamStats:
     """The ``animacy stream`` command: play ``video`` at its rate, stream it to ``address``
     (``HOST:PORT``), print what was sent."""
+    from animacy.capture.lift import check_lifter
     from animacy.errors import InputError
 
     if not height > 0:
         raise InputError("--height", "must be positive")
-    if lifter not in LIFTERS:
-        raise InputError("--lifter", f"{lifter!r} is not one of {', '.join(LIFTERS)}")
+    check_lifter(lifter)
     with VmcSender(address, allow_remote) as sender:
         if console is not None:
             console.print(f"streaming {video} to VMC {sender.host}:{sender.port}", highlight=False)
