@@ -182,15 +182,15 @@ def plan_transfer(skeleton: Skeleton, pairs: list[tuple[str, str]], human_key: n
     eye = np.eye(len(human.JOINTS))
     for h, c in pairs:
         hchain = _human_chain(_J[h], human_stop - {_J[h]})
-        leaf = mapped.get(hchain[0])
-        tip = next((d.tip for d in chains.chains if d.end == skeleton.index(c)), None)
-        if leaf is not None and ik_target(skeleton, leaf, skeleton.index(c)):
-            bones = [(leaf, skeleton.index(c))]  # the leaf's bone ends at its IK target (place_ik_targets)
+        leaf, end = mapped.get(hchain[0]), skeleton.index(c)
+        tip = next((d.tip for d in chains.chains if d.end == end), None)
+        if leaf is not None and ik_target(skeleton, leaf, end):
+            bones = [(leaf, end)]  # the leaf's bone ends at its IK target (place_ik_targets)
         else:
-            cchain = _character_chain(skeleton, skeleton.index(c), char_stop - {skeleton.index(c)}, chains)
+            cchain = _character_chain(skeleton, end, char_stop - {end}, chains)
             bones = [(cchain[i - 1], cchain[i]) for i in range(1, len(cchain)) if not is_link(skeleton, cchain[i])]
         if tip is not None:  # the end joint's own bone, to its tip
-            bones.append((skeleton.index(c), skeleton.index(c)))
+            bones.append((end, end))
         if not bones:
             raise InputError("map", f"character joint {c!r} ends a chain with no bones (it sits on its parent)")
         n, m = len(hchain) - 1, len(bones)
