@@ -196,6 +196,23 @@ def test_vertex_colours_follow_the_materials_and_textures(data_dir):
     np.testing.assert_allclose(vertex_colours(asset), np.tile([0.2, 0.4, 0.6], (len(asset.vertices), 1)))
 
 
+def test_vertex_colours_read_a_texture_in_a_data_uri(data_dir):
+    """A texture given as a data URI (an embedded .gltf) colours the vertices as the same
+    texture in the GLB's buffer does (it was read as a file name, so the base colour alone)."""
+    import base64
+
+    from animacy.io.asset_gltf import vertex_colours
+
+    asset = read_asset(data_dir / "rigged" / "CesiumMan.glb")
+    expected = vertex_colours(asset)
+    gltf = asset.document.gltf
+    image = gltf.images[gltf.textures[0].source]
+    view = gltf.bufferViews[image.bufferView]
+    raw = asset.document.buffers[view.buffer][(view.byteOffset or 0):(view.byteOffset or 0) + view.byteLength]
+    image.bufferView, image.uri = None, f"data:{image.mimeType};base64," + base64.b64encode(raw).decode()
+    np.testing.assert_array_equal(vertex_colours(asset), expected)
+
+
 @pytest.mark.slow
 def test_asset_fidelity_bench_quick():
     """bench/asset_fidelity.py --quick: counts kept (plus a skin and a clip), 0 validator

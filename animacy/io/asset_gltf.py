@@ -166,8 +166,10 @@ def vertex_colours(asset: CharacterAsset) -> np.ndarray:
                 if image.bufferView is not None:
                     view = gltf.bufferViews[image.bufferView]
                     raw = doc.buffers[view.buffer][(view.byteOffset or 0):(view.byteOffset or 0) + view.byteLength]
-                else:
-                    raw = (doc.path.parent / image.uri).read_bytes()
+                else:  # a data URI or a file beside the model, as the writer reads it (_image_bytes)
+                    raw, problem = _uri_bytes(doc, image.uri)
+                    if problem is not None:
+                        raise ValueError(problem)
                 images[source] = np.asarray(Image.open(io.BytesIO(raw)).convert("RGB"), dtype=np.float64) / 255.0
             except (OSError, ValueError, TypeError):
                 images[source] = None
@@ -305,19 +307,7 @@ _MAGIC_MIME = ((b"\x89PNG", "image/png"), (b"\xff\xd8\xff", "image/jpeg"), (b"RI
 def _image_bytes(doc: GltfFile, index: int, uri: str) -> tuple[bytes, str]:
     """The bytes and MIME type of image ``index`` at ``uri`` (a data URI or a file beside
     the model); a grey placeholder, with a warning, when it is missing or not an image."""
-    problem = None
-    if uri.startswith("data:"):
-        header, _, payload = uri.partition(",")
-        raw = base64.b64decode(payload) if header.endswith(";base64") else urllib.parse.unquote_to_bytes(payload)
-    else:
-        file = (doc.path.parent / urllib.parse.unquote(uri)).resolve()
-        raw = b""
-        if not file.is_relative_to(doc.path.parent.resolve()):
-            problem = f"refers to a file outside the model's folder ({uri!r})"
-        elif not file.is_file():
-            problem = f"refers to a missing file {file.name!r}"
-        else:
-            raw = file.read_bytes()
+    raw, problem = _uri_bytes(doc, uri)
     mime = next((m for magic, m in _MAGIC_MIME if raw.startswith(magic)), None)
     if problem is None and mime is None:
         problem = f"({uri[:40]!r}) is not a PNG, JPEG, WebP or KTX2 image"
@@ -325,6 +315,20 @@ def _image_bytes(doc: GltfFile, index: int, uri: str) -> tuple[bytes, str]:
         return raw, mime
     warnings.warn(f"{doc.path.name}: image {index} {problem}; written as a grey placeholder", GltfImportWarning, stacklevel=4)
     return _placeholder_png(), "image/png"
+
+
+def _uri_bytes(doc: GltfFile, uri: str) -> tuple[bytes, str | None]:
+    """The bytes at an image's ``uri`` (a data URI or a file beside the model) and None, or
+    no bytes and what is wrong (a file missing or outside the model's folder)."""
+    if uri.startswith("data:"):
+        header, _, payload = uri.partition(",")
+        return (base64.b64decode(payload) if header.endswith(";base64") else urllib.parse.unquote_to_bytes(payload)), None
+    file = (doc.path.parent / urllib.parse.unquote(uri)).resolve()
+    if not file.is_relative_to(doc.path.parent.resolve()):
+        return b"", f"refers to a file outside the model's folder ({uri!r})"
+    if not file.is_file():
+        return b"", f"refers to a missing file {file.name!r}"
+    return file.read_bytes(), None
 
 
 def _placeholder_png() -> bytes:
