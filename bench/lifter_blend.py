@@ -61,6 +61,23 @@ def held_out_clip(k: int, take: np.ndarray, azimuth: float, fresh: bool) -> dict
     return data
 
 
+def network_pose(weights, kp: np.ndarray) -> np.ndarray:
+    """The raw network of ``weights`` on keypoints ``kp (F, 19, 3)``, its frames without
+    every joint seen filled from the nearest seen one (``bench/pose3d.py``'s ``_filled``)."""
+    from animacy.capture.learned_lifter import predict
+
+    net = predict(weights, kp)
+    net[~np.isfinite(kp[..., 0]).all(1)] = np.nan
+    return _filled(net)
+
+
+def clip_track(kp: np.ndarray, world: np.ndarray | None) -> PoseTrack:
+    """A cached clip's track: keypoints ``kp (F, 19, 3)`` (detected where every joint is
+    seen) and MediaPipe's landmarks ``world`` or None, at the benches' rate and size."""
+    return PoseTrack(fps=FPS, width=SIZE[0], height=SIZE[1], joints=list(human.JOINTS), times=np.arange(len(kp)) / FPS,
+                     detected=np.isfinite(kp[..., 0]).all(1), keypoints2d=kp, detector3d=world)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--takes", type=int, default=3)
@@ -77,21 +94,13 @@ def main() -> None:
         print("| weights | window | raw network PA-MPJPE mm, held-out takes |\n|---|---:|---:|")
         for path in [learned_lifter.WEIGHTS, *args.ablation]:
             other = learned_lifter.load_weights(path)
-            errors = []
-            for d in clips:
-                net = learned_lifter.predict(other, d["kp"])
-                net[~np.isfinite(d["kp"][..., 0]).all(1)] = np.nan
-                errors.append(1000 * pa_mpjpe(_filled(net), d["truth"]))
+            errors = [1000 * pa_mpjpe(network_pose(other, d["kp"]), d["truth"]) for d in clips]
             print(f"| {path.name} | {other.window} | {np.mean(errors):.1f} |", flush=True)
         return
     print("| network share | " + " | ".join(f"{s:g}" for s in SHARES) + " |\n|---|" + "---:|" * len(SHARES))
     raw = []
     for d in clips:
-        detected = np.isfinite(d["kp"][..., 0]).all(1)
-        net = learned_lifter.predict(weights, d["kp"])
-        net[~detected] = np.nan
-        world = _filled(d["world"])
-        net = _filled(net)
+        net, world = network_pose(weights, d["kp"]), _filled(d["world"])
         raw.append([1000 * pa_mpjpe(blend_priors(net, world - world[:, :1], share), d["truth"]) for share in SHARES])
     raw = np.mean(raw, axis=0)
     print("| raw prior PA-MPJPE mm | " + " | ".join(f"{v:.1f}" for v in raw) + " |")
@@ -100,11 +109,8 @@ def main() -> None:
     for share in sorted({0.0, LEARNED_SHARE, best, 1.0}):
         errors = []
         for d in clips:
-            count = len(d["kp"])
-            track = PoseTrack(fps=FPS, width=SIZE[0], height=SIZE[1], joints=list(human.JOINTS),
-                              times=np.arange(count) / FPS, detected=np.isfinite(d["kp"][..., 0]).all(1),
-                              keypoints2d=d["kp"], detector3d=d["world"])
-            lifted, _ = lift_track(track, height=float(d["stature"]), lifter="learned", learned_share=share)
+            lifted, _ = lift_track(clip_track(d["kp"], d["world"]), height=float(d["stature"]), lifter="learned",
+                                   learned_share=share)
             errors.append(1000 * pa_mpjpe(lifted.joints3d, d["truth"]))
         solved[share] = float(np.mean(errors))
     print("\nwhole lifting (lift_track, learned prior) PA-MPJPE mm: "

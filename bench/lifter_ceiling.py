@@ -64,20 +64,22 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from pose3d import CACHE as POSE3D_CACHE, CLIPS, DATA, FPS, SAME_DEFINITION, SIZE, H36M_TO_SCHEMA  # noqa: E402
-from pose3d import _filled, _mediapipe_track  # noqa: E402
-from lifter_blend import AZIMUTHS, CACHE as BLEND_CACHE  # noqa: E402
+from pose3d import CACHE as POSE3D_CACHE, CLIPS, DATA, SAME_DEFINITION, SIZE, H36M_TO_SCHEMA  # noqa: E402
+from pose3d import _mediapipe_track  # noqa: E402
+from lifter_blend import AZIMUTHS, CACHE as BLEND_CACHE, clip_track, network_pose  # noqa: E402
 from train_prior import GROUPS, RESIZE, resize_bones  # noqa: E402
 
 from animacy import human  # noqa: E402
+from animacy.capture.learned_lifter import load_weights, predict  # noqa: E402
 from animacy.capture.lift import FREE, lift_track  # noqa: E402
 from animacy.eval.pose import pa_mpjpe  # noqa: E402
-from animacy.posetrack import PoseTrack  # noqa: E402
 
 J = {n: k for k, n in enumerate(human.JOINTS)}
 FREE_JOINTS = np.array([J[n] for n in FREE])
-#: The renderer's vertical field of view (``CameraSpec(fov=50)`` in both benches).
+#: The renderer's vertical field of view (``CameraSpec(fov=50)`` in both benches), and
+#: its focal length in pixels.
 FOV_Y = 50.0
+FOCAL = (SIZE[1] / 2) / np.tan(np.radians(FOV_Y) / 2)
 #: Upper edges (mm) of the ``nearest``-distance bins.
 BINS = (30.0, 40.0, 50.0, 60.0, np.inf)
 
@@ -152,20 +154,6 @@ def project(cam: np.ndarray, focal: float) -> np.ndarray:
     return np.concatenate([uv, np.ones(cam.shape[:2] + (1,))], axis=-1)
 
 
-def _network(kp: np.ndarray) -> np.ndarray:
-    from animacy.capture.learned_lifter import load_weights, predict
-
-    out = predict(load_weights(), kp)
-    out[~np.isfinite(kp[..., 0]).all(1)] = np.nan
-    return _filled(out)
-
-
-def _track(kp: np.ndarray, world: np.ndarray | None) -> PoseTrack:
-    count = len(kp)
-    return PoseTrack(fps=FPS, width=SIZE[0], height=SIZE[1], joints=list(human.JOINTS), times=np.arange(count) / FPS,
-                     detected=np.isfinite(kp[..., 0]).all(1), keypoints2d=kp, detector3d=world)
-
-
 def clip_rows(name: str, d: dict, training: np.ndarray, candidates: int, solve: bool) -> dict:
     """Per-frame errors (mm) of one clip ``d`` (a bench cache: ``truth``, ``kp``, ``world``,
     ``stature``): ``nearest``, ``resized``, the network from both 2D inputs and, with
@@ -173,20 +161,19 @@ def clip_rows(name: str, d: dict, training: np.ndarray, candidates: int, solve: 
     MediaPipe's 2D from the truth's projection (a few pixels when that projection is the
     renderer's camera)."""
     truth = d["truth"]
-    focal = (SIZE[1] / 2) / np.tan(np.radians(FOV_Y) / 2)
-    true_kp = project(truth, focal)
+    true_kp = project(truth, FOCAL)
     ratios = group_ratios(truth, training)
     mean_ratio = np.mean(list(ratios.values()))
     resized = resize_bones(training[None], {g: np.array([r]) for g, r in ratios.items()})[0]
     row = {"clip": name, "nearest": 1000 * nearest_training(truth, training, candidates),
            "resized": 1000 * nearest_training(truth, resized, candidates),
            "proportions %": np.array([100 * max(abs(r / mean_ratio - 1) for r in ratios.values())]),
-           "net MP 2D": 1000 * pa_errors(_network(d["kp"]), truth),
-           "net true 2D": 1000 * pa_errors(_network(true_kp), truth)}
+           "net MP 2D": 1000 * pa_errors(network_pose(load_weights(), d["kp"]), truth),
+           "net true 2D": 1000 * pa_errors(network_pose(load_weights(), true_kp), truth)}
     if solve:
         stature = float(d["stature"])
-        lifted = lift_track(_track(d["kp"], d["world"]), height=stature, lifter="learned")[0].joints3d
-        exact = lift_track(_track(true_kp, None), height=stature, lifter="learned")[0].joints3d
+        lifted = lift_track(clip_track(d["kp"], d["world"]), height=stature, lifter="learned")[0].joints3d
+        exact = lift_track(clip_track(true_kp, None), height=stature, lifter="learned")[0].joints3d
         row["lifted"] = 1000 * pa_errors(lifted, truth)
         row["lifted true 2D"] = 1000 * pa_errors(exact, truth)
     gap = np.nanmedian(np.linalg.norm(true_kp[..., :2] - d["kp"][..., :2], axis=-1))
@@ -238,8 +225,6 @@ def h36m_rows(training: np.ndarray, candidates: int) -> list[dict]:
     """The 4 Human3.6M frames on the 10 joints whose definitions agree."""
     from PIL import Image
 
-    from animacy.capture.learned_lifter import load_weights, predict
-
     weights = load_weights()
     folder = DATA / "pose3d" / "h36m"
     npz = np.load(folder / "test_h36m_body3d.npz", allow_pickle=True)
@@ -287,8 +272,7 @@ def quick(candidates: int, check: int) -> dict:
     yaw = np.radians(40.0)
     rot = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
     cam = ((world - world[:, J["pelvis"]].mean(0)) @ rot.T) * [1, -1, -1] + [0, 0.1, 4.5]
-    focal = (SIZE[1] / 2) / np.tan(np.radians(FOV_Y) / 2)
-    noisy = project(cam, focal)
+    noisy = project(cam, FOCAL)
     noisy[..., :2] += np.random.default_rng(0).normal(scale=3.0, size=noisy[..., :2].shape)
     rows = [clip_rows("held-out quick", {"truth": cam, "kp": noisy}, training, candidates, solve=False)]
     itself = nearest_training(training[::50], training, candidates)
