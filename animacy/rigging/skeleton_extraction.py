@@ -384,8 +384,6 @@ def occupancy_grid(
     mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
     count = int(min(4.0 * mesh.area / pitch**2 + len(vertices), 4_000_000))
     samples, sample_faces = trimesh.sample.sample_surface(mesh, count, seed=0)
-    part_of_vertex = vertex_parts(faces, len(vertices))
-    sample_part = np.concatenate([part_of_vertex[faces[sample_faces, 0]], part_of_vertex])
     samples = np.concatenate([samples, vertices])
     cells = tuple(np.clip(np.round((samples - origin) / pitch).astype(int), 0, shape - 1).T)
     surface = np.zeros(tuple(shape), dtype=bool)
@@ -401,6 +399,8 @@ def occupancy_grid(
         # part (legs standing close, arms along the body), which thins to a slab or a
         # loop instead of two limbs; what joins separate parts (a robot's pieces, a
         # held prop) is kept.
+        part_of_vertex = vertex_parts(faces, len(vertices))
+        sample_part = np.concatenate([part_of_vertex[faces[sample_faces, 0]], part_of_vertex])
         lowest = np.full(tuple(shape), sample_part.max() + 1, dtype=np.int32)  # no surface voxel: no part
         highest = np.full(tuple(shape), -1, dtype=np.int32)
         np.minimum.at(lowest, cells, sample_part)
