@@ -269,19 +269,13 @@ def test_mesh_with_nan_vertices_is_refused_before_the_glb(tmp_path):
 
 def animation_channels(path) -> dict[tuple[str, str, str], tuple[np.ndarray, np.ndarray, str]]:
     """``(clip, node name, path) -> (key times (K,), values (K, 3 | 4), interpolation)`` of a GLB."""
-    document = glb(path)
-    blob = document.binary_blob()
+    from animacy.io.gltf import load_gltf_file, read_accessor
 
-    def accessor(index):
-        item = document.accessors[index]
-        view = document.bufferViews[item.bufferView]
-        width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[item.type]
-        start = (view.byteOffset or 0) + (item.byteOffset or 0)
-        return np.frombuffer(blob, np.float32, item.count * width, start).reshape(item.count, width)
-
+    doc = load_gltf_file(path)
+    document = doc.gltf
     return {(clip.name, document.nodes[channel.target.node].name, channel.target.path):
-            (accessor(clip.samplers[channel.sampler].input)[:, 0], accessor(clip.samplers[channel.sampler].output),
-             clip.samplers[channel.sampler].interpolation)
+            (read_accessor(doc, clip.samplers[channel.sampler].input)[:, 0],
+             read_accessor(doc, clip.samplers[channel.sampler].output), clip.samplers[channel.sampler].interpolation)
             for clip in document.animations for channel in clip.channels}
 
 
