@@ -186,6 +186,14 @@ def record_times(out: Path) -> dict[str, int]:
     return {p.stem: p.stat().st_mtime_ns for p in (out / ".cache" / "jobs").glob("*.json")}
 
 
+def resumed(manifest: Path, out: Path) -> tuple[float, list[str]]:
+    """``--resume`` of the batch in ``out``: its wall seconds and the jobs it redid (those
+    whose record in ``.cache/jobs`` it rewrote)."""
+    before = record_times(out)
+    wall = timed(batch_command(manifest, out, "--resume")).wall
+    return wall, sorted(n for n, t in record_times(out).items() if before.get(n) != t)
+
+
 def memory_fields(prefix: str, run: Run) -> dict:
     return {f"{prefix}_s": run.wall, f"{prefix}_rss": run.peak_rss, f"{prefix}_pss": run.peak_pss,
             f"{prefix}_process": run.peak_process}
@@ -210,16 +218,16 @@ def main(quick: bool = False, out: Path | None = None) -> dict:
     results: dict = {"jobs": len(names), "clips": len(clips), "characters": len(characters)}
 
     # 1. sequential animate processes, then the batch
-    seq_wall, seq_rss, seq_pss, seq_process, seq_failed = 0.0, 0, 0, 0, 0
+    sequential = []
     for name, (clip, mesh) in zip(names, pairs):
         target = runs / "sequential" / name
-        run = timed([*ANIMACY, "animate", str(clip), str(mesh), "-o", f"{target}.glb", "--bvh", f"{target}.bvh",
-                     "--preview", f"{target}.mp4", "--write-map", f"{target}.map.json"])
-        seq_wall += run.wall
-        seq_rss, seq_pss, seq_process = max(seq_rss, run.peak_rss), max(seq_pss, run.peak_pss), max(seq_process, run.peak_process)
-        seq_failed += run.code != 0
-    results.update(sequential_s=seq_wall, sequential_rss=seq_rss, sequential_pss=seq_pss, sequential_process=seq_process,
-                   sequential_failed=seq_failed)
+        sequential.append(timed([*ANIMACY, "animate", str(clip), str(mesh), "-o", f"{target}.glb", "--bvh", f"{target}.bvh",
+                                 "--preview", f"{target}.mp4", "--write-map", f"{target}.map.json"]))
+    failed = sum(run.code != 0 for run in sequential)
+    total = Run(sum(run.wall for run in sequential), max(run.peak_rss for run in sequential),
+                max(run.peak_pss for run in sequential), max(run.peak_process for run in sequential),
+                max(run.code for run in sequential))
+    results.update(memory_fields("sequential", total), sequential_failed=failed)
     first = runs / "batch"
     results.update(memory_fields("batch", timed(batch_command(manifest, first))))
     data = report(first)
@@ -227,15 +235,13 @@ def main(quick: bool = False, out: Path | None = None) -> dict:
                    batch_errors=sorted({j["error"] for j in data["jobs"] if j["error"]}))
 
     # 3. resume: nothing changed, then one character file changed
-    before = record_times(first)
-    results.update(resume_s=timed(batch_command(manifest, first, "--resume")).wall, resume_status=statuses(report(first)),
-                   resume_redone=sorted(n for n, t in record_times(first).items() if before.get(n) != t))
+    wall, redone = resumed(manifest, first)
+    results.update(resume_s=wall, resume_status=statuses(report(first)), resume_redone=redone)
     changed = characters[0]  # the copy of the RigNet mesh
     with open(changed, "a") as file:
         file.write("# changed\n")
-    before = record_times(first)
-    results.update(changed_s=timed(batch_command(manifest, first, "--resume")).wall, changed_status=statuses(report(first)),
-                   changed_redone=sorted(n for n, t in record_times(first).items() if before.get(n) != t),
+    wall, redone = resumed(manifest, first)
+    results.update(changed_s=wall, changed_status=statuses(report(first)), changed_redone=redone,
                    changed_expected=sorted(n for n, (_, m) in zip(names, pairs) if m == changed))
 
     if not quick:
