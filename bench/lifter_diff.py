@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from transfer import schema_bones_facing  # noqa: E402
+from transfer import angles, schema_bones_facing  # noqa: E402
 
 from animacy import human, rotations  # noqa: E402
 from animacy.retarget.transfer import heading, yaw_rotation  # noqa: E402
@@ -43,9 +43,7 @@ def facing(positions: np.ndarray) -> np.ndarray:
 
 def bone_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Mean angle (°) per frame between the schema bones of ``a`` and ``b`` ``(F, 19, 3)``."""
-    x, y = schema_bones_facing(a), schema_bones_facing(b)
-    cos = np.sum(x * y, -1) / (np.linalg.norm(x, axis=-1) * np.linalg.norm(y, axis=-1))
-    return np.degrees(np.arccos(np.clip(cos, -1, 1))).mean(1)
+    return angles(schema_bones_facing(a), schema_bones_facing(b)).mean(1)
 
 
 def crop_to_person(image: np.ndarray, keypoints: np.ndarray) -> np.ndarray:
