@@ -400,7 +400,7 @@ class _Problem:
             dep_mask[r, joints] = True
         self.rows_per_frame = rows
         self.free_mask = (dep_mask.astype(float) @ (A_FREE != 0).astype(float)) > 0  # (R, 15)
-        self.r_idx, self.k_idx = np.nonzero(self.free_mask)
+        r_idx, k_idx = np.nonzero(self.free_mask)
         self.n_frame_rows = self.frames * rows
         # acceleration of the pelvis-relative joints and of the pelvis itself (linear)
         self.acc = (_acceleration_rows(self.frames, self.p.sigma_accel / self.fps**2,
@@ -408,7 +408,7 @@ class _Problem:
                     if self.smooth and self.frames > 2 else None)
         self.acc_rows = 0 if self.acc is None else self.acc.matrix.shape[0]
         self.n_glob_rows = 2 if self.free_globals else 0
-        self.band = _frame_band(rows, tuple(self.r_idx.tolist()), tuple(self.k_idx.tolist()))
+        self.band = _frame_band(rows, tuple(r_idx.tolist()), tuple(k_idx.tolist()))
         self.band_frame_flat = (((self.band.high - self.band.low) * self.frames * 45 + self.band.low)[:, None]
                                 + 45 * np.arange(self.frames)[None])  # (U, T)
         self.bandwidth = int(max((self.band.high - self.band.low).max(), 0 if self.acc is None else self.acc.bandwidth))
