@@ -683,7 +683,10 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
     if mesh_arrays is None:
         from animacy.io.asset_gltf import read_asset
 
-        asset = read_asset(mesh)
+        with log.stage("load", console) as note:  # an FBX takes seconds (Blender converts it)
+            asset = read_asset(mesh)
+            skin = f"; its skin: {asset.rig.skeleton.num_joints} bones" if asset.rig is not None else ""
+            note[0] = f"{len(asset.vertices)} vertices{skin}"
         vertices, faces = asset.vertices, asset.faces
     else:
         vertices, faces = mesh_arrays
