@@ -16,7 +16,6 @@ elephant and the Parrot only.
 from __future__ import annotations
 
 import argparse
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass
@@ -93,26 +92,16 @@ def character_files(quick: bool) -> list[Path]:
     return [p for p in files if p.name in QUICK] if quick else files
 
 
-def load_character(path: Path, workdir: Path) -> tuple[str, Skeleton, np.ndarray, np.ndarray]:
+def load_character(path: Path) -> tuple[str, Skeleton, np.ndarray, np.ndarray]:
     """``(rig, skeleton, vertices, faces)``: a skinned file's own rig, else the mesh with
-    the skeleton extracted from it."""
-    from animacy.io.gltf import read_gltf
-    from animacy.io.mesh import load_mesh
+    the skeleton extracted from it; read as ``animate`` reads it (:func:`read_asset`)."""
+    from animacy.io.asset_gltf import read_asset
     from animacy.rigging.skeleton_extraction import extract_skeleton
 
-    if path.suffix.lower() == ".fbx":
-        from animacy.io.interchange import as_gltf
-
-        path = as_gltf(path, workdir)
-    if path.suffix.lower() in (".glb", ".gltf", ".vrm"):
-        try:
-            rig, _ = read_gltf(path)
-            return "rig", rig.skeleton, rig.vertices, rig.faces
-        except InputError as err:
-            if "no skin" not in err.problem:
-                raise
-    vertices, faces = load_mesh(path)
-    return "extracted", extract_skeleton(vertices, faces), vertices, faces
+    asset = read_asset(path)
+    if asset.rig is not None:
+        return "rig", asset.rig.skeleton, asset.rig.vertices, asset.rig.faces
+    return "extracted", extract_skeleton(asset.vertices, asset.faces), asset.vertices, asset.faces
 
 
 def detect(name: str, rig: str, skeleton: Skeleton, vertices: np.ndarray, faces: np.ndarray, started: float) -> Row:
@@ -144,15 +133,14 @@ def main(quick: bool = False) -> list[Row]:
     """Detect every character; print the table; return the rows (skipped files left out)."""
     rows: list[Row] = []
     warnings.simplefilter("ignore")
-    with tempfile.TemporaryDirectory() as workdir:
-        for path in character_files(quick):
-            started = time.perf_counter()
-            try:
-                rig, skeleton, vertices, faces = load_character(path, Path(workdir))
-            except InputError as err:
-                print(f"skipped {path.relative_to(DATA)}: {err.problem}")
-                continue
-            rows.append(detect(path.name, rig, skeleton, vertices, faces, started))
+    for path in character_files(quick):
+        started = time.perf_counter()
+        try:
+            rig, skeleton, vertices, faces = load_character(path)
+        except InputError as err:
+            print(f"skipped {path.relative_to(DATA)}: {err.problem}")
+            continue
+        rows.append(detect(path.name, rig, skeleton, vertices, faces, started))
     rows.append(creature_row())
     print("\n| character | skeleton | joints | body | pairs (left+right) and central chains | mapped human joints | target | met | s |")
     print("|---|---|---|---|---|---|---|---|---|")
