@@ -126,7 +126,7 @@ def non_humanoids(inputs, contacts, others) -> None:
                 deviation.append(rest_deviation(out, links, pos, key))
                 gap.append(ground_and_skate(out, pairs, planted)[0])
             cells.append(f"{np.mean(stretch):.1f} / {np.mean(deviation):.1f}")
-            gaps.append(f"{np.nanmean(gap):.3f}")
+            gaps.append(f"{np.nanmean(gap):.3f}" if not np.isnan(gap).all() else "no feet")  # no foot mapped
         kinds = sorted({h.split("_")[-1] for h, _ in pairs})
         print(f"| {label} | {chains.body} | {len(pairs)} ({', '.join(kinds)}) | {cells[0]} | {cells[1]} | {' / '.join(gaps)} |",
               flush=True)
