@@ -160,8 +160,9 @@ def run(data: Path, quick: bool, only: list[str] | None = None) -> list[dict]:
         before = counts(asset)
         blender_in = blender_counts(path)  # the user's file as Blender imports it, the reference
         images = [still(asset)]
+        stem = f"{path.stem}_{path.suffix.lstrip('.').lower()}"  # spider.fbx and spider.obj apart
         for how in ("convert", "animate"):
-            out = OUT / f"{path.stem}_{how}.glb"
+            out = OUT / f"{stem}_{how}.glb"
             row = {"character": name, "path": how, "before": before, "blender in": blender_in, "coverage": None}
             try:
                 with warnings.catch_warnings():
@@ -170,7 +171,7 @@ def run(data: Path, quick: bool, only: list[str] | None = None) -> list[dict]:
                         write_asset_glb(out, asset, asset.rig)
                         row["rig kept"] = asset.rig is not None
                     else:
-                        preview = OUT / f"{path.stem}_preview.mp4"
+                        preview = OUT / f"{stem}_preview.mp4"
                         row["rig kept"] = animate_character(path, asset, track, human, video, out, preview)
                         row["coverage"] = coverage(preview)
                     written = read_asset(out)
