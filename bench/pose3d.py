@@ -202,7 +202,7 @@ def synthetic(fresh: bool, lifters: list[str]) -> dict[str, tuple[float, float, 
     print("\n### Mean over clips\n")
     print("| method | MPJPE mm | PA-MPJPE mm | accel err mm/f² | bone CV % | foot skate mm/f |")
     print("|---|---:|---:|---:|---:|---:|")
-    means = {m: np.nanmean(np.array(r), axis=0) for m, r in rows.items()}
+    means = {m: np.nanmean(np.array(r)[:, :5], axis=0) for m, r in rows.items()}  # the focal error is per clip only
     for method, m in means.items():
         print(f"| {method} | {m[0]:.1f} | {m[1]:.1f} | {m[2]:.2f} | {m[3]:.2f} | {m[4]:.2f} |")
     a, b = means[METHOD[lifters[0]]], means["mediapipe"]
