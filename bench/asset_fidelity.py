@@ -199,7 +199,7 @@ def markdown(results: list[dict]) -> str:
         blender = "-" if row["blender"] is None else "/".join(str(row["blender"][k]) for k in BLENDER_COUNTS)
         source = "refused" if row["blender in"] is None else "/".join(str(row["blender in"][k]) for k in BLENDER_COUNTS)
         blender = f"{source} → {blender}"
-        cover = "" if row["coverage"] is None else f"{100 * row['coverage']:.1f} %"
+        cover = "" if row["coverage"] is None else f"{100 * row['coverage']:.2f} %"
         lines.append(f"| {row['character']} | {row['path']} | " + " | ".join(cells)
                      + f" | {'yes' if row['rig kept'] else 'no'} | {row['errors']} | {blender} | {cover} |")
     return "\n".join(lines)
