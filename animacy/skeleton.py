@@ -166,6 +166,36 @@ class Skeleton:
             world_pos[..., j, :] = world_pos[..., p, :] + rotations.apply(world_rot[..., p, :], off[..., j, :])
         return world_rot, world_pos
 
+    def local_pose(
+        self, world_rotations: np.ndarray, world_positions: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The inverse of :meth:`forward_kinematics`: local rotations (normalised) and,
+        given world positions, the per-frame offsets from each joint's parent in its
+        parent's frame (the root's is its rest position, as in :meth:`offsets`: the root's
+        position is the motion's root trajectory).
+
+        Parameters
+        ----------
+        world_rotations : (..., J, 4) float
+        world_positions : (..., J, 3) float, optional
+
+        Returns
+        -------
+        local_rotations : (..., J, 4)
+        offsets : (..., J, 3), or None without ``world_positions``
+        """
+        world = np.asarray(world_rotations, dtype=np.float64)
+        child = np.flatnonzero(self.parents >= 0)
+        to_parent = rotations.inverse(world[..., self.parents[child], :])
+        local = world.copy()
+        local[..., child, :] = rotations.multiply(to_parent, world[..., child, :])
+        if world_positions is None:
+            return rotations.normalize(local), None
+        positions = np.asarray(world_positions, dtype=np.float64)
+        offsets = np.broadcast_to(self.offsets(), positions.shape).copy()
+        offsets[..., child, :] = rotations.apply(to_parent, positions[..., child, :] - positions[..., self.parents[child], :])
+        return rotations.normalize(local), offsets
+
     def world_transforms(self, world_rotations: np.ndarray, world_positions: np.ndarray) -> np.ndarray:
         """4×4 joint world transforms ``(..., J, 4, 4)`` from world rotations and positions."""
         lead = np.asarray(world_positions).shape[:-1]

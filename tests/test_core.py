@@ -39,6 +39,22 @@ def test_forward_kinematics_rotates_children():
     np.testing.assert_allclose(m.world_positions()[0], [[0, 0, 0], [0, 1, 0], [-1, 1, 0]], atol=1e-12)
 
 
+def test_local_pose_inverts_forward_kinematics():
+    """World rotations and positions of a branching skeleton with stretching bones give
+    back the local rotations (up to sign) and the per-frame offsets; the root's offset
+    stays its rest offset."""
+    skeleton = Skeleton(["r", "x", "y", "z"], [-1, 0, 0, 2], np.arange(12.0).reshape(4, 3))
+    rng = np.random.default_rng(0)
+    local = R.normalize(rng.normal(size=(5, 4, 4)))
+    offsets = skeleton.offsets() + rng.normal(scale=0.1, size=(5, 4, 3))
+    offsets[:, 0] = skeleton.offsets()[0]
+    world_rot, world_pos = skeleton.forward_kinematics(local, rng.normal(size=(5, 3)), offsets)
+    back, back_offsets = skeleton.local_pose(world_rot, world_pos)
+    np.testing.assert_allclose(np.abs(np.sum(back * local, axis=-1)), 1.0, atol=1e-12)
+    np.testing.assert_allclose(back_offsets, offsets, atol=1e-12)
+    assert skeleton.local_pose(world_rot)[1] is None
+
+
 def test_motion_validate_refuses_nan():
     q = R.identity((2, 3))
     q[1, 0, 0] = np.nan

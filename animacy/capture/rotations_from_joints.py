@@ -279,8 +279,5 @@ def motion_from_positions(
         else:
             world[:, j] = swung
         _place_children(j)
-    world_q = rotations.from_matrix(world)
-    local = world_q.copy()
-    nonroot = parents >= 0
-    local[:, nonroot] = rotations.multiply(rotations.inverse(world_q[:, parents[nonroot]]), world_q[:, nonroot])
-    return Motion(skeleton, rotations.normalize(local), pos[:, skeleton.root].copy(), fps)
+    local, _ = skeleton.local_pose(rotations.from_matrix(world))
+    return Motion(skeleton, local, pos[:, skeleton.root].copy(), fps)

@@ -751,15 +751,10 @@ def skinned_scene(doc: GltfFile, fps: float | None = None) -> SkinnedScene:
             warn(f"animation {clip_name} scales or mirrors joints (up to {scale_error:.3g} from the bind pose); only their rotation is kept")
         world_q = rotations.normalize(rotations.from_matrix(rot))
         positions = world[..., :3, 3]
-        local_q = world_q.copy()
-        nonroot = np.flatnonzero(skeleton.parents >= 0)
-        par = skeleton.parents[nonroot]
-        local_q[:, nonroot] = rotations.multiply(rotations.inverse(world_q[:, par]), world_q[:, nonroot])
-        frame_offsets = np.broadcast_to(skeleton.offsets(), positions.shape).copy()
-        frame_offsets[:, nonroot] = rotations.apply(rotations.inverse(world_q[:, par]), positions[:, nonroot] - positions[:, par])
+        local_q, frame_offsets = skeleton.local_pose(world_q, positions)
         stretched = np.abs(frame_offsets - skeleton.offsets()).max() > 1e-7 * size
         motions[clip_name] = Motion(
-            skeleton, rotations.normalize(local_q), positions[:, skeleton.root], clip_fps, frame_offsets if stretched else None
+            skeleton, local_q, positions[:, skeleton.root], clip_fps, frame_offsets if stretched else None
         )
     return SkinnedScene(rig, motions, np.asarray(joint_nodes, dtype=np.int64), bind_stack, skin_to_bind)
 

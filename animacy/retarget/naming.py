@@ -375,18 +375,11 @@ def rerooted_motion(motion, skeleton: Skeleton):
     """``motion`` on ``skeleton``, the same joints under other parents (:func:`rerooted`):
     every joint keeps its world rotation and position, so the skin moves as before; a
     bone whose parent changed carries per-frame offsets where the two ends turn apart."""
-    from animacy import rotations
     from animacy.motion import Motion
 
     world_rot, world_pos = motion.world()
-    child = np.flatnonzero(skeleton.parents >= 0)
-    parent = skeleton.parents[child]
-    to_parent = rotations.inverse(world_rot[:, parent])
-    local = world_rot.copy()
-    local[:, child] = rotations.multiply(to_parent, world_rot[:, child])
-    offsets = np.broadcast_to(skeleton.offsets(), world_pos.shape).copy()
-    offsets[:, child] = rotations.apply(to_parent, world_pos[:, child] - world_pos[:, parent])
-    return Motion(skeleton, rotations.normalize(local), world_pos[:, skeleton.root], motion.fps, offsets)
+    local, offsets = skeleton.local_pose(world_rot, world_pos)
+    return Motion(skeleton, local, world_pos[:, skeleton.root], motion.fps, offsets)
 
 
 def _solid(skeleton: Skeleton, joint: int) -> int:

@@ -491,11 +491,7 @@ class Retargeter:
         candidates = np.concatenate([link_world, *[f[:, None] for f in fits], root_world[:, None]], axis=1)
         turn = yaw_rotation(psi - self._psi_reference)[:, None]  # the performer's heading from the reference
         world = rotations.multiply(turn, candidates[:, self._column])
-        parents = self.character.parents
-        local = world.copy()
-        nonroot = parents >= 0
-        local[:, nonroot] = rotations.multiply(rotations.inverse(world[:, parents[nonroot]]), world[:, nonroot])
-        local = rotations.normalize(local)
+        local, _ = self.character.local_pose(world)
 
         travel = rotations.apply(yaw_rotation(self._phi - self._psi_reference), pelvis - self._pelvis_key)
         root = self.character.rest_positions[self.character.root] + self.scale * travel
