@@ -225,6 +225,25 @@ def test_textured_rigged_glb_to_fbx_and_back_keeps_textures_and_bones(data_dir, 
 
 @pytest.mark.slow
 @pytest.mark.blender
+def test_glb_to_fbx_keeps_factored_base_colour_and_each_objects_own_clips(data_dir, tmp_path):
+    """Soldier: a base colour factor of 0.8 times the diffuse map (a Multiply node in
+    Blender, which the FBX exporter does not see through) and four clips that also move
+    three finger-tip nodes outside the skin (empties in Blender, whose actions the exporter
+    baked onto the armature too). Back from FBX: every material has its base-colour and
+    normal maps, and the armature has its four clips, once each."""
+    from animacy.io.fbx import glb_to_fbx
+
+    source = data_dir / "characters/gltf/Soldier.glb"
+    before = glb(source)
+    glb_to_fbx(source, tmp_path / "soldier.fbx")
+    after = glb(as_gltf(tmp_path / "soldier.fbx", tmp_path / "back"))
+    assert texture_slots(after) == texture_slots(before) == {name: ["base", "normal"] for name in texture_slots(before)}
+    armature_clips = sorted(a.name for a in after.animations if a.name.startswith("Character|"))
+    assert armature_clips == [f"Character|Character|{clip.name}_Character" for clip in sorted(before.animations, key=lambda a: a.name)]
+
+
+@pytest.mark.slow
+@pytest.mark.blender
 def test_fbx_readers_bench_quick_counts_match_blender():
     import subprocess
     import sys

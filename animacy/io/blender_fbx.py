@@ -35,6 +35,23 @@ for number, image in enumerate(bpy.data.images):
     if image.packed_file is not None:
         extension = {"JPEG": "jpg", "PNG": "png"}.get(image.file_format, image.file_format.lower())
         image.filepath = f"//textures/{number:03d}_{bpy.path.clean_name(image.name)}.{extension}"
+# A base colour factor other than white comes in as a Multiply node between the texture and
+# the shader, which the FBX exporter cannot see through: it wrote Soldier's materials with
+# their normal maps alone. The texture goes straight to the shader, the factor to the
+# shader's colour (FBX's DiffuseColor).
+for material in (m for m in bpy.data.materials if m.use_nodes):
+    for shader in (n for n in material.node_tree.nodes if n.type == "BSDF_PRINCIPLED"):
+        links = shader.inputs["Base Color"].links
+        mix = links[0].from_node if links else None
+        if mix is None or mix.type not in ("MIX", "MIX_RGB") or getattr(mix, "blend_type", "") != "MULTIPLY":
+            continue
+        colours = [socket for socket in mix.inputs if socket.type == "RGBA"]
+        textures = [socket.links[0].from_socket for socket in colours
+                    if socket.links and socket.links[0].from_node.type == "TEX_IMAGE"]
+        factors = [socket.default_value for socket in colours if not socket.links]
+        if len(textures) == 1 and len(factors) == 1:
+            material.node_tree.links.new(textures[0], shader.inputs["Base Color"])
+            shader.inputs["Base Color"].default_value = factors[0]
 # Baking evaluates the scene at every frame of every action; with the armature modifiers
 # off the meshes are not deformed each time (samba_dancing with two clips: 81 s -> 9.5 s on
 # a loaded machine). The skin is still exported: the exporter takes it from the modifier's
@@ -43,6 +60,19 @@ for mesh in (o for o in bpy.data.objects if o.type == "MESH"):
     for modifier in mesh.modifiers:
         if modifier.type == "ARMATURE":
             modifier.show_viewport = False
+# The exporter bakes every action onto every object on which all of the action's channels
+# resolve: an empty's location/rotation keys resolve on the armature and on every other
+# empty, so a character with animated nodes outside its skin (Soldier's three finger tips,
+# 4 clips + the new one) came out with 53 stacks, most of them the armature moved by a
+# finger's keys. The glTF importer gives each object its own clips as NLA tracks; a
+# channel that only that object resolves (a custom property of its own) keeps each of its
+# actions to it: 5 stacks for the armature and 4 for each tip.
+for number, owner in enumerate(o for o in bpy.data.objects if o.animation_data):
+    own = {strip.action for track in owner.animation_data.nla_tracks for strip in track.strips} | {owner.animation_data.action}
+    key = f"animacy_clip_owner_{number}"
+    owner[key] = 0.0
+    for action in own - {None}:
+        action.fcurves.new(data_path=f'["{key}"]').keyframe_points.insert(action.frame_range[0], 0.0)
 bpy.ops.export_scene.fbx(filepath=target, add_leaf_bones=False, bake_anim=True, bake_anim_use_all_actions=True,
                          bake_anim_use_nla_strips=False, path_mode="COPY", embed_textures=True)
 exported = time.perf_counter()
