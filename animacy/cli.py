@@ -197,12 +197,14 @@ def retarget(
     transfer: Optional[str] = typer.Option(None, "--transfer", help="'direction' (bones point as the performer's) or 'keyframe' (change since the key frame); default the map's, else direction for bipeds, keyframe for other bodies."),
     clip: Optional[str] = typer.Option(None, "--clip", help="The clip of an animated .glb/.gltf/.vrm/.fbx MOTION (default: the first)."),
     names: Optional[str] = typer.Option(None, "--names", help=CHARACTER_NAMES_HELP),
+    preview: Optional[Path] = typer.Option(None, "--preview", help="Preview .mp4 of the animated character."),
 ) -> None:
     """Transfer a human motion to a character (its own skin kept; rigged first when it has none)."""
     from animacy.pipeline import retarget_file
 
     log = retarget_file(motion, character, output, rig_file, map_file, write_map_file, keyframe, bvh, console=console,
-                        rerig=rerig, replace_animations=replace_animations, transfer=transfer, clip=clip, names=names)
+                        rerig=rerig, replace_animations=replace_animations, transfer=transfer, clip=clip, names=names,
+                        preview=preview)
     console.print(log.table())
 
 

@@ -441,8 +441,9 @@ def map_stage(log: StageLog, console, rig: Rig, num_frames: int, map_path=None, 
 def retarget_file(motion_path, character_path, output, rig_path=None, map_path=None, write_map_path=None,
                   keyframe: int | None = None, bvh=None, console=None, rerig: bool = False,
                   replace_animations: bool = False, transfer: str | None = None, clip: str | None = None,
-                  names: str | None = None) -> StageLog:
-    """``animacy retarget``: a motion file onto a character, written as glTF.
+                  names: str | None = None, preview=None) -> StageLog:
+    """``animacy retarget``: a motion file onto a character, written as glTF (and, with
+    a ``preview`` path, a video of the animated character in its colours).
 
     The character keeps its own skin unless ``rerig`` (or it has none): then a skeleton
     is extracted and skinned (:func:`rig_stage`). A mesh with ``rig_path`` (a RigNet rig)
@@ -474,9 +475,8 @@ def retarget_file(motion_path, character_path, output, rig_path=None, map_path=N
     with log.stage("transfer", console) as note:
         motion = retarget(human, None, rig.skeleton, pairs, key, chains, transfer=mode)
         note[0] = f"{motion.num_frames} frames"
-    with log.stage("write", console) as note:
-        write_outputs(rig, motion, output, bvh, asset, replace_animations, names, chains)
-        note[0] = str(output)
+    output_stage(log, console, rig, motion, output, bvh, preview, forward=chains.forward, asset=asset,
+                 replace_animations=replace_animations, names=names, chains=chains)
     return log
 
 
@@ -595,10 +595,10 @@ def transfer_stage(log: StageLog, console, track, human: Motion, rig: Rig, pairs
 def output_stage(log: StageLog, console, rig: Rig, motion: Motion, output, bvh=None, preview=None, video=None,
                  track=None, forward=(0, 0, 1.0), asset=None, replace_animations: bool = False,
                  names: str | None = None, chains=None) -> None:
-    """The "write" and (with a ``preview`` path) "preview" stages of ``animate``: the
-    glTF (and BVH; the user's character ``asset`` with the clip added, under the bone
-    names ``names``, see :func:`write_outputs`), and the side-by-side preview video of
-    ``video`` with ``track``."""
+    """The "write" and (with a ``preview`` path) "preview" stages of ``animate`` and
+    ``retarget``: the glTF (and BVH; the user's character ``asset`` with the clip added,
+    under the bone names ``names``, see :func:`write_outputs`), and the preview video:
+    ``video`` with ``track`` beside the character, or the character alone without a video."""
     with log.stage("write", console) as note:
         write_outputs(rig, motion, output, bvh, asset, replace_animations, names, chains)
         note[0] = ", ".join(str(p) for p in (output, bvh) if p is not None)

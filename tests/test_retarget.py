@@ -331,3 +331,21 @@ def test_retarget_command_writes_animated_glb_and_bvh(data_dir, tmp_path):
     assert main(["retarget", str(data_dir / "mocap" / "cmu_131_02_scaled.bvh"), str(rignet / "2982_ori.obj"),
                  "--rig", str(tmp_path / "missing_rig.txt"), "-o", str(tmp_path / "no.glb")]) == 2
     assert not (tmp_path / "no.glb").exists()
+
+
+def test_retarget_command_writes_a_preview_of_the_character(data_dir, tmp_path):
+    """--preview on retarget: a video of the animated character alone (no performer video),
+    a frame per frame of the clip, the character drawn in its colours on the background."""
+    from animacy.cli import main
+    from animacy.io.gltf import read_gltf
+    from animacy.io.video import read_frames
+
+    out, preview = tmp_path / "horse.glb", tmp_path / "horse.mp4"
+    assert main(["retarget", str(data_dir / "mocap" / "cmu_cc" / "002_01.bvh"),
+                 str(data_dir / "characters" / "gltf" / "Horse.glb"), "-o", str(out), "--preview", str(preview)]) == 0
+    _, clips = read_gltf(out)
+    frames = [image for _, image in read_frames(preview)]
+    assert len(frames) == clips["animate"].num_frames
+    background = np.array([237, 242, 247])
+    covered = [np.mean(np.abs(f.astype(int) - background).max(axis=-1) > 30) for f in frames]
+    assert min(covered) > 0.01
