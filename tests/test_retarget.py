@@ -293,7 +293,9 @@ def test_foot_locking_reduces_planted_foot_slide(data_dir, walk):
     assert len(feet) == 2
     locked = retarget(walk, 30.0, skeleton, pairs, chains=chains, foot_contacts=contacts)
     loose = retarget(walk, 30.0, skeleton, pairs, chains=chains, lock_feet=False)
-    np.testing.assert_allclose(locked.rotations, loose.rotations)
+    # Locking moves the root only: the rotations are the same up to rounding (two runs may
+    # round a near-zero component differently: 3e-16 seen under pytest -n 2).
+    np.testing.assert_allclose(locked.rotations, loose.rotations, rtol=0, atol=1e-12)
     # Heights change only by grounding the lowest planted foot (ground_feet), not by locking.
     grounded = ground_feet(loose, feet, contacts[:, columns])
     np.testing.assert_allclose(locked.root_positions[:, 1], grounded.root_positions[:, 1])
