@@ -60,6 +60,31 @@ for mesh in (o for o in bpy.data.objects if o.type == "MESH"):
     for modifier in mesh.modifiers:
         if modifier.type == "ARMATURE":
             modifier.show_viewport = False
+# The exporter makes stacks from object actions only, and bakes every mesh's shape keys
+# into each of them as they play. A clip that animates morph weights alone (the glTF
+# importer keys them on the mesh's shape keys, no object carrying a clip of its name) was
+# dropped: Horse's gallop. Such clips become actions of the mesh object itself, keyed
+# through its data's shape keys, in NLA tracks of the clips' names as the importer makes them.
+carried = {track.name for o in bpy.data.objects if o.animation_data for track in o.animation_data.nla_tracks}
+for mesh in [o for o in bpy.data.objects if o.type == "MESH" and o.data.shape_keys and o.data.shape_keys.animation_data]:
+    shape_keys = mesh.data.shape_keys
+    tracks = list(shape_keys.animation_data.nla_tracks)
+    if not tracks or any(track.name in carried for track in tracks):
+        continue  # its clips ride in the stacks of those names (RobotExpressive's face)
+    if mesh.animation_data is None:
+        mesh.animation_data_create()
+    for track in tracks:
+        for strip in track.strips:
+            clip = bpy.data.actions.new(strip.action.name)
+            for curve in strip.action.fcurves:
+                copy = clip.fcurves.new(data_path="data.shape_keys." + curve.data_path, index=curve.array_index)
+                copy.keyframe_points.add(len(curve.keyframe_points))
+                for point, source in zip(copy.keyframe_points, curve.keyframe_points):
+                    point.co, point.interpolation = source.co, source.interpolation
+            mesh.animation_data.nla_tracks.new().strips.new(track.name, int(strip.frame_start), clip)
+            if mesh.animation_data.action is None:
+                mesh.animation_data.action = clip
+    shape_keys.animation_data_clear()
 # The exporter bakes every action onto every object on which all of the action's channels
 # resolve: an empty's location/rotation keys resolve on the armature and on every other
 # empty, so a character with animated nodes outside its skin (Soldier's three finger tips,
