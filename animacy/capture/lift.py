@@ -399,8 +399,8 @@ class _Problem:
         for r, joints in enumerate(dep):
             dep_mask[r, joints] = True
         self.rows_per_frame = rows
-        self.free_mask = (dep_mask.astype(float) @ (A_FREE != 0).astype(float)) > 0  # (R, 15)
-        r_idx, k_idx = np.nonzero(self.free_mask)
+        free_mask = (dep_mask.astype(float) @ (A_FREE != 0).astype(float)) > 0  # (R, 15)
+        r_idx, k_idx = np.nonzero(free_mask)
         self.n_frame_rows = self.frames * rows
         # acceleration of the pelvis-relative joints and of the pelvis itself (linear)
         self.acc = (_acceleration_rows(self.frames, self.p.sigma_accel / self.fps**2,
@@ -412,6 +412,7 @@ class _Problem:
         self.band_frame_flat = (((self.band.high - self.band.low) * self.frames * 45 + self.band.low)[:, None]
                                 + 45 * np.arange(self.frames)[None])  # (U, T)
         self.bandwidth = int(max((self.band.high - self.band.low).max(), 0 if self.acc is None else self.acc.bandwidth))
+        self.glob_jac = self._global_jacobian()  # constant: the same at every iteration
 
     @property
     def n_vars(self) -> int:
@@ -593,17 +594,13 @@ class _Problem:
         parts.append(self._global_terms(focal, lengths))
         return np.concatenate(parts)
 
-    def _free_jacobian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The frame rows' derivatives: by the free joints ``(T, R, 15, 3)``, by log focal
-        length ``(T, R)`` and by the bone lengths ``(T, R, 9)``."""
-        _, dx, d_logf, d_len, _, _ = self._frame_terms(z, True)
-        return np.einsum("jk,trjc->trkc", A_FREE, dx, optimize=True), d_logf, d_len
-
     def normal_equations(self, z: np.ndarray, r: np.ndarray) -> tuple[NormalMatrix, np.ndarray]:
         """``(JᵀJ, Jᵀr)`` at ``z``, ``r = residuals(z)``: the frame rows' products summed into
         each frame's block (:class:`_FrameBand`), the acceleration rows' added
         (:class:`_AccelerationRows`), the globals' border and corner from their columns."""
-        dfree, d_logf, d_len = self._free_jacobian(z)
+        # the frame rows' derivatives: by the free joints (T, R, 15, 3), log focal (T, R), bone lengths (T, R, 9)
+        _, dx, d_logf, d_len, _, _ = self._frame_terms(z, True)
+        dfree = np.einsum("jk,trjc->trkc", A_FREE, dx, optimize=True)
         values = dfree[:, self.band.rows, *self.band.joints]  # (T, E)
         by_entry = np.ascontiguousarray(values.T)  # (E, T): gathering rows is much faster than columns
         band = np.zeros((self.bandwidth + 1, self.n_vars - self.n_glob))
@@ -620,9 +617,8 @@ class _Problem:
         by_globals = np.concatenate([d_logf[..., None], d_len], axis=-1)  # (T, R, G)
         frames = dfree.reshape(self.frames, self.rows_per_frame, 45)
         border = (by_globals.transpose(0, 2, 1) @ frames).transpose(1, 0, 2).reshape(self.n_glob, -1)
-        glob_jac = self._global_jacobian()
-        corner = np.einsum("trg,trh->gh", by_globals, by_globals) + glob_jac.T @ glob_jac
-        head = np.einsum("trg,tr->g", by_globals, frame_res) + glob_jac.T @ r[len(r) - self.n_glob_rows:]
+        corner = np.einsum("trg,trh->gh", by_globals, by_globals) + self.glob_jac.T @ self.glob_jac
+        head = np.einsum("trg,tr->g", by_globals, frame_res) + self.glob_jac.T @ r[len(r) - self.n_glob_rows:]
         return NormalMatrix(corner, border, band), np.concatenate([head, gradient])
 
     def solve(self, z0: np.ndarray) -> np.ndarray:
