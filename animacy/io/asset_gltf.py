@@ -28,13 +28,11 @@ strided buffer views (which the specification forbids) are copied out packed.
 """
 from __future__ import annotations
 
-import base64
 import copy
 import dataclasses
 import io
 import os
 import tempfile
-import urllib.parse
 import warnings
 from pathlib import Path
 
@@ -49,7 +47,7 @@ from animacy.io.atomic import atomic_output
 from animacy.io.gltf import (
     ARRAY_BUFFER, BinaryChunk, GltfFile, GltfImportWarning, check_motion, continuous_quaternions, default_trs, keyed_animation, load_gltf_file,
     node_parents, parents_first, polar_rotations, primitive_triangles, read_accessor, rest_local_matrices,
-    scene_nodes, skeleton_animation, skin_attributes, skinned_scene, world_matrices,
+    scene_nodes, skeleton_animation, skin_attributes, skinned_scene, uri_bytes, world_matrices,
 )
 from animacy.io.mesh import check_mesh
 from animacy.motion import Motion
@@ -167,7 +165,7 @@ def vertex_colours(asset: CharacterAsset) -> np.ndarray:
                     view = gltf.bufferViews[image.bufferView]
                     raw = doc.buffers[view.buffer][(view.byteOffset or 0):(view.byteOffset or 0) + view.byteLength]
                 else:  # a data URI or a file beside the model, as the writer reads it (_image_bytes)
-                    raw, problem = _uri_bytes(doc, image.uri)
+                    raw, problem = uri_bytes(doc.path, image.uri)
                     if problem is not None:
                         raise ValueError(problem)
                 images[source] = np.asarray(Image.open(io.BytesIO(raw)).convert("RGB"), dtype=np.float64) / 255.0
@@ -307,7 +305,7 @@ _MAGIC_MIME = ((b"\x89PNG", "image/png"), (b"\xff\xd8\xff", "image/jpeg"), (b"RI
 def _image_bytes(doc: GltfFile, index: int, uri: str) -> tuple[bytes, str]:
     """The bytes and MIME type of image ``index`` at ``uri`` (a data URI or a file beside
     the model); a grey placeholder, with a warning, when it is missing or not an image."""
-    raw, problem = _uri_bytes(doc, uri)
+    raw, problem = uri_bytes(doc.path, uri)
     mime = next((m for magic, m in _MAGIC_MIME if raw.startswith(magic)), None)
     if problem is None and mime is None:
         problem = f"({uri[:40]!r}) is not a PNG, JPEG, WebP or KTX2 image"
@@ -315,20 +313,6 @@ def _image_bytes(doc: GltfFile, index: int, uri: str) -> tuple[bytes, str]:
         return raw, mime
     warnings.warn(f"{doc.path.name}: image {index} {problem}; written as a grey placeholder", GltfImportWarning, stacklevel=4)
     return _placeholder_png(), "image/png"
-
-
-def _uri_bytes(doc: GltfFile, uri: str) -> tuple[bytes, str | None]:
-    """The bytes at an image's ``uri`` (a data URI or a file beside the model) and None, or
-    no bytes and what is wrong (a file missing or outside the model's folder)."""
-    if uri.startswith("data:"):
-        header, _, payload = uri.partition(",")
-        return (base64.b64decode(payload) if header.endswith(";base64") else urllib.parse.unquote_to_bytes(payload)), None
-    file = (doc.path.parent / urllib.parse.unquote(uri)).resolve()
-    if not file.is_relative_to(doc.path.parent.resolve()):
-        return b"", f"refers to a file outside the model's folder ({uri!r})"
-    if not file.is_file():
-        return b"", f"refers to a missing file {file.name!r}"
-    return file.read_bytes(), None
 
 
 def _placeholder_png() -> bytes:

@@ -158,16 +158,26 @@ def _buffer_bytes(path: Path, gltf: pygltflib.GLTF2, index: int, buffer: pygltfl
         if index != 0 or blob is None:
             raise InputError(path, f"buffer {index} has no uri and there is no GLB binary chunk")
         return bytes(blob)
+    raw, problem = uri_bytes(path, uri)
+    if problem is not None:
+        raise InputError(path, f"buffer {index} {problem}")
+    return raw
+
+
+def uri_bytes(path: Path, uri: str) -> tuple[bytes, str | None]:
+    """The bytes at a buffer's or image's ``uri`` in the model ``path`` (a data URI, or a
+    file beside the model) and None; or no bytes and what is wrong (a file missing, or
+    outside the model's folder)."""
     if uri.startswith("data:"):
         header, _, payload = uri.partition(",")
-        return base64.b64decode(payload) if header.endswith(";base64") else urllib.parse.unquote_to_bytes(payload)
-    external = (path.parent / urllib.parse.unquote(uri)).resolve()
-    if not external.is_relative_to(path.parent.resolve()):
+        return (base64.b64decode(payload) if header.endswith(";base64") else urllib.parse.unquote_to_bytes(payload)), None
+    file = (path.parent / urllib.parse.unquote(uri)).resolve()
+    if not file.is_relative_to(path.parent.resolve()):
         # An uploaded model must not read the server's files (``../../etc/passwd``).
-        raise InputError(path, f"buffer {index} refers to a file outside the model's folder ({uri!r})")
-    if not external.is_file():
-        raise InputError(path, f"buffer {index} refers to a missing file {external.name!r}")
-    return external.read_bytes()
+        return b"", f"refers to a file outside the model's folder ({uri!r})"
+    if not file.is_file():
+        return b"", f"refers to a missing file {file.name!r}"
+    return file.read_bytes(), None
 
 
 def _view_array(doc: GltfFile, view_index: int, byte_offset: int, dtype: np.dtype, width: int, count: int) -> np.ndarray:
