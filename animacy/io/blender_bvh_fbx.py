@@ -17,7 +17,7 @@ builtins.open = lambda f, mode="r", *a, **k: _open(f, mode.replace("U", ""), *a,
 
 args = sys.argv[sys.argv.index("--") + 1:]
 source, target = args[:2]
-bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # an empty scene (read_factory_settings: 8x slower)
 bpy.ops.import_anim.bvh(filepath=source, frame_start=1, use_fps_scale=False, update_scene_fps=True,
                         update_scene_duration=True, rotate_mode="NATIVE")
 armature = next(o for o in bpy.data.objects if o.type == "ARMATURE")
