@@ -319,10 +319,11 @@ def add_bone_clips(document: dict, blob: bytearray, keys: BoneKeys) -> None:
         else:  # a bone's rest is rigid (Blender's edit bones have no scale): N₃ R(q) is the turn times q
             path, out = "rotation", continuous_quaternions(rotations.multiply(turn, rotations.normalize(values[:, [1, 2, 3, 0]])))
         times = (frames * keys.seconds_per_frame).astype(np.float32)
-        if times.tobytes() not in time_accessors:
-            time_accessors[times.tobytes()] = add_floats(times.reshape(-1, 1), "SCALAR", bounds=True)
+        key_times = times.tobytes()
+        if key_times not in time_accessors:
+            time_accessors[key_times] = add_floats(times.reshape(-1, 1), "SCALAR", bounds=True)
         animation = animations.setdefault(group["clip"], {"name": group["clip"], "samplers": [], "channels": []})
-        animation["samplers"].append({"input": time_accessors[times.tobytes()], "interpolation": group["interpolation"],
+        animation["samplers"].append({"input": time_accessors[key_times], "interpolation": group["interpolation"],
                                       "output": add_floats(out, "VEC4" if path == "rotation" else "VEC3")})
         animation["channels"].append({"sampler": len(animation["samplers"]) - 1, "target": {"node": node, "path": path}})
     if animations:  # glTF allows no empty arrays
