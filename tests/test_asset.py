@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from animacy import rotations
 from animacy.cli import main
 from animacy.io.asset_gltf import affine_inverse, read_asset, write_asset_glb
 from animacy.io.gltf import GltfImportWarning, load_gltf_file, read_gltf
@@ -253,8 +254,7 @@ def test_motion_sources_bench_quick():
 
 def _bend_degrees(motion: Motion, joints: list[int]) -> float:
     """The largest turn (degrees) of any of ``joints`` relative to its parent, over the frames."""
-    w = np.abs(motion.rotations[:, joints, 3]).clip(0.0, 1.0)
-    return float(np.degrees(2 * np.arccos(w)).max())
+    return float(np.degrees(rotations.angle(motion.rotations[:, joints])).max())
 
 
 @pytest.mark.parametrize("path, pairs, bending", [

@@ -249,12 +249,10 @@ def test_glb_to_fbx_keeps_a_clip_of_morph_weights_alone(data_dir, tmp_path):
     motion): Blender's FBX exporter made no stack for it. Back from FBX, the clip is there
     and the weights still run from 0 to 1."""
     from animacy.io.fbx import glb_to_fbx
-    from animacy.io.gltf import load_gltf_file, read_accessor
 
     glb_to_fbx(data_dir / "characters/gltf/Horse.glb", tmp_path / "horse.fbx")
-    back = load_gltf_file(as_gltf(tmp_path / "horse.fbx", tmp_path / "back"))
-    weights = [np.asarray(read_accessor(back, animation.samplers[channel.sampler].output))
-               for animation in back.gltf.animations for channel in animation.channels if channel.target.path == "weights"]
+    channels = animation_channels(as_gltf(tmp_path / "horse.fbx", tmp_path / "back"))
+    weights = [values for (_, _, path), (_, values, _) in channels.items() if path == "weights"]
     assert len(weights) == 1
     assert weights[0].min() < 0.01 and weights[0].max() > 0.99
 
