@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from pose3d import FPS, SIZE, _filled, _mediapipe_track  # noqa: E402
+from pose3d import FPS, _filled, _mediapipe_track, clip_track, network_pose  # noqa: E402
 from train_prior import load_takes  # noqa: E402
 
 from animacy import human  # noqa: E402
@@ -59,23 +59,6 @@ def held_out_clip(k: int, take: np.ndarray, azimuth: float, fresh: bool) -> dict
     CACHE.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(path, **data)
     return data
-
-
-def network_pose(weights, kp: np.ndarray) -> np.ndarray:
-    """The raw network of ``weights`` on keypoints ``kp (F, 19, 3)``, its frames without
-    every joint seen filled from the nearest seen one (``bench/pose3d.py``'s ``_filled``)."""
-    from animacy.capture.learned_lifter import predict
-
-    net = predict(weights, kp)
-    net[~np.isfinite(kp[..., 0]).all(1)] = np.nan
-    return _filled(net)
-
-
-def clip_track(kp: np.ndarray, world: np.ndarray | None) -> PoseTrack:
-    """A cached clip's track: keypoints ``kp (F, 19, 3)`` (detected where every joint is
-    seen) and MediaPipe's landmarks ``world`` or None, at the benches' rate and size."""
-    return PoseTrack(fps=FPS, width=SIZE[0], height=SIZE[1], joints=list(human.JOINTS), times=np.arange(len(kp)) / FPS,
-                     detected=np.isfinite(kp[..., 0]).all(1), keypoints2d=kp, detector3d=world)
 
 
 def main() -> None:

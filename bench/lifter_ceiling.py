@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -65,9 +66,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from pose3d import CACHE as POSE3D_CACHE, CLIPS, DATA, SAME_DEFINITION, SIZE, H36M_TO_SCHEMA  # noqa: E402
-from pose3d import _mediapipe_track  # noqa: E402
-from lifter_blend import AZIMUTHS, CACHE as BLEND_CACHE, clip_track, network_pose  # noqa: E402
-from train_prior import GROUPS, RESIZE, resize_bones  # noqa: E402
+from pose3d import _mediapipe_track, clip_track, network_pose  # noqa: E402
+from lifter_blend import AZIMUTHS, CACHE as BLEND_CACHE  # noqa: E402
+from train_prior import GROUPS, RESIZE, _with_derived, resize_bones  # noqa: E402
 
 from animacy import human  # noqa: E402
 from animacy.capture.learned_lifter import load_weights, predict  # noqa: E402
@@ -108,29 +109,41 @@ def descriptors(poses: np.ndarray) -> np.ndarray:
     return dist / np.sqrt((dist ** 2).mean(1, keepdims=True))
 
 
-def nearest_training(truth: np.ndarray, training: np.ndarray, candidates: int) -> np.ndarray:
+@dataclass
+class TrainingSet:
+    """Training poses ``(N, J, 3)`` with their :func:`descriptors` (of the free joints when
+    ``J`` is the schema's 19: the others are their means) and those descriptors' squared
+    norms, made once for every search (:func:`training_set`)."""
+
+    poses: np.ndarray
+    desc: np.ndarray
+    sq: np.ndarray
+
+
+def training_set(poses: np.ndarray) -> TrainingSet:
+    desc = descriptors(poses[:, FREE_JOINTS if poses.shape[1] == len(human.JOINTS) else slice(None)])
+    return TrainingSet(poses, desc, (desc ** 2).sum(1))
+
+
+def nearest_training(truth: np.ndarray, training: TrainingSet, candidates: int) -> np.ndarray:
     """For each pose of ``truth (F, J, 3)``: the PA-MPJPE ``(F,)`` of its nearest pose in
-    ``training (N, J, 3)`` among the ``candidates`` nearest by :func:`descriptors` (of the
-    free joints when ``J`` is the schema's 19: the others are their means)."""
-    joints = FREE_JOINTS if truth.shape[1] == len(human.JOINTS) else slice(None)
-    train_desc = descriptors(training[:, joints])
-    train_sq = (train_desc ** 2).sum(1)
-    query = descriptors(truth[:, joints])
+    ``training`` among the ``candidates`` nearest by :func:`descriptors`."""
+    query = descriptors(truth[:, FREE_JOINTS if truth.shape[1] == len(human.JOINTS) else slice(None)])
     out = np.empty(len(truth))
     for start in range(0, len(truth), 32):
         q = query[start:start + 32]
-        dist = train_sq[None] - 2 * q @ train_desc.T  # + |q|², the same along each row
-        best = np.argpartition(dist, min(candidates, len(training)) - 1, axis=1)[:, :candidates]
-        out[start:start + len(q)] = pa_errors(training[best], truth[start:start + len(q), None]).min(1)
+        dist = training.sq[None] - 2 * q @ training.desc.T  # + |q|², the same along each row
+        best = np.argpartition(dist, min(candidates, len(training.poses)) - 1, axis=1)[:, :candidates]
+        out[start:start + len(q)] = pa_errors(training.poses[best], truth[start:start + len(q), None]).min(1)
     return out
 
 
-def check_search(truth: np.ndarray, training: np.ndarray, candidates: int, count: int, seed: int = 0) -> dict:
+def check_search(truth: np.ndarray, training: TrainingSet, candidates: int, count: int, seed: int = 0) -> dict:
     """``count`` random frames of ``truth`` aligned to every training pose: how often the
     prefiltered search found the same distance, its mean and its largest excess (m)."""
     rng = np.random.default_rng(seed)
     frames = rng.choice(len(truth), min(count, len(truth)), replace=False)
-    exact = np.array([pa_errors(training, truth[f]).min() for f in frames])
+    exact = np.array([pa_errors(training.poses, truth[f]).min() for f in frames])
     found = nearest_training(truth[frames], training, candidates)
     return {"frames": len(frames), "agree": int(np.sum(found - exact < 1e-9)), "mean": float((found - exact).mean()),
             "worst": float((found - exact).max())}
@@ -154,7 +167,7 @@ def project(cam: np.ndarray, focal: float) -> np.ndarray:
     return np.concatenate([uv, np.ones(cam.shape[:2] + (1,))], axis=-1)
 
 
-def clip_rows(name: str, d: dict, training: np.ndarray, candidates: int, solve: bool) -> dict:
+def clip_rows(name: str, d: dict, training: TrainingSet, weights, candidates: int, solve: bool) -> dict:
     """Per-frame errors (mm) of one clip ``d`` (a bench cache: ``truth``, ``kp``, ``world``,
     ``stature``): ``nearest``, ``resized``, the network from both 2D inputs and, with
     ``solve``, both liftings; its ``proportions %`` and the median pixel distance of
@@ -162,14 +175,14 @@ def clip_rows(name: str, d: dict, training: np.ndarray, candidates: int, solve: 
     renderer's camera)."""
     truth = d["truth"]
     true_kp = project(truth, FOCAL)
-    ratios = group_ratios(truth, training)
+    ratios = group_ratios(truth, training.poses)
     mean_ratio = np.mean(list(ratios.values()))
-    resized = resize_bones(training[None], {g: np.array([r]) for g, r in ratios.items()})[0]
+    resized = resize_bones(training.poses[None], {g: np.array([r]) for g, r in ratios.items()})[0]
     row = {"clip": name, "nearest": 1000 * nearest_training(truth, training, candidates),
-           "resized": 1000 * nearest_training(truth, resized, candidates),
+           "resized": 1000 * nearest_training(truth, training_set(resized), candidates),
            "proportions %": np.array([100 * max(abs(r / mean_ratio - 1) for r in ratios.values())]),
-           "net MP 2D": 1000 * pa_errors(network_pose(load_weights(), d["kp"]), truth),
-           "net true 2D": 1000 * pa_errors(network_pose(load_weights(), true_kp), truth)}
+           "net MP 2D": 1000 * pa_errors(network_pose(weights, d["kp"]), truth),
+           "net true 2D": 1000 * pa_errors(network_pose(weights, true_kp), truth)}
     if solve:
         stature = float(d["stature"])
         lifted = lift_track(clip_track(d["kp"], d["world"]), height=stature, lifter="learned")[0].joints3d
@@ -221,16 +234,16 @@ def print_bins(rows: list[dict]) -> list[dict]:
     return out
 
 
-def h36m_rows(training: np.ndarray, candidates: int) -> list[dict]:
+def h36m_rows(training: TrainingSet, weights, candidates: int) -> list[dict]:
     """The 4 Human3.6M frames on the 10 joints whose definitions agree."""
     from PIL import Image
 
-    weights = load_weights()
     folder = DATA / "pose3d" / "h36m"
     npz = np.load(folder / "test_h36m_body3d.npz", allow_pickle=True)
     h_idx = list(H36M_TO_SCHEMA)
     s_idx = np.array([J[n] for n in H36M_TO_SCHEMA.values()])
     same = s_idx[SAME_DEFINITION]
+    same_joints = training_set(training.poses[:, same])
     rows = []
     for k, rel in enumerate(npz["imgname"]):
         image = np.array(Image.open(folder / Path(str(rel)).name).convert("RGB"))
@@ -241,14 +254,10 @@ def h36m_rows(training: np.ndarray, candidates: int) -> list[dict]:
         mediapipe = track.keypoints2d.copy()
         annotated = mediapipe.copy()
         annotated[0, s_idx, :2] = npz["part"][k, h_idx, :2]
-        for name, (a, b) in (("pelvis", ("left_hip", "right_hip")), ("neck", ("left_shoulder", "right_shoulder"))):
-            annotated[0, J[name], :2] = 0.5 * (annotated[0, J[a], :2] + annotated[0, J[b], :2])
-        pelvis, neck = annotated[0, J["pelvis"], :2], annotated[0, J["neck"], :2]
-        annotated[0, J["spine"], :2] = pelvis + (neck - pelvis) / 3
-        annotated[0, J["chest"], :2] = pelvis + 2 * (neck - pelvis) / 3
+        annotated[..., :2] = _with_derived(annotated[..., :2])  # pelvis, neck, spine, chest from hips and shoulders
         truth_same = truth[:, SAME_DEFINITION]
         rows.append({"clip": Path(str(rel)).stem,
-                     "nearest": 1000 * nearest_training(truth_same, training[:, same], candidates),
+                     "nearest": 1000 * nearest_training(truth_same, same_joints, candidates),
                      "net MP 2D": np.array([1000 * pa_mpjpe(predict(weights, mediapipe)[:, same], truth_same)]),
                      "net true 2D": np.array([1000 * pa_mpjpe(predict(weights, annotated)[:, same], truth_same)]),
                      "2D gap px": np.array([np.median(np.linalg.norm(mediapipe[0, same, :2] - annotated[0, same, :2],
@@ -267,15 +276,15 @@ def quick(candidates: int, check: int) -> dict:
     from train_prior import DATA as TAKES, cc_schema_positions
 
     takes = [cc_schema_positions(p) for p in sorted(TAKES.glob("*.bvh"))[:3]]
-    training = training_poses(takes[:2])
+    training = training_set(training_poses(takes[:2]))
     world = takes[2][1:121:2]
     yaw = np.radians(40.0)
     rot = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
     cam = ((world - world[:, J["pelvis"]].mean(0)) @ rot.T) * [1, -1, -1] + [0, 0.1, 4.5]
     noisy = project(cam, FOCAL)
     noisy[..., :2] += np.random.default_rng(0).normal(scale=3.0, size=noisy[..., :2].shape)
-    rows = [clip_rows("held-out quick", {"truth": cam, "kp": noisy}, training, candidates, solve=False)]
-    itself = nearest_training(training[::50], training, candidates)
+    rows = [clip_rows("held-out quick", {"truth": cam, "kp": noisy}, training, load_weights(), candidates, solve=False)]
+    itself = nearest_training(training.poses[::50], training, candidates)
     print_table("Quick", rows)
     print(f"\nTraining frames against the training poses: nearest {1000 * itself.max():.4f} mm at most")
     searched = check_search(cam, training, candidates, check)
@@ -295,8 +304,8 @@ def main(argv: list[str] | None = None) -> dict:
     from train_prior import load_takes
 
     train, validation = load_takes()
-    training = training_poses(train)
-    print(f"training poses: {len(training)} (every frame of {len(train)} takes and its mirror image)")
+    training, weights = training_set(training_poses(train)), load_weights()
+    print(f"training poses: {len(training.poses)} (every frame of {len(train)} takes and its mirror image)")
     sets = {"synthetic": [(f"{name} az{az:g}", POSE3D_CACHE / f"{name}_az{az:g}.npz", "bench/pose3d.py")
                           for name, _, _, azimuths in CLIPS for az in azimuths],
             "held_out": [(f"held-out take{k} az{az:g}", BLEND_CACHE / f"take{k}_az{az:g}.npz", "bench/lifter_blend.py")
@@ -309,12 +318,12 @@ def main(argv: list[str] | None = None) -> dict:
                 sys.exit(f"error: {path}: not cached; run {bench} first")
             data = dict(np.load(path))
             truths.append(data["truth"])
-            rows[key].append(clip_rows(name, data, training, args.candidates, solve=True))
+            rows[key].append(clip_rows(name, data, training, weights, args.candidates, solve=True))
     synthetic, held_out = rows["synthetic"], rows["held_out"]
     print_table("Synthetic evaluation clips (bench/pose3d.py)", synthetic)
     print_table("Held-out CMU takes (bench/lifter_blend.py), for comparison", held_out)
     bins = print_bins(synthetic + held_out)
-    h36m = h36m_rows(training, args.candidates)
+    h36m = h36m_rows(training, weights, args.candidates)
     print_table("Human3.6M frames, 10 same-definition joints", h36m)
     searched = check_search(np.concatenate(truths), training, args.candidates, args.check)
     print(f"\nSearch check: {searched['agree']} of {searched['frames']} random frames of those clips found the exact "

@@ -127,13 +127,21 @@ def _clip_data(name: str, source: str, span, azimuth: float, fresh: bool) -> dic
     return data
 
 
-def _learned_net(track: PoseTrack) -> np.ndarray:
-    """The learned lifter's raw output ``(F, 19, 3)`` (pelvis-relative; NaN where undetected)."""
-    from animacy.capture.learned_lifter import load_weights, predict
+def network_pose(weights, kp: np.ndarray) -> np.ndarray:
+    """The raw network of ``weights`` on keypoints ``kp (F, 19, 3)``, its frames without
+    every joint seen filled from the nearest seen one (:func:`_filled`)."""
+    from animacy.capture.learned_lifter import predict
 
-    joints = predict(load_weights(), track.keypoints2d)
-    joints[~track.detected] = np.nan
-    return joints
+    net = predict(weights, kp)
+    net[~np.isfinite(kp[..., 0]).all(1)] = np.nan
+    return _filled(net)
+
+
+def clip_track(kp: np.ndarray, world: np.ndarray | None) -> PoseTrack:
+    """A cached clip's track: keypoints ``kp (F, 19, 3)`` (detected where every joint is
+    seen) and MediaPipe's landmarks ``world`` or None, at the benches' rate and size."""
+    return PoseTrack(fps=FPS, width=SIZE[0], height=SIZE[1], joints=list(human.JOINTS), times=np.arange(len(kp)) / FPS,
+                     detected=np.isfinite(kp[..., 0]).all(1), keypoints2d=kp, detector3d=world)
 
 
 def _to_world(points_cam: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
@@ -156,7 +164,10 @@ def synthetic(fresh: bool, lifters: list[str]) -> dict[str, tuple[float, float, 
     print("|---|---:|---|---:|---:|---:|---:|---:|---:|")
     rows: dict[str, list] = {"mediapipe": []} | {f"{METHOD[lifter]}": [] for lifter in lifters}
     if "learned" in lifters:
+        from animacy.capture.learned_lifter import load_weights
+
         rows["learned net"] = []
+        weights = load_weights()
     still_accel = []  # a motionless prediction's acceleration error = the truth's own mean acceleration
     speed = {lifter: [0.0, 0.0, 0] for lifter in lifters}  # wall s, CPU s, frames (and the network alone)
     for name, source, span, azimuths in CLIPS:
@@ -164,9 +175,7 @@ def synthetic(fresh: bool, lifters: list[str]) -> dict[str, tuple[float, float, 
             d = _clip_data(name, source, span, az, fresh)
             truth, kp, raw = d["truth"], d["kp"], d["world"]
             count = len(truth)
-            track = PoseTrack(fps=FPS, width=SIZE[0], height=SIZE[1], joints=list(human.JOINTS),
-                              times=np.arange(count) / FPS, detected=np.isfinite(kp[..., 0]).all(1),
-                              keypoints2d=kp, detector3d=raw)
+            track = clip_track(kp, raw)
             solved = {}
             for lifter in lifters:
                 t0, c0 = time.perf_counter(), time.process_time()
@@ -186,10 +195,9 @@ def synthetic(fresh: bool, lifters: list[str]) -> dict[str, tuple[float, float, 
                 methods.append((METHOD[lifter], lifted.joints3d, motion.world_positions(), focal_err))
             if "learned" in lifters:
                 t0, c0 = time.perf_counter(), time.process_time()
-                net = _learned_net(track)
+                net = network_pose(weights, kp)
                 speed["learned net"] = [a + b for a, b in zip(speed.get("learned net", [0.0, 0.0, 0]),
                                                               (time.perf_counter() - t0, time.process_time() - c0, count))]
-                net = _filled(net)
                 methods.append(("learned net", net, _to_world(net + truth[:, [J["pelvis"]]], d["R"], d["t"]),
                                 float("nan")))
             for method, cam_joints, world_joints, fe in methods:
@@ -216,7 +224,7 @@ def synthetic(fresh: bool, lifters: list[str]) -> dict[str, tuple[float, float, 
 
 def ablation(paths: list[Path]) -> None:
     """The raw network of each weights file (shipped first) on the cached synthetic clips."""
-    from animacy.capture.learned_lifter import WEIGHTS, load_weights, predict
+    from animacy.capture.learned_lifter import WEIGHTS, load_weights
 
     print("## Ablation: the learned network alone (no solver), mean over the synthetic clips\n")
     print("| weights | window | MPJPE mm | PA-MPJPE mm | accel err mm/f² |\n|---|---:|---:|---:|---:|")
@@ -225,9 +233,7 @@ def ablation(paths: list[Path]) -> None:
         weights = load_weights(path)
         rows = []
         for d in clips:
-            net = predict(weights, d["kp"])
-            net[~np.isfinite(d["kp"][..., 0]).all(1)] = np.nan
-            net = _filled(net)
+            net = network_pose(weights, d["kp"])
             rows.append([1000 * f(net, d["truth"]) for f in (mpjpe, pa_mpjpe, acceleration_error)])
         m = np.mean(rows, axis=0)
         print(f"| {path.name} | {weights.window} | {m[0]:.1f} | {m[1]:.1f} | {m[2]:.2f} |", flush=True)
