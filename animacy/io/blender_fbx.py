@@ -98,6 +98,23 @@ for number, owner in enumerate(o for o in bpy.data.objects if o.animation_data):
     owner[key] = 0.0
     for action in own - {None}:
         action.fcurves.new(data_path=f'["{key}"]').keyframe_points.insert(action.frame_range[0], 0.0)
+# The bake asks every bone for its parent at every frame, and the exporter's wrapper looks
+# the parent up again each time by joining names into a key (a fifth of samba_dancing's
+# export, ~0.2 s). Parents do not change while exporting: each is looked up once.
+try:
+    from io_scene_fbx.fbx_utils import ObjectWrapper
+except ImportError:  # another exporter layout: leave it as it is
+    ObjectWrapper = None
+if ObjectWrapper is not None and isinstance(getattr(ObjectWrapper, "parent", None), property):
+    looked_up = ObjectWrapper.get_parent
+    parents = {}
+
+    def cached_parent(wrapper):
+        if wrapper not in parents:
+            parents[wrapper] = looked_up(wrapper)
+        return parents[wrapper]
+
+    ObjectWrapper.get_parent, ObjectWrapper.parent = cached_parent, property(cached_parent)
 bpy.ops.export_scene.fbx(filepath=target, add_leaf_bones=False, bake_anim=True, bake_anim_use_all_actions=True,
                          bake_anim_use_nla_strips=False, path_mode="COPY", embed_textures=True)
 exported = time.perf_counter()
