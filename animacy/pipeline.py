@@ -248,28 +248,58 @@ def draw_skeleton_2d(frame: np.ndarray, keypoints: np.ndarray, color=(255, 60, 4
 
 
 def follow_cameras(vertices_over_time: np.ndarray, width: int, height: int, forward=(0, 0, 1.0),
-                   smoothing: float = 0.9) -> list:
-    """One camera per frame that follows the character: it looks at the (smoothed)
-    centre of each frame's deformed vertices ``(F, V, 3)`` from the front and a little
-    to the side, at a fixed distance that frames the largest pose."""
+                   smoothing: float = 5.0, zoom_window: int = 31, fill: float = 0.9) -> list:
+    """One camera per frame that follows the character: it looks at the centre of each
+    frame's deformed vertices ``(F, V, 3)`` from the front and a little to the side.
+
+    Parameters
+    ----------
+    smoothing : float, default 5
+        Gaussian sigma, in frames, of the followed centre: a steady view, without the
+        lag of a running average (the whole clip is known), which the framing would
+        otherwise have to leave room for.
+    zoom_window : int, default 31
+        Frames over which the distance keeps the largest pose's (a second at 30 fps): the
+        camera moves in and out slowly, so a thin character seen end-on for a moment (an
+        80:1 tube) still fills the panel in the frames around it.
+    fill : float, default 0.9
+        How much of the half-width and half-height from the image centre the character
+        may reach (0.9: a margin of 5 % of the panel on each side). Every vertex of every
+        frame lies within it: a frame's distance is the least that fits that frame, and
+        the window's running largest is smoothed, never below it.
+    """
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
     from animacy.render import Camera
 
+    vertices_over_time = np.asarray(vertices_over_time, float)
     lo = vertices_over_time.min(axis=1)
     hi = vertices_over_time.max(axis=1)
-    centers = 0.5 * (lo + hi)
-    for f in range(1, len(centers)):  # exponential smoothing: no jitter in the view
-        centers[f] = smoothing * centers[f - 1] + (1 - smoothing) * centers[f]
+    centers = gaussian_filter1d(0.5 * (lo + hi), smoothing, axis=0, mode="nearest")
     radius = 0.5 * float(np.max(np.linalg.norm(hi - lo, axis=1)))
     f = np.asarray(forward, float)
     side = np.cross([0, 1.0, 0], f)
     view = f * 0.85 + side * 0.55 + np.array([0, 0.3, 0])
     view /= np.linalg.norm(view)
     fov = 40.0
-    distance = radius / np.sin(np.radians(fov / 2)) * 1.1
+    # The image plane's axes as Camera.look_at sets them (world Y up).
+    right = np.cross([0, 1.0, 0], view)
+    right /= np.linalg.norm(right)
+    basis = np.stack([right, np.cross(view, right), view])  # image x, image y, towards the camera
+    # A vertex at (x, y, z) from the centre in that basis lies in the frame seen from a
+    # distance d when max(|x| / tan_x, |y| / tan_y) <= d - z.
+    tan_y = np.tan(np.radians(fov / 2)) * fill
+    tan_x = tan_y * width / height
+    fits = np.empty(len(centers))
+    for frame, (vertices, center) in enumerate(zip(vertices_over_time, centers)):  # no (F, V, 3) copy
+        x, y, z = ((vertices - center) @ basis.T).T
+        fits[frame] = np.max(z + np.maximum(np.abs(x) / tan_x, np.abs(y) / tan_y))
+    largest = maximum_filter1d(fits, zoom_window, mode="nearest")
+    distances = np.maximum(gaussian_filter1d(largest, zoom_window / 4, mode="nearest"), fits).clip(1e-9)
     # Clipping planes in the character's units (centimetre characters stand hundreds of
-    # units away); the smoothed centre may lag the character by a few radii.
-    near, far = distance / 100.0, distance + 20.0 * radius
-    return [Camera.look_at(c + view * distance, c, width, height, fov_y=fov, near=near, far=far) for c in centers]
+    # units away): everything lies within a radius or so of the centre.
+    return [Camera.look_at(c + view * d, c, width, height, fov_y=fov, near=d / 100.0, far=d + 20.0 * radius)
+            for c, d in zip(centers, distances)]
 
 
 def input_panels(video_path, track=None, size: int = 480):
@@ -323,7 +353,7 @@ def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, s
 
     transforms = motion.world_transforms()
     posed = Skinner(rig)(transforms)
-    cameras = follow_cameras(posed, size, size, forward)
+    cameras = follow_cameras(posed, size, size, forward, zoom_window=int(motion.fps) | 1)  # a second
 
     def meshes():  # what the renderer would compute itself: float32 vertices and their normals
         for vertices in posed:

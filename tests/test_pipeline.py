@@ -89,3 +89,45 @@ def test_demo_preview_frames_show_their_own_video_frame(demo_run):
     # The character panel changes from frame to frame (the animation plays).
     right = np.array([rgb[:, width:].astype(float) for rgb in preview[::10]])
     assert np.all(np.abs(np.diff(right, axis=0)).mean(axis=(1, 2, 3)) > 1.0)
+
+
+def _image_extent(camera, vertices):
+    """Pixel bounding box ``(x0, y0, x1, y1)`` of ``vertices`` seen by ``camera``."""
+    pixels = camera.project(vertices)
+    return (*pixels.min(axis=0), *pixels.max(axis=0))
+
+
+def test_preview_framing_fills_the_panel_with_a_thin_character():
+    """An 80:1 rod lying across the view: every vertex inside the 5 % margin (10 pixels of
+    200 across, 5 of 100 down), and the rod reaching that margin."""
+    import trimesh
+
+    from animacy.pipeline import follow_cameras
+
+    rod = trimesh.creation.cylinder(radius=0.0125, height=2.0, sections=12)
+    rod.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 0, 1]))  # along X
+    camera = follow_cameras(rod.vertices[None], 200, 100)[0]
+    x0, y0, x1, y1 = _image_extent(camera, rod.vertices)
+    assert x0 >= 10 - 1e-6 and y0 >= 5 - 1e-6 and x1 <= 190 + 1e-6 and y1 <= 95 + 1e-6
+    assert min(x0, 200 - x1) < 10.5 or min(y0, 100 - y1) < 5.5  # touches the margin somewhere
+
+
+def test_preview_camera_follows_without_lag_and_zooms_slowly():
+    """A box sliding at constant speed is followed with no lag (its centre stays at the
+    image centre); when it shrinks to half its size for 20 frames the camera comes in
+    gradually, and never so close that the box leaves the frame."""
+    from animacy.pipeline import follow_cameras
+
+    corners = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-1.0, 1.0) for z in (-0.2, 0.2)])
+    frames = np.stack([corners + [0.1 * f, 0, 0] for f in range(60)])
+    frames[20:40] = (frames[20:40] - frames[20:40].mean(axis=1, keepdims=True)) / 2 + frames[20:40].mean(axis=1, keepdims=True)
+    cameras = follow_cameras(frames, 100, 100, zoom_window=11)
+    for f in (25, 35):  # away from the clip's ends, where the smoothing holds the ends still
+        centre = frames[f].min(axis=0) / 2 + frames[f].max(axis=0) / 2
+        np.testing.assert_allclose(cameras[f].project(centre[None])[0], [50, 50], atol=1e-6)
+    distances = np.array([np.linalg.norm(c.position - [0.1 * f, 0, 0]) for f, c in enumerate(cameras)])
+    assert distances[30] < distances[10]  # nearer for the narrow frame...
+    assert np.abs(np.diff(distances)).max() < 0.25 * (distances[10] - distances[30])  # ...but not in one jump
+    for f, camera in enumerate(cameras):
+        x0, y0, x1, y1 = _image_extent(camera, frames[f])
+        assert min(x0, y0) >= 5 - 1e-6 and max(x1, y1) <= 95 + 1e-6
