@@ -71,6 +71,11 @@ class CharacterAsset:
         World matrix of each joint node in the bind pose.
     clips : dict of str to Motion
         The file's skeletal animations on ``rig.skeleton`` (empty without a skin).
+    humanoid : dict of str to str
+        A VRM's humanoid map: VRM bone name (``"leftUpperLeg"``) → joint of ``rig.skeleton``
+        (empty for other files). The correspondences follow it whatever the joints are
+        called. A VRM without a skin whose meshes hang below its humanoid bones is rigged
+        by those nodes: ``rig`` is them, the meshes its rigid parts.
     up : str
         The up axis of ``vertices`` ("Y": glTF's; other formats are converted to it).
     unit : float
@@ -86,6 +91,7 @@ class CharacterAsset:
     joint_nodes: np.ndarray | None = None
     bind_world: np.ndarray | None = None
     clips: dict[str, Motion] = field(default_factory=dict)
+    humanoid: dict[str, str] = field(default_factory=dict)
     up: str = "Y"
     unit: float = 1.0
 

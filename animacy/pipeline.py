@@ -173,10 +173,11 @@ def load_human_motion(path: str | os.PathLike, height: float = 1.70, clip: str |
     raise InputError(path, "expected a motion .bvh, an animated .glb/.gltf/.vrm/.fbx or a tracking .json")
 
 
-def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default_keyframe: int | None = None):
+def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default_keyframe: int | None = None,
+                   humanoid: dict[str, str] | None = None):
     """``(pairs, keyframe, chains)``: the map file's pairs, else the pairs the joint names
-    give (:func:`~animacy.retarget.naming.name_pairs`, the character then a biped facing
-    the way its names say), else the automatic proposal, else (nothing proposed) the longest
+    or a VRM's ``humanoid`` map give (:func:`~animacy.retarget.naming.name_pairs`, the
+    character then a biped facing the way its names say), else the automatic proposal, else (nothing proposed) the longest
     chain as the trunk (:func:`~animacy.retarget.chains.trunk_map`); the key frame is ``keyframe``, else the
     map file's, else ``default_keyframe`` (None: the caller picks one)."""
     from dataclasses import replace
@@ -186,7 +187,7 @@ def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default
     from animacy.retarget.naming import name_pairs, named_forward
 
     chains = detect_chains(rig.skeleton, rig.vertices, faces=rig.faces)
-    named = name_pairs(rig.skeleton)
+    named = name_pairs(rig.skeleton, humanoid)
     if map_path is not None:
         pairs, file_key = read_map(map_path, rig.skeleton)
         keyframe = file_key if keyframe is None else keyframe
@@ -445,9 +446,9 @@ def write_outputs(rig: Rig, motion: Motion, output, bvh=None, asset=None, replac
 
 # --------------------------------------------------------------------------- commands
 def map_stage(log: StageLog, console, rig: Rig, num_frames: int, map_path=None, keyframe: int | None = None,
-              write_map_path=None, default_keyframe: int | None = None, human: Motion | None = None):
+              write_map_path=None, default_keyframe: int | None = None, human: Motion | None = None, asset=None):
     """The "map" stage of ``retarget`` and ``animate``: the correspondences (from the file,
-    the names or proposed) and the key frame (see :func:`correspondence`; without one, the
+    the names, the VRM humanoid map of ``asset`` when ``rig`` is its own, or proposed) and the key frame (see :func:`correspondence`; without one, the
     frame of the ``human`` motion closest to the character's rest pose,
     :func:`~animacy.retarget.transfer.rest_keyframe`, or 0), checked against the
     motion's ``num_frames``, printed and optionally written. Returns ``(pairs, keyframe, chains)``."""
@@ -455,7 +456,8 @@ def map_stage(log: StageLog, console, rig: Rig, num_frames: int, map_path=None, 
     from animacy.retarget.transfer import human_inputs, rest_keyframe
 
     with log.stage("map", console) as note:
-        pairs, key, chains = correspondence(rig, map_path, keyframe, default_keyframe)
+        humanoid = asset.humanoid if asset is not None and rig is asset.rig else None
+        pairs, key, chains = correspondence(rig, map_path, keyframe, default_keyframe, humanoid)
         if key is None:
             key = 0 if human is None else rest_keyframe(human_inputs(human)[0], rig.skeleton, pairs, chains)
         if not 0 <= key < num_frames:
@@ -501,7 +503,8 @@ def retarget_file(motion_path, character_path, output, rig_path=None, map_path=N
     if rig is None:
         rig = rig_stage(log, console, asset.vertices, asset.faces, character_path)
     mode = transfer_mode(map_path, transfer)
-    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, human=human)
+    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, human=human,
+                                   asset=asset)
     with log.stage("transfer", console) as note:
         motion = retarget(human, None, rig.skeleton, pairs, key, chains, transfer=mode)
         note[0] = f"{motion.num_frames} frames"
@@ -656,7 +659,8 @@ def pair_stage(log: StageLog, console, video, track, human: Motion, rig: Rig, ou
     the transfer and the outputs (parameters as :func:`animate`'s). Returns ``(pairs,
     keyframe, chains, motion)``."""
     mode = transfer_mode(map_path, transfer)
-    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, human=human)
+    pairs, key, chains = map_stage(log, console, rig, human.num_frames, map_path, keyframe, write_map_path, human=human,
+                                   asset=asset)
     motion = transfer_stage(log, console, track, human, rig, pairs, key, chains, mode)
     output_stage(log, console, rig, motion, output, bvh, preview, video, track, chains.forward, asset, replace_animations,
                  names, chains)
@@ -715,7 +719,8 @@ def animate(video, mesh, output, map_path=None, bvh=None, preview=None, keyframe
 
         with log.stage("load", console) as note:  # an FBX takes seconds (Blender converts it)
             asset = read_asset(mesh)
-            skin = f"; its skin: {asset.rig.skeleton.num_joints} bones" if asset.rig is not None else ""
+            own = "its skin" if asset.document.gltf.skins else "its humanoid nodes (VRM, meshes as rigid parts)"
+            skin = f"; {own}: {asset.rig.skeleton.num_joints} bones" if asset.rig is not None else ""
             note[0] = f"{len(asset.vertices)} vertices{skin}"
         vertices, faces = asset.vertices, asset.faces
     else:

@@ -137,7 +137,8 @@ def animate_character(path: Path, asset: CharacterAsset, track, human, video: Pa
 
     log = StageLog()
     rig = asset.rig if asset.rig is not None else rig_stage(log, None, asset.vertices, asset.faces, path)
-    pairs, key, chains = map_stage(log, None, rig, human.num_frames, default_keyframe=typical_keyframe(human.world_positions()))
+    pairs, key, chains = map_stage(log, None, rig, human.num_frames, default_keyframe=typical_keyframe(human.world_positions()),
+                                   asset=asset)
     motion = transfer_stage(log, None, track, human, rig, pairs, key, chains)
     output_stage(log, None, rig, motion, target, preview=preview, video=video, track=track, forward=chains.forward, asset=asset)
     return rig is asset.rig

@@ -292,3 +292,53 @@ def test_a_body_with_no_bone_to_bend_is_one_clear_error(data_dir):
     rootbound = Rig(rig.vertices, rig.faces, rig.skeleton, on_root)
     with pytest.raises(InputError, match=r"no limbs, spine or head found among its 2 joints, and no bone to bend"):
         correspondence(rootbound)
+
+
+VRM_SAMPLE = ("characters", "vrm", "expressions_sample.vrm")
+
+
+def test_vrm_without_a_skin_is_rigged_by_its_humanoid_nodes(data_dir, tmp_path):
+    """The VRM sample has no skin: its 22 humanoid bone nodes are its rig and the panels
+    below its head node move with it. A retargeted clip drives those nodes (no skin is
+    added) and reads back as the same motion; everything else of the file is kept."""
+    from animacy.retarget.transfer import retarget
+
+    path = data_dir.joinpath(*VRM_SAMPLE)
+    asset = read_asset(path)
+    assert asset.rig.skeleton.num_joints == 22 and len(asset.humanoid) == 22
+    head = asset.rig.skeleton.index(asset.humanoid["head"])
+    assert np.all(asset.rig.weights.toarray().argmax(axis=1) == head)
+    np.testing.assert_allclose(asset.rig.vertices, asset.vertices, atol=1e-9)
+    human = load_human_motion(data_dir / "mocap" / "cmu_131_01_scaled.bvh").slice(0, 40)
+    pairs, key, chains = correspondence(asset.rig, humanoid=asset.humanoid)
+    motion = retarget(human, None, asset.rig.skeleton, pairs, key, chains)
+    out = tmp_path / "animated.vrm.glb"
+    write_asset_glb(out, asset, asset.rig, {"animate": motion})
+    back = read_asset(out)
+    assert not back.document.gltf.skins and back.rig.skeleton.names == asset.rig.skeleton.names
+    (read_rotations, read_positions), (rotations_, positions) = back.clips["animate"].world(), motion.world()
+    assert np.abs(read_positions - positions).max() < 1e-5 * asset.size
+    assert rotations.angle(rotations.multiply(rotations.inverse(rotations_), read_rotations)).max() < 1e-4
+    assert np.ptp(rotations.angle(read_rotations[:, head])) > 0.05  # the head, and the panels with it, moves
+    assert _counts(out) == _counts(path)
+    assert _validator_errors(out) in (0, None)
+
+
+def test_vrm_correspondences_follow_its_humanoid_map_whatever_the_names(data_dir):
+    """With every node renamed to something no naming scheme knows, the humanoid map still
+    gives the same correspondences; without the map the names give none."""
+    from animacy.io.asset_gltf import asset_from_document
+    from animacy.retarget.naming import name_pairs
+
+    path = data_dir.joinpath(*VRM_SAMPLE)
+    asset = read_asset(path)
+    expected = correspondence(asset.rig, humanoid=asset.humanoid)[0]
+    document = load_gltf_file(path)
+    for index, node in enumerate(document.gltf.nodes):
+        node.name = f"node{index:02d}"
+    renamed = asset_from_document(path, document)
+    assert name_pairs(renamed.rig.skeleton) is None
+    pairs = correspondence(renamed.rig, humanoid=renamed.humanoid)[0]
+    index_of = {name: j for j, name in enumerate(asset.rig.skeleton.names)}
+    assert [(h, renamed.rig.skeleton.names[index_of[c]]) for h, c in expected] == list(pairs)
+    assert len(pairs) == 14

@@ -111,22 +111,20 @@ def test_ply_vertex_colours_are_kept(tmp_path):
 
 
 def test_vrm_1_humanoid_map_names_the_nodes(data_dir):
-    document = pygltflib.GLTF2().load_binary(str(data_dir / "characters/vrm/expressions_sample.vrm")).to_dict()
-    bones = vrm_humanoid(document)
+    document = pygltflib.GLTF2().load_binary(str(data_dir / "characters/vrm/expressions_sample.vrm"))
+    bones = vrm_humanoid(document.extensions, len(document.nodes))
     assert len(bones) == 22
-    assert (bones["hips"], bones["leftUpperLeg"], bones["rightHand"], bones["head"]) == ("Hips", "UpperLeg.L", "Hand.R", "Head")
+    assert [document.nodes[bones[b]].name for b in ("hips", "leftUpperLeg", "rightHand", "head")] == ["Hips", "UpperLeg.L", "Hand.R", "Head"]
 
 
 def test_vrm_0_humanoid_list_and_bad_node_index():
-    document = {"nodes": [{"name": "J_Bip_C_Hips"}, {"name": "J_Bip_L_UpperLeg"}, {}],
-                "extensions": {"VRM": {"humanoid": {"humanBones": [
-                    {"bone": "hips", "node": 0, "useDefaultValues": True},
-                    {"bone": "leftUpperLeg", "node": 1}, {"bone": "spine", "node": 2}]}}}}
-    assert vrm_humanoid(document) == {"hips": "J_Bip_C_Hips", "leftUpperLeg": "J_Bip_L_UpperLeg", "spine": "node2"}
-    assert vrm_humanoid({"nodes": []}) == {}
-    document["extensions"]["VRM"]["humanoid"]["humanBones"].append({"bone": "head", "node": 7})
+    extensions = {"VRM": {"humanoid": {"humanBones": [
+        {"bone": "hips", "node": 0, "useDefaultValues": True}, {"bone": "leftUpperLeg", "node": 1}, {"bone": "spine", "node": 2}]}}}
+    assert vrm_humanoid(extensions, 3) == {"hips": 0, "leftUpperLeg": 1, "spine": 2}
+    assert vrm_humanoid({}, 0) == {} and vrm_humanoid(None, 0) == {}
+    extensions["VRM"]["humanoid"]["humanBones"].append({"bone": "head", "node": 7})
     with pytest.raises(InputError, match="'head' refers to node 7"):
-        vrm_humanoid(document, "avatar.vrm")
+        vrm_humanoid(extensions, 3, "avatar.vrm")
 
 
 # ----------------------------------------------------------------------------- through Blender

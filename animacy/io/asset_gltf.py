@@ -50,6 +50,7 @@ from animacy.io.gltf import (
     scene_nodes, skeleton_animation, skin_attributes, skinned_scene, uri_bytes, world_matrices,
 )
 from animacy.io.mesh import check_mesh
+from animacy.io.vrm import vrm_humanoid
 from animacy.motion import Motion
 from animacy.rig import Rig
 
@@ -94,12 +95,17 @@ def asset_from_document(source: Path, doc: GltfFile, fps: float | None = None) -
     parents = node_parents(doc)
     in_scene = scene_nodes(doc, parents)
     rest_world = world_matrices(rest_local_matrices(doc), parents)
+    humanoid = vrm_humanoid(gltf.extensions, len(gltf.nodes), source)
+    # A VRM without a skin whose meshes hang below its humanoid bones (parts moved by
+    # their nodes) is rigged by those nodes: the rig the file has.
+    below_bones = any(in_scene[i] and n.mesh is not None and _has_ancestor_in(i, parents, set(humanoid.values()))
+                      for i, n in enumerate(gltf.nodes))
     skinned = None
-    if any(in_scene[i] and n.mesh is not None and n.skin is not None for i, n in enumerate(gltf.nodes)):
+    if any(in_scene[i] and n.mesh is not None and n.skin is not None for i, n in enumerate(gltf.nodes)) or below_bones:
         with warnings.catch_warnings():
             for message in _RIG_ONLY_WARNINGS:
                 warnings.filterwarnings("ignore", message=message, category=GltfImportWarning)
-            skinned = skinned_scene(doc, fps)
+            skinned = skinned_scene(doc, fps, joints=None if gltf.skins else list(humanoid.values()))
     spans, vertices, faces, start = [], [], [], 0
     for node_index, node in enumerate(gltf.nodes):
         if not in_scene[node_index] or node.mesh is None:
@@ -128,7 +134,18 @@ def asset_from_document(source: Path, doc: GltfFile, fps: float | None = None) -
     if skinned is not None:
         asset.rig, asset.clips = skinned.rig, skinned.clips
         asset.joint_nodes, asset.bind_world = skinned.joint_nodes, skinned.bind_world
+        joint_of_node = {int(n): j for j, n in enumerate(skinned.joint_nodes)}
+        asset.humanoid = {bone: skinned.rig.skeleton.names[joint_of_node[n]] for bone, n in humanoid.items() if n in joint_of_node}
     return asset
+
+
+def _has_ancestor_in(node: int, parents: np.ndarray, nodes: set[int]) -> bool:
+    """Whether ``node`` or a node above it is one of ``nodes``."""
+    while node >= 0:
+        if node in nodes:
+            return True
+        node = int(parents[node])
+    return False
 
 
 # =========================================================================== colours

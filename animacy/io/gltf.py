@@ -605,16 +605,20 @@ class SkinnedScene:
 
 
 @_malformed_is_input_error
-def skinned_scene(doc: GltfFile, fps: float | None = None) -> SkinnedScene:
+def skinned_scene(doc: GltfFile, fps: float | None = None, joints: list[int] | None = None) -> SkinnedScene:
     """The skins of a parsed glTF file as one rig, its clips and its joint nodes
-    (the work of :func:`read_gltf`, which see for ``fps``, errors and warnings)."""
+    (the work of :func:`read_gltf`, which see for ``fps``, errors and warnings).
+
+    With ``joints`` (node indices: a VRM's humanoid bones in a file without a skin) those
+    nodes are the skeleton instead, their default pose its bind pose, and the meshes
+    below them its rigid parts."""
     path = doc.path
     gltf = doc.gltf
 
     def warn(message: str) -> None:
         warnings.warn(f"{path.name}: {message}", GltfImportWarning, stacklevel=4)
 
-    if not gltf.skins:
+    if not gltf.skins and joints is None:
         raise InputError(path, "has no skin (not a rigged model)")
     if not gltf.nodes:
         raise InputError(path, "has no nodes")
@@ -624,7 +628,9 @@ def skinned_scene(doc: GltfFile, fps: float | None = None) -> SkinnedScene:
     rest_world = world_matrices(rest_local, parents)
 
     skinned = [(i, n.skin) for i, n in enumerate(gltf.nodes) if in_scene[i] and n.mesh is not None and n.skin is not None]
-    if not skinned:
+    if joints is not None:
+        skinned = []
+    elif not skinned:
         raise InputError(path, "has no skin used by a mesh in its scene (not a rigged model)")
     for node_index, skin_index in skinned:
         if not 0 <= skin_index < len(gltf.skins) or not 0 <= gltf.nodes[node_index].mesh < len(gltf.meshes):
@@ -650,7 +656,7 @@ def skinned_scene(doc: GltfFile, fps: float | None = None) -> SkinnedScene:
         return chain
 
     skins = sorted({s for _, s in skinned}, key=lambda s: (-vertex_count(s), s))
-    bind: dict[int, np.ndarray] = {}  # joint node -> bind-pose world matrix
+    bind: dict[int, np.ndarray] = {int(n): rest_world[n] for n in joints or []}  # joint node -> bind-pose world matrix
     skin_to_bind: dict[int, np.ndarray] = {}  # skin -> mesh-to-rest-space matrix C
     for skin_index in skins:
         skin = gltf.skins[skin_index]

@@ -13,28 +13,31 @@ import os
 from animacy.errors import InputError
 
 
-def vrm_humanoid(doc_json: dict, source: str | os.PathLike | None = None) -> dict[str, str]:
+def vrm_humanoid(extensions: dict | None, node_count: int, source: str | os.PathLike | None = None) -> dict[str, int]:
     """The humanoid map of a VRM 0.x or 1.0 glTF document.
 
     Parameters
     ----------
-    doc_json : dict
-        The glTF JSON (as parsed, or ``pygltflib.GLTF2().to_dict()``).
+    extensions : dict or None
+        The document's top-level ``extensions`` (``pygltflib.GLTF2().extensions``, or the
+        parsed JSON's).
+    node_count : int
+        How many nodes the document has.
     source : str or PathLike, optional
         The file it came from, named in errors.
 
     Returns
     -------
-    dict[str, str]
-        VRM bone name (``"hips"``, ``"leftUpperLeg"``, …) → node name; a node without a
-        name is called ``node<index>``. Empty when the document is not VRM.
+    dict[str, int]
+        VRM bone name (``"hips"``, ``"leftUpperLeg"``, …) → node index. Empty when the
+        document is not VRM.
 
     Raises
     ------
     InputError
         A bone refers to a node index the document does not have.
     """
-    extensions = doc_json.get("extensions") or {}
+    extensions = extensions or {}
     if "VRMC_vrm" in extensions:
         bones = {name: entry.get("node") for name, entry in
                  ((extensions["VRMC_vrm"].get("humanoid") or {}).get("humanBones") or {}).items()}
@@ -43,13 +46,12 @@ def vrm_humanoid(doc_json: dict, source: str | os.PathLike | None = None) -> dic
                  (extensions["VRM"].get("humanoid") or {}).get("humanBones") or []}
     else:
         return {}
-    nodes = doc_json.get("nodes") or []
     mapping = {}
     for bone, node in bones.items():
         if bone is None or node is None:
             continue
-        if not isinstance(node, int) or not 0 <= node < len(nodes):
+        if not isinstance(node, int) or not 0 <= node < node_count:
             raise InputError(source, f"VRM humanoid bone {bone!r} refers to node {node!r}, "
-                                     f"but the file has {len(nodes)} nodes")
-        mapping[bone] = nodes[node].get("name") or f"node{node}"
+                                     f"but the file has {node_count} nodes")
+        mapping[bone] = node
     return mapping

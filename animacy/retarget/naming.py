@@ -218,9 +218,21 @@ def named_joints(skeleton: Skeleton) -> dict[str, int] | None:
     return found
 
 
-def name_pairs(skeleton: Skeleton) -> list[tuple[str, str]] | None:
+def humanoid_view(skeleton: Skeleton, humanoid: dict[str, str]) -> Skeleton:
+    """``skeleton`` with the joints of a VRM humanoid map (VRM bone name → joint name)
+    called by their VRM bone names, which the Unity / VRM scheme reads; another joint
+    whose name is one of those gets a ``~`` appended."""
+    bone_of = {joint: bone for bone, joint in humanoid.items()}
+    taken = {bare_name(bone) for bone in humanoid}
+    names = [bone_of.get(n) or (n + "~" if bare_name(n) in taken else n) for n in skeleton.names]
+    return Skeleton(names, skeleton.parents, skeleton.rest_positions)
+
+
+def name_pairs(skeleton: Skeleton, humanoid: dict[str, str] | None = None) -> list[tuple[str, str]] | None:
     """A rigged humanoid's correspondences from its joint names (:func:`named_joints`),
-    or None when its names follow no scheme.
+    or None when its names follow no scheme. With a VRM file's ``humanoid`` map (VRM bone
+    name → joint name, :attr:`animacy.asset.CharacterAsset.humanoid`) its bones are known
+    whatever they are called (:func:`humanoid_view`).
 
     Pairs: per side the shoulder, elbow, wrist, knee, ankle and foot (the toe's end
     site when it has one, as the schema's toe tip; the thigh is the knee chain's first
@@ -230,12 +242,13 @@ def name_pairs(skeleton: Skeleton) -> list[tuple[str, str]] | None:
     Parameters
     ----------
     skeleton : Skeleton
+    humanoid : dict of str to str, optional
 
     Returns
     -------
     list of (schema joint, character joint) or None
     """
-    found = named_joints(skeleton)
+    found = named_joints(humanoid_view(skeleton, humanoid) if humanoid else skeleton)
     if found is None:
         return None
     names = skeleton.names
