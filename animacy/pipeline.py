@@ -404,7 +404,7 @@ def named_outputs(rig: Rig, motion: Motion, asset, names: str, chains) -> tuple:
     from animacy.retarget.naming import character_naming
 
     own = asset is not None and rig is asset.rig
-    naming = character_naming(rig.skeleton, chains, names, can_add=not own)
+    naming = character_naming(rig.skeleton, chains, names, can_add=not own, humanoid=asset.humanoid if own else None)
     named = Rig(rig.vertices, rig.faces, naming.skeleton(rig.skeleton), naming.weights(rig.weights))
     if own:
         from animacy.io.asset_gltf import with_joint_names

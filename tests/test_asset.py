@@ -326,9 +326,12 @@ def test_vrm_without_a_skin_is_rigged_by_its_humanoid_nodes(data_dir, tmp_path):
 
 def test_vrm_correspondences_follow_its_humanoid_map_whatever_the_names(data_dir):
     """With every node renamed to something no naming scheme knows, the humanoid map still
-    gives the same correspondences; without the map the names give none."""
+    gives the same correspondences and the tool names of ``--names``; without the map the
+    names give none."""
     from animacy.io.asset_gltf import asset_from_document
+    from animacy.pipeline import named_outputs
     from animacy.retarget.naming import name_pairs
+    from animacy.retarget.transfer import retarget
 
     path = data_dir.joinpath(*VRM_SAMPLE)
     asset = read_asset(path)
@@ -342,3 +345,10 @@ def test_vrm_correspondences_follow_its_humanoid_map_whatever_the_names(data_dir
     index_of = {name: j for j, name in enumerate(asset.rig.skeleton.names)}
     assert [(h, renamed.rig.skeleton.names[index_of[c]]) for h, c in expected] == list(pairs)
     assert len(pairs) == 14
+    pairs, key, chains = correspondence(renamed.rig, humanoid=renamed.humanoid)
+    human = load_human_motion(data_dir / "mocap" / "cmu_131_01_scaled.bvh").slice(0, 5)
+    motion = retarget(human, None, renamed.rig.skeleton, pairs, key, chains)
+    named_rig, _, named_asset = named_outputs(renamed.rig, motion, renamed, "vrm", chains)
+    bones = {bone: named_rig.skeleton.names[index_of[joint]] for bone, joint in asset.humanoid.items()}
+    assert all(bones[b] == b for b in ("hips", "leftUpperLeg", "rightLowerArm", "leftHand", "head"))
+    assert [named_asset.document.gltf.nodes[n].name for n in named_asset.joint_nodes] == named_rig.skeleton.names

@@ -98,13 +98,17 @@ for number, owner in enumerate(o for o in bpy.data.objects if o.animation_data):
     owner[key] = 0.0
     for action in own - {None}:
         action.fcurves.new(data_path=f'["{key}"]').keyframe_points.insert(action.frame_range[0], 0.0)
-# The bake asks every bone for its parent at every frame, and the exporter's wrapper looks
-# the parent up again each time by joining names into a key (a fifth of samba_dancing's
-# export, ~0.2 s). Parents do not change while exporting: each is looked up once.
+# Two costs of the bake that change nothing written (the clips read back identical):
+# every bone asks for its parent at every frame, and the exporter's wrapper looks it up
+# again each time by joining names into a key (0.2 s of samba_dancing's 2 s export); and
+# each frame re-evaluates the meshes parented to the armature, though their deformation
+# is off (0.15 s). Parents are looked up once, and meshes without shape keys (whose
+# weights the bake reads) are hidden from the scene while it runs.
 try:
+    from io_scene_fbx import export_fbx_bin
     from io_scene_fbx.fbx_utils import ObjectWrapper
 except ImportError:  # another exporter layout: leave it as it is
-    ObjectWrapper = None
+    export_fbx_bin = ObjectWrapper = None
 if ObjectWrapper is not None and isinstance(getattr(ObjectWrapper, "parent", None), property):
     looked_up = ObjectWrapper.get_parent
     parents = {}
@@ -115,6 +119,20 @@ if ObjectWrapper is not None and isinstance(getattr(ObjectWrapper, "parent", Non
         return parents[wrapper]
 
     ObjectWrapper.get_parent, ObjectWrapper.parent = cached_parent, property(cached_parent)
+if export_fbx_bin is not None and hasattr(export_fbx_bin, "fbx_animations"):
+    bake = export_fbx_bin.fbx_animations
+
+    def bake_with_meshes_hidden(scene_data):
+        hidden = [o for o in bpy.data.objects if o.type == "MESH" and not o.data.shape_keys and not o.hide_viewport]
+        for mesh in hidden:
+            mesh.hide_viewport = True
+        try:
+            return bake(scene_data)
+        finally:  # shown again before the objects (and their visibility) are written
+            for mesh in hidden:
+                mesh.hide_viewport = False
+
+    export_fbx_bin.fbx_animations = bake_with_meshes_hidden
 bpy.ops.export_scene.fbx(filepath=target, add_leaf_bones=False, bake_anim=True, bake_anim_use_all_actions=True,
                          bake_anim_use_nla_strips=False, path_mode="COPY", embed_textures=True)
 exported = time.perf_counter()

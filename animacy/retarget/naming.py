@@ -418,12 +418,13 @@ def _between(skeleton: Skeleton, top: int, below: int) -> list[int]:
     return path[::-1]
 
 
-def _humanoid_joints(skeleton: Skeleton, chains, names: str) -> tuple[dict[str, int], bool]:
+def _humanoid_joints(skeleton: Skeleton, chains, names: str, humanoid: dict[str, str] | None = None) -> tuple[dict[str, int], bool]:
     """Schema-style joints of a humanoid (``left_knee``, ``pelvis``, ``chest``, ``head``…)
-    and whether they came from the joints' names; InputError when it is no biped."""
+    and whether they came from the joints' names (or a VRM ``humanoid`` map); InputError
+    when it is no biped."""
     from animacy.retarget.mapping import chain_limb_joints
 
-    named = named_joints(skeleton)
+    named = named_joints(humanoid_view(skeleton, humanoid) if humanoid else skeleton)
     if named is not None:
         joints = {k.replace("_toe", "_foot"): j for k, j in named.items()}
     elif chains.body == "biped":
@@ -453,7 +454,8 @@ def _chest(skeleton: Skeleton, joints: dict[str, int], names: str) -> int:
     return chest
 
 
-def character_naming(skeleton: Skeleton, chains, names: str, can_add: bool = True) -> CharacterNaming:
+def character_naming(skeleton: Skeleton, chains, names: str, can_add: bool = True,
+                     humanoid: dict[str, str] | None = None) -> CharacterNaming:
     """The tool bone names of a humanoid character's joints (``--names mixamo|unreal|unity|vrm``).
 
     The limbs are the joints the names give (:func:`named_joints`, a rigged character), else
@@ -480,6 +482,9 @@ def character_naming(skeleton: Skeleton, chains, names: str, can_add: bool = Tru
         bone, a clavicle, a toe ahead of the ankle, Unreal's ``root`` under the pelvis).
         False for a character file's own skin, whose joint nodes are only renamed: a
         required bone it lacks is then the error.
+    humanoid : dict of str to str, optional
+        A VRM file's humanoid map (VRM bone name → joint name): its limbs whatever the
+        joints are called (:func:`humanoid_view`).
 
     Raises
     ------
@@ -491,7 +496,7 @@ def character_naming(skeleton: Skeleton, chains, names: str, can_add: bool = Tru
 
     ExportOptions.parse(names, None)  # an unknown naming
     naming = NAMINGS[names]
-    joints, from_names = _humanoid_joints(skeleton, chains, names)
+    joints, from_names = _humanoid_joints(skeleton, chains, names, humanoid)
     pelvis = joints["pelvis"]
     root = None
     if can_add and not all(_is_ancestor(skeleton, pelvis, j) for j in joints.values()):
