@@ -63,14 +63,14 @@ class CharacterAsset:
     spans : list of PrimitiveSpan
         Which rows of ``vertices`` belong to which node's primitive, in row order.
     rig : Rig or None
-        The file's own skin as a rig (:func:`animacy.io.gltf.read_gltf`'s conventions),
-        None when the file has no skin.
+        The file's own skin as a rig (:func:`animacy.io.gltf.read_gltf`'s conventions), or
+        a skinless VRM's humanoid nodes (see ``humanoid``); None when the file has neither.
     joint_nodes : (J,) int or None
         Node index of each joint of ``rig.skeleton``.
     bind_world : (J, 4, 4) float or None
         World matrix of each joint node in the bind pose.
     clips : dict of str to Motion
-        The file's skeletal animations on ``rig.skeleton`` (empty without a skin).
+        The file's skeletal animations on ``rig.skeleton`` (empty without a rig).
     humanoid : dict of str to str
         A VRM's humanoid map: VRM bone name (``"leftUpperLeg"``) → joint of ``rig.skeleton``
         (empty for other files). The correspondences follow it whatever the joints are
