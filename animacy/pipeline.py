@@ -182,7 +182,7 @@ def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default
     map file's, else ``default_keyframe`` (None: the caller picks one)."""
     from dataclasses import replace
 
-    from animacy.retarget.chains import detect_chains, propose_map, trunk_map
+    from animacy.retarget.chains import FACING_ASSUMED, detect_chains, propose_map, trunk_map
     from animacy.retarget.mapping import limb_pairs, read_map, validate_pairs
     from animacy.retarget.naming import name_pairs, named_forward
 
@@ -201,8 +201,9 @@ def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default
             raise InputError("character", f"no limbs, spine or head found among its {rig.skeleton.num_joints} joints, "
                                           "and no bone to bend (a single joint, or joints on one point with no skin apart)")
         pairs = validate_pairs(proposed, rig.skeleton, "proposed map")
-    if named is not None and set(named) <= set(pairs):  # a humanoid naming scheme: a biped
-        chains = replace(chains, forward=named_forward(rig.skeleton, named), body="biped")
+    if named is not None and set(named) <= set(pairs):  # a humanoid naming scheme: a biped, facing as its names say
+        notes = [n for n in chains.notes if not n.startswith(FACING_ASSUMED)]
+        chains = replace(chains, forward=named_forward(rig.skeleton, named), body="biped", notes=notes)
     return pairs, default_keyframe if keyframe is None else keyframe, chains
 
 
