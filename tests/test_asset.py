@@ -330,6 +330,7 @@ def test_vrm_correspondences_follow_its_humanoid_map_whatever_the_names(data_dir
     names give none."""
     from animacy.io.asset_gltf import asset_from_document
     from animacy.pipeline import named_outputs
+    from animacy.retarget.chains import FACING_ASSUMED
     from animacy.retarget.naming import name_pairs
     from animacy.retarget.transfer import retarget
 
@@ -346,6 +347,7 @@ def test_vrm_correspondences_follow_its_humanoid_map_whatever_the_names(data_dir
     assert [(h, renamed.rig.skeleton.names[index_of[c]]) for h, c in expected] == list(pairs)
     assert len(pairs) == 14
     pairs, key, chains = correspondence(renamed.rig, humanoid=renamed.humanoid)
+    assert chains.body == "biped" and not any(n.startswith(FACING_ASSUMED) for n in chains.notes)  # facing from the map
     human = load_human_motion(data_dir / "mocap" / "cmu_131_01_scaled.bvh").slice(0, 5)
     motion = retarget(human, None, renamed.rig.skeleton, pairs, key, chains)
     named_rig, _, named_asset = named_outputs(renamed.rig, motion, renamed, "vrm", chains)
