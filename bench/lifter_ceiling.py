@@ -73,7 +73,7 @@ from train_prior import GROUPS, RESIZE, _with_derived, resize_bones  # noqa: E40
 from animacy import human  # noqa: E402
 from animacy.capture.learned_lifter import load_weights, predict  # noqa: E402
 from animacy.capture.lift import FREE, lift_track  # noqa: E402
-from animacy.eval.pose import pa_mpjpe  # noqa: E402
+from animacy.eval.pose import pa_mpjpe, procrustes_align  # noqa: E402
 
 J = {n: k for k, n in enumerate(human.JOINTS)}
 FREE_JOINTS = np.array([J[n] for n in FREE])
@@ -87,18 +87,8 @@ BINS = (30.0, 40.0, 50.0, 60.0, np.inf)
 
 def pa_errors(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """PA-MPJPE ``(...)`` of poses ``pred (..., J, 3)`` against ``truth`` (broadcast to
-    them), each aligned as :func:`animacy.eval.pose.procrustes_align` does (rotation,
-    uniform scale, translation), in the units of the input."""
-    truth = np.broadcast_to(truth, pred.shape)
-    pc = pred - pred.mean(-2, keepdims=True)
-    tc = truth - truth.mean(-2, keepdims=True)
-    u, s, vt = np.linalg.svd(np.swapaxes(pc, -1, -2) @ tc)
-    d = np.sign(np.linalg.det(u @ vt))
-    fix = np.stack([np.ones_like(d), np.ones_like(d), d], -1)
-    rot = (u * fix[..., None, :]) @ vt
-    scale = (s * fix).sum(-1) / np.maximum((pc ** 2).sum((-1, -2)), 1e-300)
-    aligned = scale[..., None, None] * pc @ rot
-    return np.linalg.norm(aligned - tc, axis=-1).mean(-1)
+    them), each aligned by :func:`animacy.eval.pose.procrustes_align`, in the units of the input."""
+    return np.linalg.norm(procrustes_align(pred, truth) - truth, axis=-1).mean(-1)
 
 
 def descriptors(poses: np.ndarray) -> np.ndarray:

@@ -116,37 +116,39 @@ def mpjpe(pred: np.ndarray, truth: np.ndarray, root: int | None = 0, mask: np.nd
 
 
 def procrustes_align(pred: np.ndarray, truth: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
-    """``pred`` aligned to ``truth`` per frame by the best similarity transform
+    """``pred`` aligned to ``truth`` pose by pose by the best similarity transform
     (rotation, uniform scale, translation; Umeyama), fitted on the valid joints.
 
     Parameters
     ----------
-    pred, truth : (F, J, 3) float
-    valid : (F, J) bool, optional
+    pred : (..., J, 3) float
+        Poses: ``(F, J, 3)`` frames, or any batch of them.
+    truth : (..., J, 3) float
+        Broadcast to ``pred`` (one true pose against many candidates, say).
+    valid : (..., J) bool, optional
         Joints used for the fit (default: those finite in both).
 
     Returns
     -------
-    (F, J, 3) float
-        Aligned prediction; frames with fewer than 3 valid joints are NaN.
+    (..., J, 3) float
+        Aligned prediction; poses with fewer than 3 valid joints are NaN.
     """
-    pred, truth = _frames(pred), _frames(truth)
-    valid = _valid(pred, truth, None) if valid is None else np.asarray(valid, dtype=bool)
-    out = np.full_like(pred, np.nan)
-    for f in range(len(pred)):
-        ok = valid[f]
-        if ok.sum() < 3:
-            continue
-        p, t = pred[f, ok], truth[f, ok]
-        mp, mt = p.mean(0), t.mean(0)
-        pc, tc = p - mp, t - mt
-        u, s, vt = np.linalg.svd(pc.T @ tc)
-        d = np.sign(np.linalg.det(u @ vt))
-        fix = np.diag([1.0, 1.0, d])
-        rot = u @ fix @ vt  # applied as row vectors: p @ rot
-        var = (pc ** 2).sum()
-        scale = (s * np.diag(fix)).sum() / var if var > 0 else 1.0
-        out[f] = (pred[f] - mp) @ rot * scale + mt
+    pred = _frames(pred)
+    truth = np.broadcast_to(np.asarray(truth, dtype=np.float64), pred.shape)
+    valid = _valid(pred, truth, None) if valid is None else np.broadcast_to(np.asarray(valid, dtype=bool), pred.shape[:-1])
+    weight = valid[..., None]
+    count = weight.sum(-2, keepdims=True)
+    mp = np.where(weight, pred, 0.0).sum(-2, keepdims=True) / np.maximum(count, 1)
+    mt = np.where(weight, truth, 0.0).sum(-2, keepdims=True) / np.maximum(count, 1)
+    pc, tc = np.where(weight, pred - mp, 0.0), np.where(weight, truth - mt, 0.0)
+    u, s, vt = np.linalg.svd(np.swapaxes(pc, -1, -2) @ tc)
+    d = np.sign(np.linalg.det(u @ vt))
+    fix = np.stack([np.ones_like(d), np.ones_like(d), d], -1)
+    rot = (u * fix[..., None, :]) @ vt  # applied as row vectors: p @ rot
+    var = (pc ** 2).sum((-1, -2))
+    scale = np.where(var > 0, (s * fix).sum(-1) / np.where(var > 0, var, 1.0), 1.0)
+    out = (pred - mp) @ rot * scale[..., None, None] + mt
+    out[count[..., 0, 0] < 3] = np.nan
     return out
 
 
