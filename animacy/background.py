@@ -1,4 +1,5 @@
-"""Overlapping a loop's producer and consumer with its body: two small thread helpers.
+"""Overlapping a loop's producer and consumer with its body: two small thread helpers,
+and :func:`one_blas_thread` for loops of small matrix products.
 
 Decoding (PyAV), encoding (PyAV/x264), OpenCV drawing and llvmpipe's rasteriser run
 without holding the GIL, so a frame loop that decodes, renders and encodes in sequence
@@ -18,9 +19,30 @@ from __future__ import annotations
 import queue
 import threading
 from contextlib import contextmanager
+from functools import cache
 from typing import Callable, Iterable, Iterator
 
+from threadpoolctl import ThreadpoolController
+
 _END = object()
+
+
+@cache
+def _blas_pools() -> ThreadpoolController:
+    import scipy.linalg  # noqa: F401  SciPy's own OpenBLAS comes with its linalg: seen, and limited, too
+
+    return ThreadpoolController()
+
+
+def one_blas_thread():
+    """A ``with`` context in which NumPy's and SciPy's BLAS run on one thread.
+
+    For loops of small products and factorisations (the lifter's solver, the skinning
+    groups, the live lifter's window), where OpenBLAS's other threads only spin: they cost
+    CPU time and the other core, and make nothing faster. The thread pools are found once
+    (0.25 ms); entering the context then costs 0.02 ms, once a frame in the live lifter.
+    """
+    return _blas_pools().limit(limits=1, user_api="blas")
 
 
 class _Failure:

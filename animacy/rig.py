@@ -5,8 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from threadpoolctl import ThreadpoolController
 
+from animacy.background import one_blas_thread
 from animacy.errors import InputError
 from animacy.skeleton import Skeleton
 
@@ -191,7 +191,6 @@ class Skinner:
         self.num_joints = rig.skeleton.num_joints
         self.num_vertices = rig.num_vertices
         self.dtype = dtype
-        self._blas = ThreadpoolController()
 
     def __call__(self, joint_world_transforms: np.ndarray) -> np.ndarray:
         """Deformed vertices ``(F, V, 3)`` (a view of a vertex-major array) from joint
@@ -206,7 +205,7 @@ class Skinner:
         skin = (t @ self.inverse_bind[None])[:, :, :3, :]  # (F, J, 3, 4)
         stacked = skin.transpose(1, 3, 0, 2).reshape(4 * self.num_joints, 3 * frames).astype(self.dtype)
         out = np.empty((self.num_vertices, 3 * frames), dtype=self.dtype)
-        with self._blas.limit(limits=1, user_api="blas"):
+        with one_blas_thread():
             for members, s_rows, features in self.groups:
                 out[members] = features @ stacked[s_rows]
         if len(self.rest):

@@ -23,9 +23,9 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
 from animacy import human
+from animacy.background import one_blas_thread
 from animacy.errors import InputError
 
 #: Shipped weights: centred windows (whole clips) and causal ones (live streams).
@@ -188,7 +188,6 @@ class LiveLifter:
         if not self.weights.causal:
             raise ValueError("LiveLifter needs causal weights (bench/train_prior.py --causal)")
         self._recent: deque = deque(maxlen=self.weights.window + 1)
-        self._blas = ThreadpoolController()
 
     def __call__(self, result):
         seen = result.detected and result.keypoints2d is not None
@@ -197,7 +196,7 @@ class LiveLifter:
             return result
         # One window's products are small: OpenBLAS's other threads only spin on them
         # (bench/vmc.py --lifter learned: 66 → 37 process CPU ms a frame, same latency).
-        with self._blas.limit(limits=1, user_api="blas"):
+        with one_blas_thread():
             joints = predict_latest(self.weights, np.stack(self._recent))[None]
         world = None if result.detector3d is None else result.detector3d[None] - result.detector3d[None, :1]
         return replace(result, detector3d=blend_priors(joints, world, self.share)[0])

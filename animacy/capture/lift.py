@@ -54,15 +54,15 @@ Frames without a detection are filled by the smoothness term (interpolated).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from functools import cache, lru_cache
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 from scipy.ndimage import median_filter
-from threadpoolctl import ThreadpoolController
 
 from animacy import human, rotations
+from animacy.background import one_blas_thread
 from animacy.capture import ground
 from animacy.capture.learned_lifter import LEARNED_SHARE, blend_priors, load_weights, predict
 from animacy.capture.rotations_from_joints import (
@@ -216,11 +216,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
                      a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
-@cache
-def _blas() -> ThreadpoolController:
-    return ThreadpoolController()
 
 
 def _row_pairs(indptr: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -625,7 +620,7 @@ class _Problem:
         tolerance = 1e-3 if self.free_globals else self.p.tolerance
         # the products and factorisations are small: a second OpenBLAS thread only spins
         # on them (bench/pose3d.py: lifting CPU time a frame ≈ 1.5× with two)
-        with _blas().limit(limits=1, user_api="blas"):
+        with one_blas_thread():
             return levenberg_marquardt(self.residuals, self.normal_equations, z0, self.p.max_nfev, tolerance)
 
 
