@@ -274,9 +274,9 @@ def follow_cameras(vertices_over_time: np.ndarray, width: int, height: int, forw
 
     from animacy.render import Camera
 
-    vertices_over_time = np.asarray(vertices_over_time, float)
-    lo = vertices_over_time.min(axis=1)
-    hi = vertices_over_time.max(axis=1)
+    vertices_over_time = np.asarray(vertices_over_time)  # float32 from the skinner: not copied
+    lo = vertices_over_time.min(axis=1).astype(float)
+    hi = vertices_over_time.max(axis=1).astype(float)
     centers = gaussian_filter1d(0.5 * (lo + hi), smoothing, axis=0, mode="nearest")
     radius = 0.5 * float(np.max(np.linalg.norm(hi - lo, axis=1)))
     f = np.asarray(forward, float)
@@ -292,10 +292,12 @@ def follow_cameras(vertices_over_time: np.ndarray, width: int, height: int, forw
     # distance d when max(|x| / tan_x, |y| / tan_y) <= d - z.
     tan_y = np.tan(np.radians(fov / 2)) * fill
     tan_x = tan_y * width / height
+    scaled = (basis.T / [tan_x, tan_y, 1.0]).astype(vertices_over_time.dtype)  # x / tan_x, y / tan_y, z
     fits = np.empty(len(centers))
-    for frame, (vertices, center) in enumerate(zip(vertices_over_time, centers)):  # no (F, V, 3) copy
-        x, y, z = ((vertices - center) @ basis.T).T
-        fits[frame] = np.max(z + np.maximum(np.abs(x) / tan_x, np.abs(y) / tan_y))
+    for frame, (vertices, center) in enumerate(zip(vertices_over_time, centers)):  # a frame at a time: no (F, V, 3) copy
+        x, y, z = (vertices @ scaled).T
+        cx, cy, cz = center @ scaled
+        fits[frame] = np.max(z + np.maximum(np.abs(x - cx), np.abs(y - cy))) - cz
     largest = maximum_filter1d(fits, zoom_window, mode="nearest")
     distances = np.maximum(gaussian_filter1d(largest, zoom_window / 4, mode="nearest"), fits).clip(1e-9)
     # Clipping planes in the character's units (centimetre characters stand hundreds of
