@@ -197,6 +197,23 @@ def test_vertex_colours_follow_the_materials_and_textures(data_dir):
     np.testing.assert_allclose(vertex_colours(asset), np.tile([0.2, 0.4, 0.6], (len(asset.vertices), 1)))
 
 
+def test_rig_rows_follow_the_asset_rows(data_dir):
+    """RobotExpressive skins its hands and hangs its other parts below joints: the rig lists
+    its vertices in the asset's row order (node order), so per-vertex colours and the
+    preview's skinning agree. The skinned hands came first, and the preview put the hands'
+    colours on the feet and torso."""
+    asset = read_asset(data_dir / "rigged" / "RobotExpressive.glb")
+    gltf = asset.document.gltf
+    assert asset.rig.num_vertices == len(asset.vertices)
+    skinned = [span for span in asset.spans if gltf.nodes[span.node].skin is not None]
+    rigid = [span for span in asset.spans if gltf.nodes[span.node].skin is None]
+    assert skinned and rigid and skinned[0].start > rigid[0].start
+    for span in skinned:  # bind space = the file's placement for skinned meshes: the same rows
+        rows = slice(span.start, span.start + span.count)
+        np.testing.assert_allclose(asset.rig.vertices[rows], asset.vertices[rows], atol=1e-9 * asset.size)
+    np.testing.assert_array_equal(asset.rig.faces, asset.faces)
+
+
 def test_vertex_colours_read_a_texture_in_a_data_uri(data_dir):
     """A texture given as a data URI (an embedded .gltf) colours the vertices as the same
     texture in the GLB's buffer does (it was read as a file name, so the base colour alone)."""

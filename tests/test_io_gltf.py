@@ -91,27 +91,27 @@ def file_node_worlds(doc, animation: int | None, key_time: float | None) -> np.n
 
 
 def file_posed_vertices(doc, world: np.ndarray) -> np.ndarray:
-    """The file's vertices posed by the glTF skinning equation (skinned meshes, node order)
-    followed by unskinned meshes below a joint (rigid, node order), as read_gltf orders them."""
+    """The file's vertices posed as glTF draws them, in node order as read_gltf orders them:
+    skinned meshes by the skinning equation, unskinned meshes below a joint rigidly by
+    their node's world matrix."""
     gltf = doc.gltf
     joints = {j for s in gltf.skins for j in s.joints}
     parent = {c: i for i, n in enumerate(gltf.nodes) for c in n.children or []}
     out = []
     for i, node in enumerate(gltf.nodes):
-        if node.mesh is None or node.skin is None:
+        if node.mesh is None:
             continue
-        skin = gltf.skins[node.skin]
-        ibm = read_accessor(doc, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
-        skinning = world[skin.joints] @ ibm
-        for prim in gltf.meshes[node.mesh].primitives:
-            v = np.c_[read_accessor(doc, prim.attributes.POSITION), np.ones(gltf.accessors[prim.attributes.POSITION].count)]
-            j = read_accessor(doc, prim.attributes.JOINTS_0)
-            w = read_accessor(doc, prim.attributes.WEIGHTS_0)
-            w = w / w.sum(axis=1, keepdims=True)
-            blended = np.einsum("vk,vkab->vab", w, skinning[j])
-            out.append(np.einsum("vab,vb->va", blended, v)[:, :3])
-    for i, node in enumerate(gltf.nodes):
-        if node.mesh is None or node.skin is not None:
+        if node.skin is not None:
+            skin = gltf.skins[node.skin]
+            ibm = read_accessor(doc, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
+            skinning = world[skin.joints] @ ibm
+            for prim in gltf.meshes[node.mesh].primitives:
+                v = np.c_[read_accessor(doc, prim.attributes.POSITION), np.ones(gltf.accessors[prim.attributes.POSITION].count)]
+                j = read_accessor(doc, prim.attributes.JOINTS_0)
+                w = read_accessor(doc, prim.attributes.WEIGHTS_0)
+                w = w / w.sum(axis=1, keepdims=True)
+                blended = np.einsum("vk,vkab->vab", w, skinning[j])
+                out.append(np.einsum("vab,vb->va", blended, v)[:, :3])
             continue
         up = i
         while up in parent and up not in joints:

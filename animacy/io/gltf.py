@@ -700,14 +700,16 @@ def skinned_scene(doc: GltfFile, fps: float | None = None, joints: list[int] | N
     bind_stack = np.stack([bind[n] for n in joint_nodes])
     skeleton = Skeleton(names, np.asarray(joint_parents), bind_stack[:, :3, 3])
 
-    # -- geometry: skinned meshes in bind space; unskinned meshes below a joint, rigidly
+    # -- geometry, in node order (a CharacterAsset's row order): skinned meshes in bind
+    # space; unskinned meshes below a joint, rigidly
     parts: list[_Part] = []
     rigid_paths: dict[int, list[int]] = {}  # mesh node -> nodes between its joint and itself
-    for node_index, skin_index in skinned:
-        if skin_index in skin_to_bind:
-            parts += _mesh_parts(doc, gltf.nodes[node_index].mesh, skin_to_bind[skin_index], list(gltf.skins[skin_index].joints), None, warn)
     for node_index, node in enumerate(gltf.nodes):
-        if not in_scene[node_index] or node.mesh is None or node.skin is not None:
+        if not in_scene[node_index] or node.mesh is None:
+            continue
+        if node.skin is not None:
+            if node.skin in skin_to_bind:
+                parts += _mesh_parts(doc, node.mesh, skin_to_bind[node.skin], list(gltf.skins[node.skin].joints), None, warn)
             continue
         chain = [node_index] + ancestors(node_index)
         owner = next((a for a in chain if a in joint_set), None)
