@@ -330,12 +330,14 @@ CLAY = (0.75, 0.62, 0.45)
 
 
 def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, size: int = 480,
-                  forward=(0, 0, 1.0), progress=None, msaa: int = 0, depth: int = 4, colors=CLAY) -> int:
+                  forward=(0, 0, 1.0), progress=None, msaa: int = 0, depth: int = 4, colors=CLAY,
+                  texturing=None) -> int:
     """Preview video: the input video with the tracked 2D skeleton, beside the animated
     character rendered offscreen, frame for frame at the motion's rate.
 
-    ``colors`` is one RGB colour or ``(V, 3)`` per-vertex colours in [0, 1] (from the
-    character's materials and textures: :func:`animacy.io.asset_gltf.vertex_colours`).
+    ``colors`` is one RGB colour or ``(V, 3)`` per-vertex colours in [0, 1], and
+    ``texturing`` (:class:`animacy.render.Texturing`, optional) the textures they are
+    multiplied by: the character's materials (:func:`animacy.io.asset_gltf.preview_surface`).
 
     ``msaa`` is the renderer's multisample count: 0 by default, since on a software
     OpenGL driver resolving 4× multisampling costs several times the rendering itself.
@@ -362,7 +364,7 @@ def write_preview(path, rig: Rig, motion: Motion, video_path=None, track=None, s
     def meshes():  # what the renderer would compute itself: float32 vertices and their normals
         for vertices in posed:
             vertices = vertices.astype(np.float32)
-            yield vertices, rig.faces, colors, vertex_normals(vertices, rig.faces)
+            yield vertices, rig.faces, colors, vertex_normals(vertices, rig.faces), texturing
 
     panels = prefetch(input_panels(video_path, track, size), depth) if video_path is not None else nullcontext(None)
     written = 0
@@ -639,19 +641,21 @@ def output_stage(log: StageLog, console, rig: Rig, motion: Motion, output, bvh=N
         write_outputs(rig, motion, output, bvh, asset, replace_animations, names, chains)
         note[0] = ", ".join(str(p) for p in (output, bvh) if p is not None)
     if preview is not None:
-        from animacy.io.asset_gltf import vertex_colours
+        from animacy.io.asset_gltf import preview_surface
 
-        # The user's character as its materials colour it, where its vertices are the rig's
-        # (an existing skin over part of the scene has fewer: clay then).
-        colors = vertex_colours(asset) if asset is not None and len(asset.vertices) == rig.num_vertices else CLAY
+        # The user's character as its materials colour and texture it, where its vertices
+        # are the rig's (an existing skin over part of the scene has fewer: clay then).
+        own_rows = asset is not None and len(asset.vertices) == rig.num_vertices
+        colors, texturing = preview_surface(asset) if own_rows else (CLAY, None)
         bar, callback = _progress(console, "preview")
         with log.stage("preview", None) as note:
             if console is not None:
                 with bar:
                     n = write_preview(preview, rig, motion, video, track, forward=forward, progress=callback,
-                                      colors=colors)
+                                      colors=colors, texturing=texturing)
             else:
-                n = write_preview(preview, rig, motion, video, track, forward=forward, colors=colors)
+                n = write_preview(preview, rig, motion, video, track, forward=forward, colors=colors,
+                                  texturing=texturing)
             note[0] = f"{preview} ({n} frames)"
 
 

@@ -1,4 +1,4 @@
-"""Offscreen rendering of coloured triangle meshes (moderngl, EGL; Mesa llvmpipe on CPUs).
+"""Offscreen rendering of coloured and textured triangle meshes (moderngl, EGL; Mesa llvmpipe on CPUs).
 
 Conventions
 -----------
@@ -13,7 +13,9 @@ Conventions
 * OpenGL's camera space is ``(x, −y, −z)`` of the schema's, and its read-back is
   bottom-up; both are handled here, so images come out top-down.
 
-Shading is Lambert with a key and a fill light plus ambient, 4× MSAA by default.
+Shading is Lambert with a key and a fill light plus ambient, 4× MSAA by default. A mesh's
+colours may be multiplied by textures (:class:`Texturing`): all of them packed into one
+atlas image (:func:`pack_atlas`), each vertex sampling its own rectangle of it, repeating.
 """
 from __future__ import annotations
 
@@ -25,8 +27,79 @@ from animacy.errors import InputError
 from animacy.io.mesh import vertex_normals
 
 #: A renderable mesh: ``(vertices (N, 3), faces (T, 3), colors (N, 3) or (3,))``, colours
-#: in [0, 1]; optionally a fourth item ``normals (N, 3)`` (else smooth normals are computed).
+#: in [0, 1]; optionally a fourth item ``normals (N, 3)`` (None or absent: smooth normals
+#: are computed) and a fifth, a :class:`Texturing` of its vertices.
 MeshLike = tuple
+
+
+@dataclass
+class Texturing:
+    """Texture mapping of one mesh's vertices onto an atlas image.
+
+    Parameters
+    ----------
+    atlas : (H, W, 3) uint8
+        The textures side by side (:func:`pack_atlas`), top row first.
+    uv : (N, 2) float
+        Each vertex's coordinates in its own texture, as glTF has them: origin at the
+        image's top-left corner, repeating outside [0, 1].
+    rect : (N, 4) float
+        The rectangle ``(u0, v0, du, dv)`` of the atlas (fractions of its width and height,
+        from its top-left corner) that holds each vertex's texture; ``du = 0``: the vertex
+        has no texture, its colour alone is drawn.
+    """
+
+    atlas: np.ndarray
+    uv: np.ndarray
+    rect: np.ndarray
+
+
+def pack_atlas(images: list[np.ndarray], tile: int = 512, pad: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Pack images into one atlas, in rows (largest first).
+
+    Parameters
+    ----------
+    images : list of (h, w, 3) uint8
+    tile : int, default 512
+        Longest side an image keeps (larger ones are downscaled: a preview panel of a few
+        hundred pixels shows no more, and 19 textures of 2048² would not fit a texture).
+    pad : int, default 2
+        Pixels of each image's edge repeated around it, so that filtering at its border
+        does not blend in a neighbour.
+
+    Returns
+    -------
+    atlas : (H, W, 3) uint8
+    rects : (len(images), 4) float
+        Each image's ``(u0, v0, du, dv)`` in the atlas (:class:`Texturing`).
+    """
+    from PIL import Image
+
+    scaled = []
+    for image in images:
+        h, w = image.shape[:2]
+        factor = min(1.0, tile / max(h, w))
+        if factor < 1.0:
+            image = np.asarray(Image.fromarray(image).resize((max(1, round(w * factor)), max(1, round(h * factor))),
+                                                             Image.LANCZOS))
+        scaled.append(np.pad(image, ((pad, pad), (pad, pad), (0, 0)), mode="edge"))
+    order = sorted(range(len(scaled)), key=lambda k: -scaled[k].shape[0])
+    width = max([s.shape[1] for s in scaled] + [int(np.ceil(np.sqrt(sum(s.shape[0] * s.shape[1] for s in scaled))))])
+    places, x, y, row = {}, 0, 0, 0
+    for k in order:
+        h, w = scaled[k].shape[:2]
+        if x + w > width:
+            x, y, row = 0, y + row, 0
+        places[k] = (x, y)
+        x, row = x + w, max(row, h)
+    atlas = np.zeros((max(y + row, 1), max(width, 1), 3), dtype=np.uint8)
+    rects = np.zeros((len(scaled), 4))
+    for k, (x, y) in places.items():
+        h, w = scaled[k].shape[:2]
+        atlas[y:y + h, x:x + w] = scaled[k]
+        rects[k] = [(x + pad) / atlas.shape[1], (y + pad) / atlas.shape[0], (w - 2 * pad) / atlas.shape[1],
+                    (h - 2 * pad) / atlas.shape[0]]
+    return atlas, rects
 
 
 @dataclass
@@ -187,6 +260,35 @@ void main() {
 }
 """
 
+_TEXTURED_VERTEX = """
+#version 330
+uniform mat4 clip_from_world;
+in vec3 in_position;
+in vec3 in_normal;
+in vec3 in_color;
+in vec2 in_uv;
+in vec4 in_rect;
+out vec3 v_normal;
+out vec3 v_color;
+out vec2 v_uv;
+flat out vec4 v_rect;
+void main() {
+    gl_Position = clip_from_world * vec4(in_position, 1.0);
+    v_normal = in_normal;
+    v_color = in_color;
+    v_uv = in_uv;
+    v_rect = in_rect;
+}
+"""
+
+# The same shading, the colour multiplied by the texel: a repeating texture coordinate
+# wraps inside its own rectangle of the atlas.
+_TEXTURED_FRAGMENT = _FRAGMENT.replace("in vec3 v_color;", "in vec3 v_color;\nin vec2 v_uv;\nflat in vec4 v_rect;\nuniform sampler2D atlas;").replace(
+    "    vec3 n = normalize(v_normal);",
+    "    vec3 color = v_color;\n"
+    "    if (v_rect.z > 0.0) color *= texture(atlas, v_rect.xy + fract(v_uv) * v_rect.zw).rgb;\n"
+    "    vec3 n = normalize(v_normal);").replace("clamp(v_color * light", "clamp(color * light")
+
 _BACKGROUND_VERTEX = """
 #version 330
 in vec2 in_corner;
@@ -265,40 +367,63 @@ class Renderer:
         self._bg_vao = self.ctx.vertex_array(self._bg_program, [(self.ctx.buffer(corners.tobytes()), "2f", "in_corner")])
         self._bg_texture = self.ctx.texture(size, 3)
         self._bg_source: np.ndarray | None = None
-        self._vbo = self._ibo = self._vao = None
+        self._vbo = self._ibo = None
+        self._vaos: dict[bool, object] = {}  # textured or not -> vertex array on the buffers
+        self._textured_program = self._atlas = self._atlas_source = None
 
-    def _upload(self, meshes: list[MeshLike]) -> int:
-        """Pack the meshes into one interleaved vertex buffer; returns the index count."""
+    def _upload(self, meshes: list[MeshLike]) -> tuple[int, bool]:
+        """Pack the meshes into one interleaved vertex buffer; returns the index count and
+        whether it carries texture coordinates (when any mesh has a :class:`Texturing`)."""
+        if any(len(mesh) not in (3, 4, 5) for mesh in meshes):
+            raise InputError("mesh", "expected (vertices, faces, colors[, normals[, texturing]])")
+        texturings = [mesh[4] for mesh in meshes if len(mesh) == 5 and mesh[4] is not None]
+        if len({id(t.atlas) for t in texturings}) > 1:
+            raise InputError("mesh", "textured meshes drawn together must share one atlas")
+        textured = bool(texturings)
         chunks, indices, base = [], [], 0
         for mesh in meshes:
-            if len(mesh) not in (3, 4):
-                raise InputError("mesh", "expected (vertices, faces, colors[, normals])")
             v = np.asarray(mesh[0], dtype=np.float32).reshape(-1, 3)
             f = np.asarray(mesh[1], dtype=np.int64).reshape(-1, 3)
-            # Interleaved position, normal, colour: filled in place (no stacked float64 copy).
-            chunk = np.empty((len(v), 9), dtype=np.float32)
+            normals = mesh[3] if len(mesh) > 3 else None
+            # Interleaved position, normal, colour (and uv, rect): filled in place (no stacked float64 copy).
+            chunk = np.zeros((len(v), 15 if textured else 9), dtype=np.float32)
             chunk[:, :3] = v
-            chunk[:, 3:6] = vertex_normals(v, f) if len(mesh) == 3 else np.asarray(mesh[3], dtype=np.float32).reshape(-1, 3)
-            chunk[:, 6:] = np.asarray(mesh[2], dtype=np.float32)
+            chunk[:, 3:6] = vertex_normals(v, f) if normals is None else np.asarray(normals, dtype=np.float32).reshape(-1, 3)
+            chunk[:, 6:9] = np.asarray(mesh[2], dtype=np.float32)
+            if len(mesh) == 5 and mesh[4] is not None:
+                chunk[:, 9:11], chunk[:, 11:] = mesh[4].uv, mesh[4].rect
             chunks.append(chunk)
             indices.append((f + base).astype(np.uint32))
             base += len(v)
         if not chunks:
-            return 0
+            return 0, False
         data = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
         index = indices[0] if len(indices) == 1 else np.concatenate(indices)
         if self._vbo is None or data.nbytes > self._vbo.size or index.nbytes > self._ibo.size:
-            for obj in (self._vao, self._vbo, self._ibo):
+            for obj in (*self._vaos.values(), self._vbo, self._ibo):
                 if obj is not None:
                     obj.release()
+            self._vaos = {}
             self._vbo = self.ctx.buffer(reserve=max(data.nbytes, 1 << 16) * 2, dynamic=True)
             self._ibo = self.ctx.buffer(reserve=max(index.nbytes, 1 << 16) * 2, dynamic=True)
-            self._vao = self.ctx.vertex_array(
-                self._program, [(self._vbo, "3f 3f 3f", "in_position", "in_normal", "in_color")],
-                index_buffer=self._ibo, index_element_size=4)
+        if textured not in self._vaos:
+            if textured and self._textured_program is None:
+                self._textured_program = self.ctx.program(vertex_shader=_TEXTURED_VERTEX, fragment_shader=_TEXTURED_FRAGMENT)
+            layout = ("3f 3f 3f 2f 4f", "in_position", "in_normal", "in_color", "in_uv", "in_rect") if textured \
+                else ("3f 3f 3f", "in_position", "in_normal", "in_color")
+            program = self._textured_program if textured else self._program
+            self._vaos[textured] = self.ctx.vertex_array(program, [(self._vbo, *layout)], index_buffer=self._ibo,
+                                                         index_element_size=4)
+        if textured and self._atlas_source is not texturings[0].atlas:  # upload once per atlas object
+            atlas = np.ascontiguousarray(texturings[0].atlas, dtype=np.uint8)
+            if self._atlas is not None:
+                self._atlas.release()
+            self._atlas = self.ctx.texture((atlas.shape[1], atlas.shape[0]), 3, atlas.tobytes(), alignment=1)
+            self._atlas.repeat_x = self._atlas.repeat_y = False
+            self._atlas_source = texturings[0].atlas
         self._vbo.write(data)
         self._ibo.write(index)
-        return sum(len(i) for i in indices) * 3
+        return sum(len(i) for i in indices) * 3, textured
 
     def _draw_background(self, background) -> None:
         import moderngl
@@ -329,8 +454,9 @@ class Renderer:
 
         Parameters
         ----------
-        meshes : list of (vertices (N, 3), faces (T, 3), colors (N, 3) or (3,)[, normals (N, 3)])
-            World-space meshes, colours in [0, 1].
+        meshes : list of (vertices (N, 3), faces (T, 3), colors (N, 3) or (3,)[, normals (N, 3)[, texturing]])
+            World-space meshes, colours in [0, 1], optionally multiplied by textures
+            (:class:`Texturing`; the meshes drawn together share one atlas).
         camera : Camera
             Must have the renderer's size.
         background : (3,) float in [0, 1] or (H, W, 3) uint8
@@ -353,18 +479,21 @@ class Renderer:
         if (camera.width, camera.height) != (self.width, self.height):
             raise InputError("camera", f"is {camera.width}x{camera.height} but the renderer is {self.width}x{self.height}")
         lighting = lighting or Lighting()
-        count = self._upload(meshes)
+        count, textured = self._upload(meshes)
         self._ms.use()
         self.ctx.disable(mgl.DEPTH_TEST)
         self._draw_background(background)
         self.ctx.enable(mgl.DEPTH_TEST)
         if count:
-            prog = self._program
+            prog = self._textured_program if textured else self._program
+            if textured:
+                self._atlas.use(1)
+                prog["atlas"].value = 1
             prog["clip_from_world"].write(camera.gl_view_projection().T.astype(np.float32).tobytes())
             prog["key_direction"].value = tuple(lighting.key_direction / np.linalg.norm(lighting.key_direction))
             prog["fill_direction"].value = tuple(lighting.fill_direction / np.linalg.norm(lighting.fill_direction))
             prog["light_levels"].value = (lighting.key, lighting.fill, lighting.ambient)
-            self._vao.render(mgl.TRIANGLES, vertices=count)
+            self._vaos[textured].render(mgl.TRIANGLES, vertices=count)
         if self._resolved is not self._ms:
             self.ctx.copy_framebuffer(self._resolved, self._ms)
         h, w = self.height, self.width

@@ -16,7 +16,7 @@ coverage: the fraction of the character panel the character covers, least over t
 
 Writes the outputs and the contact sheet ``bench/out/assets.png`` (input, converted and
 animated output per row at the file's bind or default pose, rendered with their
-base-colour textures sampled per vertex).
+base-colour textures, :func:`animacy.io.asset_gltf.preview_surface`).
 ``--quick``: two characters and the video's first 12 frames. ``--only TEXT``: the characters
 whose path (relative to DATA_DIR) contains TEXT (repeatable); their contact sheet is
 ``bench/out/assets_only.png``, so the whole run's sheet stays.
@@ -32,7 +32,7 @@ import numpy as np
 
 from animacy.asset import CharacterAsset
 from animacy.eval.blender import BlenderUnavailable, run_blender_script
-from animacy.io.asset_gltf import read_asset, vertex_colours, write_asset_glb
+from animacy.io.asset_gltf import preview_surface, read_asset, write_asset_glb
 from animacy.io.gltf_validate import ValidatorUnavailable, validate_gltf
 from animacy.pipeline import StageLog, capture_stage, follow_cameras, map_stage, output_stage, rig_stage, transfer_stage
 
@@ -99,8 +99,9 @@ def still(asset: CharacterAsset, size: int = 200) -> np.ndarray:
     from animacy.render import Renderer
 
     camera = follow_cameras(asset.vertices[None], size, size)[0]
+    colours, texturing = preview_surface(asset)
     with Renderer(size, size) as renderer:
-        return renderer.render([(asset.vertices.astype(np.float32), asset.faces, vertex_colours(asset))], camera,
+        return renderer.render([(asset.vertices.astype(np.float32), asset.faces, colours, None, texturing)], camera,
                                background=(1.0, 1.0, 1.0))
 
 

@@ -13,6 +13,8 @@ from animacy.pipeline import correspondence, follow_cameras, load_character, loa
 from animacy.rig import Rig
 from animacy.skeleton import Skeleton
 
+VRM_SAMPLE = ("characters", "vrm", "expressions_sample.vrm")
+
 
 def _validator_errors(path) -> int | None:
     """The Khronos validator's error count, None where it is not installed."""
@@ -182,19 +184,42 @@ def test_preview_of_a_centimetre_character_is_not_blank(data_dir):
     assert covered > 0.05
 
 
-def test_vertex_colours_follow_the_materials_and_textures(data_dir):
-    """CesiumMan's one material is a base-colour texture: the per-vertex stand-in the preview
-    draws varies over the body like the texture (the clay colour did not); a material
-    without a texture gives its base colour factor."""
-    from animacy.io.asset_gltf import vertex_colours
+def test_preview_surface_maps_the_textures_and_keeps_the_factors(data_dir):
+    """CesiumMan's one material is a base-colour texture: the preview maps it (an atlas of
+    its one image, every vertex's UV in its rectangle) and draws it, varied over the body
+    as the texture is; a material without a texture gives its base colour factor."""
+    from animacy.io.asset_gltf import preview_surface
+    from animacy.render import Renderer
 
     asset = read_asset(data_dir / "rigged" / "CesiumMan.glb")
-    colours = vertex_colours(asset)
-    assert colours.shape == (len(asset.vertices), 3) and np.all((colours >= 0) & (colours <= 1))
-    assert colours.std(axis=0).mean() > 0.1  # textured: not one colour
+    colours, texturing = preview_surface(asset)
+    np.testing.assert_allclose(colours, 1.0)  # factor white, no COLOR_0: the texture alone colours it
+    assert texturing.atlas.dtype == np.uint8 and texturing.atlas.ndim == 3
+    assert np.all(texturing.rect[:, 2] > 0) and len(np.unique(texturing.rect, axis=0)) == 1
+    camera = follow_cameras(asset.vertices[None], 96, 96)[0]
+    with Renderer(96, 96) as renderer:
+        textured = renderer.render([(asset.vertices, asset.faces, colours, None, texturing)], camera)
+        plain = renderer.render([(asset.vertices, asset.faces, colours)], camera)
+    body = np.any(plain != 255, axis=-1)
+    chroma = lambda image: np.ptp(image[body].astype(int), axis=-1)  # noqa: E731  0 for greys
+    assert chroma(plain).max() == 0 and chroma(textured).mean() > 10  # the texture's blues and greens show
     pbr = asset.document.gltf.materials[0].pbrMetallicRoughness
     pbr.baseColorTexture, pbr.baseColorFactor = None, [0.2, 0.4, 0.6, 1.0]
-    np.testing.assert_allclose(vertex_colours(asset), np.tile([0.2, 0.4, 0.6], (len(asset.vertices), 1)))
+    colours, texturing = preview_surface(asset)
+    assert texturing is None
+    np.testing.assert_allclose(colours, np.tile([0.2, 0.4, 0.6], (len(asset.vertices), 1)))
+
+
+def test_preview_surface_follows_the_texture_transform(data_dir):
+    """The VRM sample's validation window samples one cell of its texture sheet through
+    KHR_texture_transform (scale 1/8): its UVs, scaled, span one eighth."""
+    from animacy.io.asset_gltf import preview_surface
+
+    asset = read_asset(data_dir.joinpath(*VRM_SAMPLE))
+    _, texturing = preview_surface(asset)
+    window = next(span for span in asset.spans if asset.document.gltf.nodes[span.node].name == "Validation Window")
+    uv = texturing.uv[window.start:window.start + window.count]
+    np.testing.assert_allclose(np.ptp(uv, axis=0), [0.125, 0.125], atol=1e-6)
 
 
 def test_rig_rows_follow_the_asset_rows(data_dir):
@@ -214,21 +239,21 @@ def test_rig_rows_follow_the_asset_rows(data_dir):
     np.testing.assert_array_equal(asset.rig.faces, asset.faces)
 
 
-def test_vertex_colours_read_a_texture_in_a_data_uri(data_dir):
-    """A texture given as a data URI (an embedded .gltf) colours the vertices as the same
-    texture in the GLB's buffer does (it was read as a file name, so the base colour alone)."""
+def test_preview_surface_reads_a_texture_in_a_data_uri(data_dir):
+    """A texture given as a data URI (an embedded .gltf) is the same atlas as the same
+    texture in the GLB's buffer (it was read as a file name, so the base colour alone)."""
     import base64
 
-    from animacy.io.asset_gltf import vertex_colours
+    from animacy.io.asset_gltf import preview_surface
 
     asset = read_asset(data_dir / "rigged" / "CesiumMan.glb")
-    expected = vertex_colours(asset)
+    expected = preview_surface(asset)[1]
     gltf = asset.document.gltf
     image = gltf.images[gltf.textures[0].source]
     view = gltf.bufferViews[image.bufferView]
     raw = asset.document.buffers[view.buffer][(view.byteOffset or 0):(view.byteOffset or 0) + view.byteLength]
     image.bufferView, image.uri = None, f"data:{image.mimeType};base64," + base64.b64encode(raw).decode()
-    np.testing.assert_array_equal(vertex_colours(asset), expected)
+    np.testing.assert_array_equal(preview_surface(asset)[1].atlas, expected.atlas)
 
 
 @pytest.mark.slow
@@ -310,8 +335,6 @@ def test_a_body_with_no_bone_to_bend_is_one_clear_error(data_dir):
     with pytest.raises(InputError, match=r"no limbs, spine or head found among its 2 joints, and no bone to bend"):
         correspondence(rootbound)
 
-
-VRM_SAMPLE = ("characters", "vrm", "expressions_sample.vrm")
 
 
 def test_vrm_without_a_skin_is_rigged_by_its_humanoid_nodes(data_dir, tmp_path):

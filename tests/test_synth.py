@@ -68,6 +68,31 @@ def test_background_image_is_drawn_upright():
     assert (rgb[2, 30] == (255, 0, 0)).all() and (rgb[35, 30] == 0).all()
 
 
+def test_textures_are_drawn_upright_and_repeat_within_their_atlas_rectangle():
+    """A quad textured with a 2×2 checker (glTF UVs: v down), its UVs spanning [0, 2]: the
+    checker appears upright and twice across, and the atlas' other image never shows."""
+    from animacy.render import Texturing, pack_atlas
+
+    checker = np.zeros((32, 32, 3), np.uint8)
+    checker[:16, :16], checker[:16, 16:], checker[16:, :16], checker[16:, 16:] = (255, 0, 0), (255, 255, 255), (0, 255, 0), (0, 0, 255)
+    atlas, rects = pack_atlas([np.full((8, 40, 3), (255, 255, 0), np.uint8), checker])
+    quad = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
+    uv = np.array([[0, 2], [2, 2], [2, 0], [0, 0]], float)  # the quad's top-left corner at uv (0, 0)
+    texturing = Texturing(atlas, uv, np.tile(rects[1], (4, 1)))
+    cam = Camera.look_at([0, 0, 2.5], [0, 0, 0], 80, 80, fov_y=50)
+    with Renderer(80, 80, msaa=0) as r:
+        rgb = r.render([(quad, np.array([[0, 1, 2], [0, 2, 3]]), (1.0, 1.0, 1.0), None, texturing)], cam,
+                       background=(0, 0, 0))
+    quad_px = cam.project(quad)
+    x0, y0 = quad_px.min(axis=0)
+    step = (quad_px.max(axis=0) - quad_px.min(axis=0)) / 8  # an eighth of the quad: the middle of each checker cell
+    colour = lambda i, j: np.sign(rgb[int(y0 + (2 * j + 1) * step[1]), int(x0 + (2 * i + 1) * step[0])].astype(int))  # noqa: E731
+    for i, j in ((0, 0), (2, 0), (0, 2), (2, 2)):  # each repeat's top-left cell is red, top-right white, bottom-left green
+        assert (colour(i, j) == (1, 0, 0)).all() and (colour(i + 1, j) == (1, 1, 1)).all() and (colour(i, j + 1) == (0, 1, 0)).all()
+    inside = rgb[int(y0) + 2:int(quad_px[:, 1].max()) - 2, int(x0) + 2:int(quad_px[:, 0].max()) - 2].astype(int)
+    assert not np.any((inside[..., 0] > 60) & (inside[..., 1] > 60) & (inside[..., 2] < 20))  # no yellow from the other image
+
+
 # ---------------------------------------------------------------------------- motions
 @pytest.mark.parametrize("kind", KINDS)
 def test_generated_motions_are_finite_rigid_and_grounded(kind):

@@ -149,28 +149,34 @@ def _has_ancestor_in(node: int, parents: np.ndarray, nodes: set[int]) -> bool:
 
 
 # =========================================================================== colours
-def _inset_uv(asset: CharacterAsset, span: PrimitiveSpan, uv: np.ndarray) -> np.ndarray:
-    """``(count, 2)`` texture coordinates of a span's vertices moved a quarter of the way to
-    the mean UV centre of their triangles: a vertex on a texture's edge or corner (a box's
-    UVs are its corners, where textures often have a border) samples the colour its faces
-    show, not the border."""
-    inside = (asset.faces >= span.start) & (asset.faces < span.start + span.count)
-    faces = asset.faces[inside.all(axis=1)] - span.start
-    centres, touching = np.zeros_like(uv), np.zeros(len(uv))
-    np.add.at(centres, faces.ravel(), np.repeat(uv[faces].mean(axis=1), 3, axis=0))
-    np.add.at(touching, faces.ravel(), 1.0)
-    return np.where(touching[:, None] > 0, 0.75 * uv + 0.25 * centres / np.maximum(touching, 1.0)[:, None], uv)
+def _texture_transform(texture_info, uv: np.ndarray) -> np.ndarray:
+    """``uv (N, 2)`` through a texture reference's KHR_texture_transform (offset, rotation,
+    scale, as its specification composes them: scale, then rotation, then offset)."""
+    transform = (getattr(texture_info, "extensions", None) or {}).get("KHR_texture_transform")
+    if not transform:
+        return uv
+    offset = np.asarray(transform.get("offset", [0.0, 0.0]), dtype=np.float64)
+    scale = np.asarray(transform.get("scale", [1.0, 1.0]), dtype=np.float64)
+    c, s = np.cos(transform.get("rotation", 0.0)), np.sin(transform.get("rotation", 0.0))
+    return (uv * scale) @ np.array([[c, -s], [s, c]]) + offset
 
 
-def vertex_colours(asset: CharacterAsset) -> np.ndarray:
-    """``(V, 3)`` colour of each asset vertex: base-colour factor × base-colour texture
-    (nearest texel at the inset TEXCOORD, :func:`_inset_uv`) × COLOR_0, grey where a
-    primitive has no material. A per-vertex stand-in for the textures, for previews
-    drawn without texture mapping (:func:`animacy.pipeline.write_preview`)."""
+def preview_surface(asset: CharacterAsset, tile: int = 512):
+    """How the preview draws ``asset``'s materials: ``(colours, texturing)``.
+
+    ``colours (V, 3)``: each vertex's base-colour factor × COLOR_0 (grey where a primitive
+    has no material); ``texturing`` (:class:`animacy.render.Texturing`, None when no
+    material has a readable base-colour texture): those textures packed into one atlas
+    (:func:`animacy.render.pack_atlas`, ``tile`` pixels at the most a side) and each
+    vertex's TEXCOORD (the texture's set, through KHR_texture_transform) into its own.
+    An image that cannot be read leaves its primitives their colours.
+    """
     from PIL import Image
 
+    from animacy.render import Texturing, pack_atlas
+
     doc, gltf = asset.document, asset.document.gltf
-    out = np.full((len(asset.vertices), 3), 0.8)
+    colours = np.full((len(asset.vertices), 3), 0.8)
     images: dict[int, np.ndarray | None] = {}
 
     def texture_pixels(texture_index: int) -> np.ndarray | None:
@@ -185,28 +191,38 @@ def vertex_colours(asset: CharacterAsset) -> np.ndarray:
                     raw, problem = uri_bytes(doc.path, image.uri)
                     if problem is not None:
                         raise ValueError(problem)
-                images[source] = np.asarray(Image.open(io.BytesIO(raw)).convert("RGB"), dtype=np.float64) / 255.0
+                images[source] = np.asarray(Image.open(io.BytesIO(raw)).convert("RGB"))
             except (OSError, ValueError, TypeError):
                 images[source] = None
         return images[source]
 
+    mapped = []  # (span, uv, image source)
     for span in asset.spans:
         primitive = gltf.meshes[span.mesh].primitives[span.primitive]
         colour = np.ones((span.count, 3))
         if primitive.material is not None and gltf.materials[primitive.material].pbrMetallicRoughness is not None:
             pbr = gltf.materials[primitive.material].pbrMetallicRoughness
             colour *= np.asarray(pbr.baseColorFactor or [1.0] * 4)[:3]
-            uv_index = getattr(primitive.attributes, f"TEXCOORD_{(pbr.baseColorTexture.texCoord or 0) if pbr.baseColorTexture else 0}", None)
-            pixels = texture_pixels(pbr.baseColorTexture.index) if pbr.baseColorTexture is not None else None
-            if pixels is not None and uv_index is not None:
-                uv = _inset_uv(asset, span, read_accessor(doc, uv_index)) % 1.0
-                rows = np.clip((uv[:, 1] * pixels.shape[0]).astype(int), 0, pixels.shape[0] - 1)
-                cols = np.clip((uv[:, 0] * pixels.shape[1]).astype(int), 0, pixels.shape[1] - 1)
-                colour *= pixels[rows, cols]
+            reference = pbr.baseColorTexture
+            if reference is not None and texture_pixels(reference.index) is not None:
+                texcoord = ((reference.extensions or {}).get("KHR_texture_transform") or {}).get("texCoord", reference.texCoord or 0)
+                uv_index = getattr(primitive.attributes, f"TEXCOORD_{texcoord}", None)
+                if uv_index is not None:
+                    uv = _texture_transform(reference, read_accessor(doc, uv_index)[:, :2])
+                    mapped.append((span, uv, gltf.textures[reference.index].source))
         if primitive.attributes.COLOR_0 is not None:
             colour *= read_accessor(doc, primitive.attributes.COLOR_0)[:, :3]
-        out[span.start:span.start + span.count] = colour
-    return np.clip(out, 0.0, 1.0)
+        colours[span.start:span.start + span.count] = colour
+    colours = np.clip(colours, 0.0, 1.0)
+    if not mapped:
+        return colours, None
+    sources = sorted({source for _, _, source in mapped})
+    atlas, rects = pack_atlas([images[source] for source in sources], tile)
+    uv, rect = np.zeros((len(asset.vertices), 2)), np.zeros((len(asset.vertices), 4))
+    for span, span_uv, source in mapped:
+        rows = slice(span.start, span.start + span.count)
+        uv[rows], rect[rows] = span_uv, rects[sources.index(source)]
+    return colours, Texturing(atlas, uv, rect)
 
 
 # =========================================================================== writing
