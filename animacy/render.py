@@ -227,6 +227,9 @@ class Camera:
                               "pixel origin at the image's top-left corner"}
 
 
+# The mesh shaders, compiled twice: as they are, and with TEXTURED defined (the colour
+# multiplied by the texel; a repeating texture coordinate wraps inside its own rectangle
+# of the atlas). ``#version`` must come first: the define goes after it (_with_textures).
 _VERTEX = """
 #version 330
 uniform mat4 clip_from_world;
@@ -235,10 +238,20 @@ in vec3 in_normal;
 in vec3 in_color;
 out vec3 v_normal;
 out vec3 v_color;
+#ifdef TEXTURED
+in vec2 in_uv;
+in vec4 in_rect;
+out vec2 v_uv;
+flat out vec4 v_rect;
+#endif
 void main() {
     gl_Position = clip_from_world * vec4(in_position, 1.0);
     v_normal = in_normal;
     v_color = in_color;
+#ifdef TEXTURED
+    v_uv = in_uv;
+    v_rect = in_rect;
+#endif
 }
 """
 
@@ -250,44 +263,29 @@ uniform vec3 light_levels;    // key, fill, ambient
 in vec3 v_normal;
 in vec3 v_color;
 out vec4 out_color;
+#ifdef TEXTURED
+uniform sampler2D atlas;
+in vec2 v_uv;
+flat in vec4 v_rect;
+#endif
 void main() {
+    vec3 color = v_color;
+#ifdef TEXTURED
+    if (v_rect.z > 0.0) color *= texture(atlas, v_rect.xy + fract(v_uv) * v_rect.zw).rgb;
+#endif
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;
     float light = light_levels.x * max(dot(n, key_direction), 0.0)
                 + light_levels.y * max(dot(n, fill_direction), 0.0)
                 + light_levels.z;
-    out_color = vec4(clamp(v_color * light, 0.0, 1.0), 1.0);
+    out_color = vec4(clamp(color * light, 0.0, 1.0), 1.0);
 }
 """
 
-_TEXTURED_VERTEX = """
-#version 330
-uniform mat4 clip_from_world;
-in vec3 in_position;
-in vec3 in_normal;
-in vec3 in_color;
-in vec2 in_uv;
-in vec4 in_rect;
-out vec3 v_normal;
-out vec3 v_color;
-out vec2 v_uv;
-flat out vec4 v_rect;
-void main() {
-    gl_Position = clip_from_world * vec4(in_position, 1.0);
-    v_normal = in_normal;
-    v_color = in_color;
-    v_uv = in_uv;
-    v_rect = in_rect;
-}
-"""
 
-# The same shading, the colour multiplied by the texel: a repeating texture coordinate
-# wraps inside its own rectangle of the atlas.
-_TEXTURED_FRAGMENT = _FRAGMENT.replace("in vec3 v_color;", "in vec3 v_color;\nin vec2 v_uv;\nflat in vec4 v_rect;\nuniform sampler2D atlas;").replace(
-    "    vec3 n = normalize(v_normal);",
-    "    vec3 color = v_color;\n"
-    "    if (v_rect.z > 0.0) color *= texture(atlas, v_rect.xy + fract(v_uv) * v_rect.zw).rgb;\n"
-    "    vec3 n = normalize(v_normal);").replace("clamp(v_color * light", "clamp(color * light")
+def _with_textures(source: str) -> str:
+    return source.replace("#version 330\n", "#version 330\n#define TEXTURED\n", 1)
+
 
 _BACKGROUND_VERTEX = """
 #version 330
@@ -408,7 +406,8 @@ class Renderer:
             self._ibo = self.ctx.buffer(reserve=max(index.nbytes, 1 << 16) * 2, dynamic=True)
         if textured not in self._vaos:
             if textured and self._textured_program is None:
-                self._textured_program = self.ctx.program(vertex_shader=_TEXTURED_VERTEX, fragment_shader=_TEXTURED_FRAGMENT)
+                self._textured_program = self.ctx.program(vertex_shader=_with_textures(_VERTEX),
+                                                          fragment_shader=_with_textures(_FRAGMENT))
             layout = ("3f 3f 3f 2f 4f", "in_position", "in_normal", "in_color", "in_uv", "in_rect") if textured \
                 else ("3f 3f 3f", "in_position", "in_normal", "in_color")
             program = self._textured_program if textured else self._program
