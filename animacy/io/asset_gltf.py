@@ -35,6 +35,7 @@ import os
 import tempfile
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pygltflib
@@ -53,6 +54,9 @@ from animacy.io.mesh import check_mesh
 from animacy.io.vrm import vrm_humanoid
 from animacy.motion import Motion
 from animacy.rig import Rig
+
+if TYPE_CHECKING:  # for the annotation: reading a file needs nothing of the renderer
+    from animacy.render import Texturing
 
 #: Reader warnings that do not hold for an asset, which keeps what the rig leaves out.
 _RIG_ONLY_WARNINGS = (r".*morph", r".*is neither skinned nor below a joint")
@@ -161,7 +165,7 @@ def _texture_transform(texture_info, uv: np.ndarray) -> np.ndarray:
     return (uv * scale) @ np.array([[c, -s], [s, c]]) + offset
 
 
-def preview_surface(asset: CharacterAsset, tile: int = 512):
+def preview_surface(asset: CharacterAsset, tile: int = 512) -> tuple[np.ndarray, Texturing | None]:
     """How the preview draws ``asset``'s materials: ``(colours, texturing)``.
 
     ``colours (V, 3)``: each vertex's base-colour factor × COLOR_0 (grey where a primitive
