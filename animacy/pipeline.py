@@ -207,6 +207,12 @@ def correspondence(rig: Rig, map_path=None, keyframe: int | None = None, default
     return pairs, default_keyframe if keyframe is None else keyframe, chains
 
 
+def own_humanoid(asset, rig: Rig) -> dict[str, str] | None:
+    """The VRM humanoid map of the character file ``asset`` when ``rig`` is the file's own
+    (the map names its joints), else None."""
+    return asset.humanoid if asset is not None and rig is asset.rig else None
+
+
 def describe_map(pairs, chains, skeleton) -> str:
     """The map as printable lines: one pair a line with the chain kind."""
     kind = {skeleton.names[c.end]: f"{c.kind} ({c.side})" for c in chains.chains}
@@ -409,7 +415,7 @@ def named_outputs(rig: Rig, motion: Motion, asset, names: str, chains) -> tuple:
     from animacy.retarget.naming import character_naming
 
     own = asset is not None and rig is asset.rig
-    naming = character_naming(rig.skeleton, chains, names, can_add=not own, humanoid=asset.humanoid if own else None)
+    naming = character_naming(rig.skeleton, chains, names, can_add=not own, humanoid=own_humanoid(asset, rig))
     named = Rig(rig.vertices, rig.faces, naming.skeleton(rig.skeleton), naming.weights(rig.weights))
     if own:
         from animacy.io.asset_gltf import with_joint_names
@@ -461,8 +467,7 @@ def map_stage(log: StageLog, console, rig: Rig, num_frames: int, map_path=None, 
     from animacy.retarget.transfer import human_inputs, rest_keyframe
 
     with log.stage("map", console) as note:
-        humanoid = asset.humanoid if asset is not None and rig is asset.rig else None
-        pairs, key, chains = correspondence(rig, map_path, keyframe, default_keyframe, humanoid)
+        pairs, key, chains = correspondence(rig, map_path, keyframe, default_keyframe, own_humanoid(asset, rig))
         if key is None:
             key = 0 if human is None else rest_keyframe(human_inputs(human)[0], rig.skeleton, pairs, chains)
         if not 0 <= key < num_frames:

@@ -185,10 +185,12 @@ def end_site(skeleton: Skeleton, joint: int) -> int:
     return children[0] if len(children) == 1 and not skeleton.children(children[0]) else joint
 
 
-def named_joints(skeleton: Skeleton) -> dict[str, int] | None:
+def named_joints(skeleton: Skeleton, humanoid: dict[str, str] | None = None) -> dict[str, int] | None:
     """The joints a rigged humanoid's names give (``{"left_hip": j, …, "head": j}``, as
     :func:`scheme_joints`), from the first scheme that names both arms (shoulder,
-    elbow), both legs (knee) and the head; None when none does.
+    elbow), both legs (knee) and the head; None when none does. With a VRM file's
+    ``humanoid`` map (VRM bone name → joint name, :attr:`animacy.asset.CharacterAsset.humanoid`)
+    its bones are known whatever they are called (:func:`humanoid_view`).
 
     Along each limb (shoulder → elbow → wrist, hip → knee → ankle → toe) a joint that is
     not below the one before it (a pole or IK target parented elsewhere) is dropped with
@@ -196,6 +198,8 @@ def named_joints(skeleton: Skeleton) -> dict[str, int] | None:
     RobotExpressive's feet, at the end of its leaf shins); a missing wrist is the elbow's
     child that best continues the upper arm (a hand of palm bones with no hand joint).
     """
+    if humanoid:
+        skeleton = humanoid_view(skeleton, humanoid)  # the same joints and tree: indices hold
     needed = [f"{s}_{p}" for s in ("left", "right") for p in ("shoulder", "elbow", "knee")] + ["head"]
     found = next((f for f in (scheme_joints(skeleton, scheme) for scheme in SCHEMES) if all(k in f for k in needed)),
                  None)
@@ -230,9 +234,8 @@ def humanoid_view(skeleton: Skeleton, humanoid: dict[str, str]) -> Skeleton:
 
 def name_pairs(skeleton: Skeleton, humanoid: dict[str, str] | None = None) -> list[tuple[str, str]] | None:
     """A rigged humanoid's correspondences from its joint names (:func:`named_joints`),
-    or None when its names follow no scheme. With a VRM file's ``humanoid`` map (VRM bone
-    name → joint name, :attr:`animacy.asset.CharacterAsset.humanoid`) its bones are known
-    whatever they are called (:func:`humanoid_view`).
+    or None when its names follow no scheme (or a VRM's ``humanoid`` map, as
+    :func:`named_joints` reads it).
 
     Pairs: per side the shoulder, elbow, wrist, knee, ankle and foot (the toe's end
     site when it has one, as the schema's toe tip; the thigh is the knee chain's first
@@ -248,7 +251,7 @@ def name_pairs(skeleton: Skeleton, humanoid: dict[str, str] | None = None) -> li
     -------
     list of (schema joint, character joint) or None
     """
-    found = named_joints(humanoid_view(skeleton, humanoid) if humanoid else skeleton)
+    found = named_joints(skeleton, humanoid)
     if found is None:
         return None
     names = skeleton.names
@@ -424,7 +427,7 @@ def _humanoid_joints(skeleton: Skeleton, chains, names: str, humanoid: dict[str,
     when it is no biped."""
     from animacy.retarget.mapping import chain_limb_joints
 
-    named = named_joints(humanoid_view(skeleton, humanoid) if humanoid else skeleton)
+    named = named_joints(skeleton, humanoid)
     if named is not None:
         joints = {k.replace("_toe", "_foot"): j for k, j in named.items()}
     elif chains.body == "biped":

@@ -261,7 +261,7 @@ def _use_rig(job: Job, rig, task: str) -> None:
     """Propose correspondences for ``rig`` (on the job's current skeleton) and make it the job's."""
     skeleton = rig.skeleton
     job.set_task(task, message="proposing correspondences")
-    pairs, chains = _propose(rig, job.asset.humanoid if job.asset is not None and rig is job.asset.rig else None)
+    pairs, chains = _propose(rig, job.asset)
     _write_glb(job.folder / "character.glb", rig, None, job.asset)
     with job.lock:
         if job.skeleton is not skeleton:  # edited meanwhile: this result is stale
@@ -621,10 +621,11 @@ def _bone_heat(vertices, faces, skeleton):
     return bone_heat_weights(vertices, faces, skeleton)
 
 
-def _propose(rig, humanoid=None):
-    """``(pairs, chains)``: the automatic correspondence proposal (from a VRM's ``humanoid`` map when given)."""
-    from animacy.pipeline import correspondence
-    pairs, _, chains = correspondence(rig, humanoid=humanoid)
+def _propose(rig, asset=None):
+    """``(pairs, chains)``: the automatic correspondence proposal (from the VRM humanoid map
+    of the uploaded character ``asset`` when ``rig`` is its own)."""
+    from animacy.pipeline import correspondence, own_humanoid
+    pairs, _, chains = correspondence(rig, humanoid=own_humanoid(asset, rig))
     return list(pairs), chains
 
 
