@@ -100,12 +100,12 @@ def asset_from_document(source: Path, doc: GltfFile, fps: float | None = None) -
     in_scene = scene_nodes(doc, parents)
     rest_world = world_matrices(rest_local_matrices(doc), parents)
     humanoid = vrm_humanoid(gltf.extensions, len(gltf.nodes), source)
+    bones = set(humanoid.values())
+    skinned = None
     # A VRM without a skin whose meshes hang below its humanoid bones (parts moved by
     # their nodes) is rigged by those nodes: the rig the file has.
-    below_bones = any(in_scene[i] and n.mesh is not None and _has_ancestor_in(i, parents, set(humanoid.values()))
-                      for i, n in enumerate(gltf.nodes))
-    skinned = None
-    if any(in_scene[i] and n.mesh is not None and n.skin is not None for i, n in enumerate(gltf.nodes)) or below_bones:
+    if any(in_scene[i] and n.mesh is not None and n.skin is not None for i, n in enumerate(gltf.nodes)) or \
+            any(in_scene[i] and n.mesh is not None and _has_ancestor_in(i, parents, bones) for i, n in enumerate(gltf.nodes)):
         with warnings.catch_warnings():
             for message in _RIG_ONLY_WARNINGS:
                 warnings.filterwarnings("ignore", message=message, category=GltfImportWarning)
@@ -153,10 +153,16 @@ def _has_ancestor_in(node: int, parents: np.ndarray, nodes: set[int]) -> bool:
 
 
 # =========================================================================== colours
-def _texture_transform(texture_info, uv: np.ndarray) -> np.ndarray:
-    """``uv (N, 2)`` through a texture reference's KHR_texture_transform (offset, rotation,
-    scale, as its specification composes them: scale, then rotation, then offset)."""
-    transform = (getattr(texture_info, "extensions", None) or {}).get("KHR_texture_transform")
+def _texture_uv(doc: GltfFile, primitive, reference) -> np.ndarray | None:
+    """``(N, 2)`` coordinates of ``primitive``'s vertices in the texture of ``reference``
+    (a textureInfo): its TEXCOORD set, through its KHR_texture_transform (offset, rotation,
+    scale, as the extension's specification composes them: scale, then rotation, then
+    offset; its ``texCoord`` overrides the set). None when the primitive has no such set."""
+    transform = (reference.extensions or {}).get("KHR_texture_transform") or {}
+    accessor = getattr(primitive.attributes, f"TEXCOORD_{transform.get('texCoord', reference.texCoord or 0)}", None)
+    if accessor is None:
+        return None
+    uv = read_accessor(doc, accessor)[:, :2]
     if not transform:
         return uv
     offset = np.asarray(transform.get("offset", [0.0, 0.0]), dtype=np.float64)
@@ -209,10 +215,8 @@ def preview_surface(asset: CharacterAsset, tile: int = 512) -> tuple[np.ndarray,
             colour *= np.asarray(pbr.baseColorFactor or [1.0] * 4)[:3]
             reference = pbr.baseColorTexture
             if reference is not None and texture_pixels(reference.index) is not None:
-                texcoord = ((reference.extensions or {}).get("KHR_texture_transform") or {}).get("texCoord", reference.texCoord or 0)
-                uv_index = getattr(primitive.attributes, f"TEXCOORD_{texcoord}", None)
-                if uv_index is not None:
-                    uv = _texture_transform(reference, read_accessor(doc, uv_index)[:, :2])
+                uv = _texture_uv(doc, primitive, reference)
+                if uv is not None:
                     mapped.append((span, uv, gltf.textures[reference.index].source))
         if primitive.attributes.COLOR_0 is not None:
             colour *= read_accessor(doc, primitive.attributes.COLOR_0)[:, :3]

@@ -627,10 +627,9 @@ def skinned_scene(doc: GltfFile, fps: float | None = None, joints: list[int] | N
     rest_local = rest_local_matrices(doc)
     rest_world = world_matrices(rest_local, parents)
 
-    skinned = [(i, n.skin) for i, n in enumerate(gltf.nodes) if in_scene[i] and n.mesh is not None and n.skin is not None]
-    if joints is not None:
-        skinned = []
-    elif not skinned:
+    skinned = [] if joints is not None else \
+        [(i, n.skin) for i, n in enumerate(gltf.nodes) if in_scene[i] and n.mesh is not None and n.skin is not None]
+    if joints is None and not skinned:
         raise InputError(path, "has no skin used by a mesh in its scene (not a rigged model)")
     for node_index, skin_index in skinned:
         if not 0 <= skin_index < len(gltf.skins) or not 0 <= gltf.nodes[node_index].mesh < len(gltf.meshes):
