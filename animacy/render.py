@@ -384,12 +384,14 @@ class Renderer:
             f = np.asarray(mesh[1], dtype=np.int64).reshape(-1, 3)
             normals = mesh[3] if len(mesh) > 3 else None
             # Interleaved position, normal, colour (and uv, rect): filled in place (no stacked float64 copy).
-            chunk = np.zeros((len(v), 15 if textured else 9), dtype=np.float32)
+            chunk = np.empty((len(v), 15 if textured else 9), dtype=np.float32)
             chunk[:, :3] = v
             chunk[:, 3:6] = vertex_normals(v, f) if normals is None else np.asarray(normals, dtype=np.float32).reshape(-1, 3)
             chunk[:, 6:9] = np.asarray(mesh[2], dtype=np.float32)
             if len(mesh) == 5 and mesh[4] is not None:
                 chunk[:, 9:11], chunk[:, 11:] = mesh[4].uv, mesh[4].rect
+            elif textured:  # drawn beside a textured mesh: no texture of its own (du = 0)
+                chunk[:, 9:] = 0.0
             chunks.append(chunk)
             indices.append((f + base).astype(np.uint32))
             base += len(v)
