@@ -99,11 +99,16 @@ def descriptors(poses: np.ndarray) -> np.ndarray:
     return dist / np.sqrt((dist ** 2).mean(1, keepdims=True))
 
 
+def search_descriptors(poses: np.ndarray) -> np.ndarray:
+    """:func:`descriptors` of the free joints when ``poses`` has the schema's 19 (the others
+    are their means), of all joints otherwise: what the nearest-pose search compares."""
+    return descriptors(poses[:, FREE_JOINTS if poses.shape[1] == len(human.JOINTS) else slice(None)])
+
+
 @dataclass
 class TrainingSet:
-    """Training poses ``(N, J, 3)`` with their :func:`descriptors` (of the free joints when
-    ``J`` is the schema's 19: the others are their means) and those descriptors' squared
-    norms, made once for every search (:func:`training_set`)."""
+    """Training poses ``(N, J, 3)`` with their :func:`search_descriptors` and those
+    descriptors' squared norms, made once for every search (:func:`training_set`)."""
 
     poses: np.ndarray
     desc: np.ndarray
@@ -111,14 +116,14 @@ class TrainingSet:
 
 
 def training_set(poses: np.ndarray) -> TrainingSet:
-    desc = descriptors(poses[:, FREE_JOINTS if poses.shape[1] == len(human.JOINTS) else slice(None)])
+    desc = search_descriptors(poses)
     return TrainingSet(poses, desc, (desc ** 2).sum(1))
 
 
 def nearest_training(truth: np.ndarray, training: TrainingSet, candidates: int) -> np.ndarray:
     """For each pose of ``truth (F, J, 3)``: the PA-MPJPE ``(F,)`` of its nearest pose in
     ``training`` among the ``candidates`` nearest by :func:`descriptors`."""
-    query = descriptors(truth[:, FREE_JOINTS if truth.shape[1] == len(human.JOINTS) else slice(None)])
+    query = search_descriptors(truth)
     out = np.empty(len(truth))
     for start in range(0, len(truth), 32):
         q = query[start:start + 32]

@@ -140,14 +140,15 @@ def procrustes_align(pred: np.ndarray, truth: np.ndarray, valid: np.ndarray | No
     count = weight.sum(-2, keepdims=True)
     mp = np.where(weight, pred, 0.0).sum(-2, keepdims=True) / np.maximum(count, 1)
     mt = np.where(weight, truth, 0.0).sum(-2, keepdims=True) / np.maximum(count, 1)
-    pc, tc = np.where(weight, pred - mp, 0.0), np.where(weight, truth - mt, 0.0)
+    centred = pred - mp
+    pc, tc = np.where(weight, centred, 0.0), np.where(weight, truth - mt, 0.0)
     u, s, vt = np.linalg.svd(np.swapaxes(pc, -1, -2) @ tc)
     d = np.sign(np.linalg.det(u @ vt))
     fix = np.stack([np.ones_like(d), np.ones_like(d), d], -1)
     rot = (u * fix[..., None, :]) @ vt  # applied as row vectors: p @ rot
     var = (pc ** 2).sum((-1, -2))
     scale = np.where(var > 0, (s * fix).sum(-1) / np.where(var > 0, var, 1.0), 1.0)
-    out = (pred - mp) @ rot * scale[..., None, None] + mt
+    out = centred @ rot * scale[..., None, None] + mt
     out[count[..., 0, 0] < 3] = np.nan
     return out
 
